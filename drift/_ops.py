@@ -1,0 +1,55 @@
+"""Array back-ends shared by the NumPy and CasADi forms of the model.
+
+Every equation of the vehicle model is written once, against the small set of
+elementary operations defined here.  Passing :data:`NUMPY` evaluates it on
+(vectorized) NumPy arrays; passing :data:`CASADI` builds a symbolic CasADi
+expression for automatic differentiation and the NMPC.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+NUMPY = SimpleNamespace(
+    name="numpy",
+    sin=np.sin,
+    cos=np.cos,
+    tan=np.tan,
+    arctan=np.arctan,
+    arcsin=np.arcsin,
+    sqrt=np.sqrt,
+    sign=np.sign,
+    fabs=np.abs,
+    fmin=np.minimum,
+    fmax=np.maximum,
+    where=np.where,
+)
+"""Element-wise NumPy operations (broadcasting over any array shape)."""
+
+CASADI = SimpleNamespace(
+    name="casadi",
+    sin=ca.sin,
+    cos=ca.cos,
+    tan=ca.tan,
+    arctan=ca.atan,
+    arcsin=ca.asin,
+    sqrt=ca.sqrt,
+    sign=ca.sign,
+    fabs=ca.fabs,
+    fmin=ca.fmin,
+    fmax=ca.fmax,
+    where=lambda cond, a, b: ca.if_else(cond, a, b),
+)
+"""Symbolic CasADi operations (SX or MX)."""
+
+_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def ops_for(*values: object) -> SimpleNamespace:
+    """Return :data:`CASADI` if any value is a CasADi object, else :data:`NUMPY`."""
+    if any(isinstance(v, _CASADI_TYPES) for v in values):
+        return CASADI
+    return NUMPY

@@ -1,0 +1,107 @@
+"""Box constraint sets: U and X of (12), their shifted forms (17) and (38).
+
+A :class:`Box` is the set {z : lower <= z <= upper}.  The controllers use it
+for input and state constraints, the equilibrium search for the state domain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .params import VehicleParams
+
+__all__ = ["Box", "state_box", "input_box"]
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned box {z in R^n : lower <= z <= upper}.
+
+    Parameters
+    ----------
+    lower, upper : sequence of float
+        Bounds in the units of the variable (SI, rad).
+    names : sequence of str
+        Component names, used in error messages.
+    """
+
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    names: tuple[str, ...]
+
+    def __init__(self, lower: Sequence[float], upper: Sequence[float], names: Sequence[str]) -> None:
+        lo = tuple(float(v) for v in lower)
+        hi = tuple(float(v) for v in upper)
+        nm = tuple(str(n) for n in names)
+        if not (len(lo) == len(hi) == len(nm)):
+            raise ValueError(f"Box bounds and names differ in length: {len(lo)}, {len(hi)}, {len(nm)}")
+        for name, a, b in zip(nm, lo, hi):
+            if not a <= b:
+                raise ValueError(f"Box bound for {name}: lower {a} > upper {b}")
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+        object.__setattr__(self, "names", nm)
+
+    @property
+    def lb(self) -> np.ndarray:
+        """Lower bounds as an array."""
+        return np.array(self.lower)
+
+    @property
+    def ub(self) -> np.ndarray:
+        """Upper bounds as an array."""
+        return np.array(self.upper)
+
+    @property
+    def dim(self) -> int:
+        """Dimension n."""
+        return len(self.lower)
+
+    def contains(self, z: np.ndarray, tol: float = 0.0) -> np.ndarray:
+        """Boolean mask: which points z (..., n) lie in the box, up to ``tol``."""
+        z = np.asarray(z, dtype=float)
+        return np.all((z >= self.lb - tol) & (z <= self.ub + tol), axis=-1)
+
+    def violation(self, z: np.ndarray) -> np.ndarray:
+        """Largest bound violation of each point z (..., n), 0 inside the box."""
+        z = np.asarray(z, dtype=float)
+        return np.max(np.maximum(np.maximum(self.lb - z, z - self.ub), 0.0), axis=-1)
+
+    def require(self, z: np.ndarray, what: str = "point") -> None:
+        """Raise :class:`ValueError` naming the first component of ``z`` outside the box."""
+        z = np.asarray(z, dtype=float).reshape(-1, self.dim)
+        for row in z:
+            for i, name in enumerate(self.names):
+                if not (self.lower[i] <= row[i] <= self.upper[i]):
+                    raise ValueError(
+                        f"{what} {np.array2string(row, precision=4)} is outside the set: "
+                        f"{name} = {row[i]:.6g} not in [{self.lower[i]:.6g}, {self.upper[i]:.6g}]"
+                    )
+
+    def shifted(self, center: Sequence[float]) -> "Box":
+        """The box in deviation coordinates z - center, as in eq. (17)."""
+        c = np.asarray(center, dtype=float)
+        return Box(self.lb - c, self.ub - c, [f"d{n}" for n in self.names])
+
+    def symmetric(self) -> "Box":
+        """Largest origin-symmetric box inside this one, eq. (38) (Remark 4).
+
+        Requires the origin to be inside the box.
+        """
+        if not np.all((self.lb <= 0) & (self.ub >= 0)):
+            raise ValueError(f"symmetric(): the origin is not inside {self}")
+        half = np.minimum(-self.lb, self.ub)
+        return Box(-half, half, self.names)
+
+
+def state_box() -> Box:
+    """State constraint set X of eq. (12b): |v_y| <= 20 m/s, |gamma| <= 1 rad/s, 0 <= v_x <= 40 m/s."""
+    return Box([-20.0, -1.0, 0.0], [20.0, 1.0, 40.0], ["v_y", "gamma", "v_x"])
+
+
+def input_box(p: VehicleParams) -> Box:
+    """Input constraint set U of eq. (12a), from the friction limits (4a) and (4b) (N)."""
+    return Box([-p.Fyf_max, -p.Fxr_max], [p.Fyf_max, p.Fxr_max], ["F_yf", "F_xr"])

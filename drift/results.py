@@ -1,0 +1,107 @@
+"""The machine-readable results file ``figures/results.json``.
+
+Notebooks record every number they reproduce with :func:`record`; the
+reproduction report (:mod:`drift.report`) reads the same file.  Keys are
+dotted paths (``"equilibrium.vx20"``); values are JSON-serializable after
+NumPy arrays and scalars are converted.  The file is written with sorted keys
+and a fixed float format, so a rerun with the same numbers gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["project_root", "figures_dir", "results_path", "record", "load_results", "get"]
+
+
+def project_root() -> Path:
+    """The repository root: ``$DRIFT_ROOT`` if set, else the nearest parent of the
+    working directory holding ``pyproject.toml``, else the working directory."""
+    env = os.environ.get("DRIFT_ROOT")
+    if env:
+        return Path(env).resolve()
+    here = Path.cwd().resolve()
+    for candidate in (here, *here.parents):
+        if (candidate / "pyproject.toml").is_file() and (candidate / "drift").is_dir():
+            return candidate
+    return here
+
+
+def figures_dir() -> Path:
+    """Directory of generated figures, ``<root>/figures`` (created if missing)."""
+    path = project_root() / "figures"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def results_path() -> Path:
+    """Path of ``figures/results.json``."""
+    return figures_dir() / "results.json"
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        if not np.isfinite(v):
+            raise ValueError(f"refusing to record a non-finite number ({v}) in results.json")
+        return float(f"{v:.12g}")
+    if value is None or isinstance(value, str):
+        return value
+    raise TypeError(f"cannot record a value of type {type(value).__name__} in results.json")
+
+
+def load_results(path: Path | None = None) -> dict:
+    """The whole results file as a dict ({} if it does not exist yet)."""
+    path = results_path() if path is None else Path(path)
+    if not path.is_file():
+        return {}
+    return json.loads(path.read_text())
+
+
+def get(results: dict, key: str) -> Any:
+    """Value at dotted ``key`` in ``results``; list items by integer parts (``"a.x.0"``).
+
+    Raises :class:`KeyError` naming the missing part.
+    """
+    node: Any = results
+    for part in key.split("."):
+        if isinstance(node, list):
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            raise KeyError(f"results.json has no entry {key!r} (missing {part!r})")
+    return node
+
+
+def record(key: str, value: Any, path: Path | None = None) -> Any:
+    """Store ``value`` at dotted ``key`` in ``figures/results.json`` and return it.
+
+    Existing entries under other keys are kept; the entry at ``key`` is replaced.
+    """
+    path = results_path() if path is None else Path(path)
+    data = load_results(path)
+    node = data
+    parts = key.split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ValueError(f"cannot record {key!r}: {part!r} already holds a non-dict value")
+    node[parts[-1]] = _jsonable(value)
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    return value
