@@ -99,7 +99,7 @@ class VehicleModel:
     """
 
     params: VehicleParams = PAPER_PARAMS
-    rear_limit: RearLimit = "scale"
+    rear_limit: RearLimit = "clip"
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, VehicleParams):

@@ -104,7 +104,7 @@ def rear_lateral_force_limit(Fxr: Any, p: VehicleParams) -> Any:
     return ops.sqrt(ops.fmax(p.Fxr_max**2 - Fxr**2, 0.0))
 
 
-def rear_lateral_force(alpha_r: Any, Fxr: Any, p: VehicleParams, rear_limit: RearLimit = "scale") -> Any:
+def rear_lateral_force(alpha_r: Any, Fxr: Any, p: VehicleParams, rear_limit: RearLimit = "clip") -> Any:
     """Rear lateral force F_yr (N), eq. (2b) with the friction circle (4c).
 
     Parameters
