@@ -103,5 +103,7 @@ def record(key: str, value: Any, path: Path | None = None) -> Any:
         if not isinstance(node, dict):
             raise ValueError(f"cannot record {key!r}: {part!r} already holds a non-dict value")
     node[parts[-1]] = _jsonable(value)
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)  # atomic: a concurrent reader never sees a half-written file
     return value

@@ -20,6 +20,13 @@ readings implemented here (``rear_limit``):
 ``"clip"``
     The Magic Formula force (2b) is saturated at +-sqrt((mu F_zr)^2 - F_xr^2);
     the curve is unchanged below the limit.
+``"smooth_clip"``
+    ``"clip"`` with the two saturation corners rounded over
+    :data:`SMOOTH_CLIP_WIDTH` (N): min(a, b) is replaced by
+    (a + b - sqrt((a - b)^2 + w^2)) / 2 (and max alike), within w/2 of the
+    exact clip everywhere and within w^2 / (4 |a - b|) away from the corner.
+    Only for gradient-based solvers (the NMPC predictions), whose Newton
+    steps stall on the kink of the exact clip; the plant keeps ``"clip"``.
 
 For |F_xr| >= mu F_zr both circle readings give a rear lateral force of 0 (the
 whole friction is used longitudinally); the model stays defined, and (4b)
@@ -38,6 +45,7 @@ from .params import VehicleParams
 __all__ = [
     "REAR_LIMITS",
     "RearLimit",
+    "SMOOTH_CLIP_WIDTH",
     "magic_formula",
     "slip_angles",
     "front_lateral_force",
@@ -48,8 +56,11 @@ __all__ = [
     "peak_slip_angle",
 ]
 
-RearLimit = Literal["none", "scale", "clip"]
-REAR_LIMITS: tuple[str, ...] = ("none", "scale", "clip")
+RearLimit = Literal["none", "scale", "clip", "smooth_clip"]
+REAR_LIMITS: tuple[str, ...] = ("none", "scale", "clip", "smooth_clip")
+
+SMOOTH_CLIP_WIDTH = 100.0
+"""Rounding width w of the ``"smooth_clip"`` reading (N); 100 N is 2 % of the rear force at the drift reference; there the rounding changes the force by 2.8 N."""
 
 
 def _check_rear_limit(rear_limit: str) -> None:
@@ -113,7 +124,7 @@ def rear_lateral_force(alpha_r: Any, Fxr: Any, p: VehicleParams, rear_limit: Rea
         Rear slip angle (rad), eq. (3b).
     Fxr : array or CasADi expression
         Rear longitudinal (drive) force F_xr (N).
-    rear_limit : {"none", "scale", "clip"}
+    rear_limit : {"none", "scale", "clip", "smooth_clip"}
         Reading of (4c); see the module docstring.
     """
     _check_rear_limit(rear_limit)
@@ -124,6 +135,10 @@ def rear_lateral_force(alpha_r: Any, Fxr: Any, p: VehicleParams, rear_limit: Rea
         return magic_formula(alpha_r, p.B_sr, p.C_sr, -limit)
     ops = ops_for(alpha_r, Fxr)
     force = magic_formula(alpha_r, p.B_sr, p.C_sr, p.D_sr)
+    if rear_limit == "smooth_clip":
+        w2 = SMOOTH_CLIP_WIDTH**2
+        lower = 0.5 * (force - limit + ops.sqrt((force + limit) ** 2 + w2))   # smooth max(force, -limit)
+        return 0.5 * (lower + limit - ops.sqrt((lower - limit) ** 2 + w2))     # smooth min(., limit)
     return ops.fmin(ops.fmax(force, -limit), limit)
 
 

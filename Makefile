@@ -1,0 +1,69 @@
+# drift: reproduction of "Nonlinear model predictive control for autonomous vehicle drifting".
+# GNU make.  `make help` lists the targets.
+
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.drift-installed
+LOCK := environment.lock
+PIP_TOOLS := pip-tools==7.7.0
+NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
+NBCONVERT_FLAGS := --to notebook --execute --inplace \
+	--ExecutePreprocessor.record_timing=False --ExecutePreprocessor.timeout=1800
+PIP_COMPILE_FLAGS := --generate-hashes --allow-unsafe --all-extras --all-build-deps \
+	--strip-extras --no-emit-index-url --no-emit-trusted-host --no-emit-find-links
+
+.DEFAULT_GOAL := help
+.PHONY: help venv figures report test lock clean distclean
+
+help: ## List the targets.
+	@echo "drift — reproduction of 'Nonlinear model predictive control for autonomous vehicle drifting'"
+	@echo
+	@echo "  make figures    execute every notebook (notebooks/NN_*.ipynb, in order), then write paper/REPRODUCTION.md"
+	@echo "  make test       run the library tests and the notebook output checks (pytest, nbval-lax)"
+	@echo "  make report     write paper/REPRODUCTION.md from paper/claims.json and figures/results.json"
+	@echo "  make venv       create $(VENV) from $(LOCK) (with PYTHON=$(PYTHON)) and install drift in editable mode"
+	@echo "  make lock       re-resolve $(LOCK) from pyproject.toml (pinned, with hashes)"
+	@echo "  make clean      remove generated figures, the report and caches (keeps notebooks and $(VENV))"
+	@echo "  make distclean  clean, and remove $(VENV)"
+
+venv: $(STAMP) ## Create the virtual environment from the lock.
+
+$(STAMP): $(LOCK) pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --require-hashes -r $(LOCK)
+	$(BIN)/python -m pip install --no-deps --no-build-isolation -e .
+	touch $@
+
+figures: $(STAMP) ## Execute all notebooks in order, normalize them, write the report.
+	@set -e; cd notebooks; for nb in $(notdir $(NOTEBOOKS)); do \
+		echo "== executing notebooks/$$nb"; \
+		../$(BIN)/jupyter nbconvert $(NBCONVERT_FLAGS) $$nb; \
+	done
+	$(if $(NOTEBOOKS),$(BIN)/python tools/normalize_notebooks.py $(NOTEBOOKS))
+	$(BIN)/python -m drift.report
+
+report: $(STAMP) ## Only write paper/REPRODUCTION.md.
+	$(BIN)/python -m drift.report
+
+test: $(STAMP) ## Library tests and notebook checks.
+	$(BIN)/python -m pytest tests $(if $(NOTEBOOKS),--nbval-lax $(NOTEBOOKS))
+
+lock: ## Re-resolve environment.lock (keeps existing pins; bootstraps pip-tools if needed).
+	@set -e; \
+	if [ -x $(BIN)/pip-compile ]; then \
+		$(BIN)/pip-compile $(PIP_COMPILE_FLAGS) -o $(LOCK) pyproject.toml; \
+	else \
+		tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
+		$(PYTHON) -m venv "$$tmp/venv"; \
+		"$$tmp/venv/bin/python" -m pip install --quiet $(PIP_TOOLS); \
+		"$$tmp/venv/bin/pip-compile" $(PIP_COMPILE_FLAGS) -o $(LOCK) pyproject.toml; \
+	fi
+
+clean: ## Remove generated outputs and caches (not the notebooks).
+	rm -f figures/*.pdf figures/*.png figures/results.json paper/REPRODUCTION.md
+	rm -rf .pytest_cache .hypothesis .cache build
+	find . -path ./$(VENV) -prune -o \( -name __pycache__ -o -name .ipynb_checkpoints \) -type d -print -exec rm -rf {} +
+
+distclean: clean ## Also remove the virtual environment.
+	rm -rf $(VENV) *.egg-info

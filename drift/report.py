@@ -1,0 +1,378 @@
+"""The reproduction record: paper claims against reproduced results.
+
+``paper/claims.json`` lists every number and qualitative statement of the
+paper that a run of the notebooks can regenerate, with the printed value and
+its printed precision, and the dotted key (see :mod:`drift.results`) under
+which a notebook records the reproduced value in ``figures/results.json``.
+``python -m drift.report`` compares the two and writes
+``paper/REPRODUCTION.md``; the verdicts are computed, never typed.
+
+Verdicts
+--------
+``matches``
+    |reproduced - paper| <= half a unit of the last printed decimal (for a
+    matrix: every element).
+``differs``
+    Otherwise; the claim's ``if_differs`` text gives the known reason.
+``input``
+    A value the paper gives as an input (Table 1, weights, horizons, initial
+    states); the report shows the value the code used.
+``missing``
+    No result is recorded under the claim's key yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .results import get, load_results, project_root
+
+__all__ = [
+    "KINDS",
+    "MISSING",
+    "Claim",
+    "Verdict",
+    "load_claims",
+    "lookup",
+    "verdict",
+    "render",
+    "main",
+]
+
+KINDS: tuple[str, ...] = ("number", "matrix", "bool", "input")
+"""Kinds of claim: a printed scalar, a printed array (nested list), a
+qualitative statement (its truth value), or an input taken from the paper."""
+
+_REL_SLACK = 1e-9
+"""Relative slack on the half-unit tolerance so that a value printed exactly
+on the rounding boundary (e.g. 0.05 read back as 0.05000000000000001) is not
+turned into a mismatch by binary floating point."""
+
+
+class _Missing:
+    """Sentinel for a result key absent from results.json."""
+
+    _instance: "_Missing | None" = None
+
+    def __new__(cls) -> "_Missing":
+        if cls._instance is None:
+            cls._instance = super().__new__(cls)
+        return cls._instance
+
+    def __repr__(self) -> str:
+        return "MISSING"
+
+
+MISSING: Any = _Missing()
+"""Passed to :func:`verdict` when results.json has no entry for the claim."""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper (an entry of ``paper/claims.json``).
+
+    Attributes
+    ----------
+    id : str
+        Unique identifier, e.g. ``"eq36.x_ref.vy"``.
+    section : str
+        Heading of the report table the claim belongs to (a paper section).
+    source : str
+        Where the paper prints it (equation, figure, table, section).
+    description : str
+        What is claimed, in words.
+    kind : {"number", "matrix", "bool", "input"}
+        See :data:`KINDS`.
+    paper : float, bool or nested list of float
+        The value as printed in the paper (a truth value for ``bool``).
+    decimals : int or nested list of int
+        Printed precision as a number of decimals, per element for arrays if
+        it differs between elements; ``None`` for ``bool`` claims.
+    unit : str
+        Unit of ``paper`` and of the reproduced value.
+    result : str
+        Dotted key into ``figures/results.json``.
+    if_differs : str
+        Known reason shown when the reproduced value differs.
+    hardware_dependent : bool
+        The reproduced value depends on the machine it runs on (timings).
+    """
+
+    id: str
+    section: str
+    source: str
+    description: str
+    kind: str
+    paper: Any
+    decimals: Any
+    unit: str
+    result: str
+    if_differs: str = ""
+    hardware_dependent: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.id:
+            raise ValueError("claim without an id")
+        if self.kind not in KINDS:
+            raise ValueError(f"claim {self.id!r}: kind must be one of {KINDS}, got {self.kind!r}")
+        if not isinstance(self.result, str) or not self.result:
+            raise ValueError(f"claim {self.id!r}: result must be a dotted key, got {self.result!r}")
+        if self.kind == "bool":
+            if not isinstance(self.paper, bool):
+                raise ValueError(f"claim {self.id!r}: a bool claim needs paper true/false, got {self.paper!r}")
+            return
+        paper = _as_array(self.paper, f"claim {self.id!r}: paper")
+        if self.kind == "number" and paper.ndim != 0:
+            raise ValueError(f"claim {self.id!r}: a number claim needs a scalar paper value, got {self.paper!r}")
+        if self.kind == "matrix" and paper.ndim == 0:
+            raise ValueError(f"claim {self.id!r}: a matrix claim needs a (nested) list, got {self.paper!r}")
+        decimals = np.asarray(self.decimals)
+        if decimals.dtype.kind not in "iu" or np.any(decimals < 0):
+            raise ValueError(f"claim {self.id!r}: decimals must be non-negative integers, got {self.decimals!r}")
+        if decimals.ndim != 0 and decimals.shape != paper.shape:
+            raise ValueError(
+                f"claim {self.id!r}: decimals shape {decimals.shape} does not match paper shape {paper.shape}"
+            )
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Claim":
+        """Build a claim from its JSON object, rejecting unknown fields."""
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"claim {data.get('id')!r}: unknown field(s) {sorted(unknown)}")
+        try:
+            return cls(**data)
+        except TypeError as exc:  # a required field is absent
+            raise ValueError(f"claim {data.get('id')!r}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Outcome of comparing one claim with its reproduced value.
+
+    Attributes
+    ----------
+    status : {"matches", "differs", "input", "missing"}
+        The category counted in the report's summary.
+    text : str
+        The verdict as shown in the report.
+    reproduced : str
+        The reproduced value, formatted ("—" if missing).
+    relative_error : float or None
+        |reproduced - paper| / |paper| (largest over elements for a matrix;
+        absolute error where the paper value is 0); None for bool claims and
+        missing results.
+    """
+
+    status: str
+    text: str
+    reproduced: str
+    relative_error: float | None
+
+
+def _as_array(value: Any, what: str) -> np.ndarray:
+    if not _numeric_leaves(value):
+        raise ValueError(f"{what} must be a number or a nested list of numbers (not bool or text), got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):  # ragged nesting
+        raise ValueError(f"{what} must be a number or a rectangular nested list of numbers, got {value!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} is not finite: {value!r}")
+    return arr
+
+
+def _numeric_leaves(value: Any) -> bool:
+    if isinstance(value, (list, tuple)):
+        return all(_numeric_leaves(v) for v in value)
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def load_claims(path: Path | str | None = None) -> list[Claim]:
+    """Read ``paper/claims.json`` (or ``path``) into a list of :class:`Claim`.
+
+    Raises :class:`ValueError` for a malformed claim or a duplicated id.
+    """
+    path = project_root() / "paper" / "claims.json" if path is None else Path(path)
+    data = json.loads(Path(path).read_text())
+    if not isinstance(data, dict) or not isinstance(data.get("claims"), list):
+        raise ValueError(f"{path}: expected a JSON object {{'claims': [...]}}")
+    claims = [Claim.from_dict(c) for c in data["claims"]]
+    seen: set[str] = set()
+    for c in claims:
+        if c.id in seen:
+            raise ValueError(f"{path}: duplicated claim id {c.id!r}")
+        seen.add(c.id)
+    return claims
+
+
+def lookup(results: dict, key: str) -> Any:
+    """Value at dotted ``key`` of ``results``, or :data:`MISSING` (also for JSON null)."""
+    try:
+        value = get(results, key)
+    except (KeyError, IndexError, ValueError):
+        return MISSING
+    return MISSING if value is None else value
+
+
+def _fmt_scalar(v: float, decimals: int) -> str:
+    text = f"{v:.{decimals}f}"
+    return "0" + text[2:] if text.startswith("-0") and float(text) == 0 else text
+
+
+def _fmt(arr: np.ndarray, decimals: np.ndarray) -> str:
+    """Format a scalar or nested array with per-element decimals."""
+    dec = np.broadcast_to(decimals, arr.shape)
+    if arr.ndim == 0:
+        return _fmt_scalar(float(arr), int(dec))
+    return "[" + ", ".join(_fmt(a, d) for a, d in zip(arr, dec)) + "]"
+
+
+def _relative_error(repro: np.ndarray, paper: np.ndarray) -> float:
+    err = np.abs(repro - paper)
+    scale = np.abs(paper)
+    rel = np.where(scale > 0, err / np.where(scale > 0, scale, 1.0), err)
+    return float(np.max(rel))
+
+
+def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
+    """Compare ``claim`` with its reproduced ``value`` (:data:`MISSING` if not recorded).
+
+    Raises :class:`ValueError` if ``value`` does not fit the claim's kind
+    (e.g. a number for a bool claim, a non-finite number).
+    """
+    if value is MISSING:
+        return Verdict("missing", f"not reproduced yet (no result {claim.result})", "—", None)
+    reason = f"differs — {claim.if_differs}" if claim.if_differs else "differs"
+    if claim.kind == "bool":
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"claim {claim.id!r}: result {claim.result} must be true/false, got {value!r}")
+        shown = "true" if bool(value) else "false"
+        if bool(value) == claim.paper:
+            return Verdict("matches", "matches", shown, None)
+        return Verdict("differs", reason, shown, None)
+
+    paper = np.asarray(claim.paper, dtype=float)
+    repro = _as_array(value, f"claim {claim.id!r}: result {claim.result}")
+    decimals = np.asarray(claim.decimals)
+    shown_decimals = decimals + 2 if claim.kind != "input" else decimals
+    if repro.shape != paper.shape:
+        shown = np.array2string(repro, precision=4, separator=", ")
+        if claim.kind == "input":
+            return Verdict("input", f"input — the code uses a value of shape {repro.shape}, the paper {paper.shape}", shown, None)
+        return Verdict("differs", f"differs — reproduced shape {repro.shape}, paper shape {paper.shape}", shown, None)
+    rel = _relative_error(repro, paper)
+    tol = 0.5 * 10.0 ** (-decimals.astype(float))
+    within = bool(np.all(np.abs(repro - paper) <= tol * (1 + _REL_SLACK) + _REL_SLACK * np.abs(paper)))
+    if claim.kind == "input":
+        shown = _fmt(repro, np.maximum(decimals, _needed_decimals(repro)))
+        if within:
+            return Verdict("input", "input (from the paper)", shown, None)
+        return Verdict("input", "input — the code uses a value other than the paper's printed one", shown, rel)
+    shown = _fmt(repro, shown_decimals)
+    if within:
+        return Verdict("matches", "matches", shown, rel)
+    return Verdict("differs", reason, shown, rel)
+
+
+def _needed_decimals(arr: np.ndarray) -> np.ndarray:
+    """Decimals (0..8) needed to show each element of ``arr`` without rounding it away."""
+    out = np.zeros(arr.shape, dtype=int)
+    for idx, v in np.ndenumerate(arr):
+        for d in range(9):
+            if abs(round(float(v), d) - float(v)) <= 1e-12 * max(1.0, abs(float(v))):
+                out[idx] = d
+                break
+        else:
+            out[idx] = 8
+    return out
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _paper_text(claim: Claim) -> str:
+    if claim.kind == "bool":
+        return "true" if claim.paper else "false"
+    return _fmt(np.asarray(claim.paper, dtype=float), np.asarray(claim.decimals))
+
+
+def _rel_text(rel: float | None) -> str:
+    if rel is None:
+        return "—"
+    return f"{100 * rel:.3g} %"
+
+
+_HEADER = """# Reproduction report
+
+<!-- Generated file: do not edit by hand. -->
+This file is generated by `python -m drift.report` (`make report`; `make figures`
+reruns every notebook first) from `paper/claims.json` (what the paper prints)
+and `figures/results.json` (what the notebooks reproduce). Do not edit it by hand.
+
+**How to read it.** Each row is one claim of the paper. *paper* is the value as
+printed; *reproduced* is the value recorded by the notebooks (two more decimals
+than printed); *relative error* is |reproduced − paper| / |paper| (the largest
+element for a matrix). The verdict is computed: **matches** when the reproduced
+value rounds to the printed one (within half a unit of the last printed decimal,
+for every element), **differs** otherwise, followed by the known reason;
+**input** rows are values the paper gives as inputs and the code uses (shown so
+that they can be checked); **not reproduced yet** means no notebook has recorded
+the result key. Rows marked *(hardware-dependent)* are timings.
+"""
+
+
+def render(claims: Sequence[Claim], results: dict) -> str:
+    """The Markdown text of ``paper/REPRODUCTION.md`` (deterministic: no dates)."""
+    rows: dict[str, list[str]] = {}
+    counts = {"matches": 0, "differs": 0, "input": 0, "missing": 0}
+    for claim in claims:
+        v = verdict(claim, lookup(results, claim.result))
+        counts[v.status] += 1
+        label = f"{claim.source}: {claim.description}"
+        if claim.unit:
+            label += f" ({claim.unit})"
+        if claim.hardware_dependent:
+            label += " *(hardware-dependent)*"
+        row = f"| {_cell(label)} | {_cell(_paper_text(claim))} | {_cell(v.reproduced)} | {_rel_text(v.relative_error)} | {_cell(v.text)} |"
+        rows.setdefault(claim.section, []).append(row)
+    lines = [_HEADER]
+    lines.append(
+        f"**Summary:** {len(claims)} claims — {counts['matches']} match, {counts['differs']} differ, "
+        f"{counts['input']} inputs, {counts['missing']} not reproduced yet."
+    )
+    lines.append("")
+    for section, body in rows.items():
+        lines += [f"## {section}", "", "| claim | paper | reproduced | relative error | verdict |", "|---|---|---|---|---|"]
+        lines += body
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: write ``paper/REPRODUCTION.md`` from the claims and the results."""
+    root = project_root()
+    parser = argparse.ArgumentParser(prog="python -m drift.report", description=__doc__.splitlines()[0])
+    parser.add_argument("--claims", type=Path, default=root / "paper" / "claims.json")
+    parser.add_argument("--results", type=Path, default=root / "figures" / "results.json")
+    parser.add_argument("--output", type=Path, default=root / "paper" / "REPRODUCTION.md")
+    args = parser.parse_args(argv)
+    claims = load_claims(args.claims)
+    text = render(claims, load_results(args.results))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(text)
+    summary = next(line for line in text.splitlines() if line.startswith("**Summary:**"))
+    print(f"wrote {args.output}: {summary.replace('**', '')}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

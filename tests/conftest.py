@@ -1,0 +1,67 @@
+"""Shared fixtures and the hypothesis profile of the test suite.
+
+Determinism: hypothesis runs derandomized (its examples are a fixed function
+of the test), and NumPy random data come from :data:`SEED`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+
+from drift.model import VehicleModel
+from drift.params import PAPER_PARAMS
+
+SEED = 20240601
+"""Seed of every NumPy random generator in the tests."""
+
+settings.register_profile(
+    "drift",
+    derandomize=True,
+    deadline=None,  # CasADi/NumPy calls vary in speed on a shared machine; timings are never asserted
+    max_examples=60,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile("drift")
+
+
+@pytest.fixture(autouse=True)
+def _isolated_results(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch):
+    """Point ``drift.results.project_root`` at a temporary directory.
+
+    A library test that calls :func:`drift.results.record` or
+    :func:`drift.plotting.save_figure` without a path must never write into
+    the repository's ``figures/``; the notebooks own that directory.
+    """
+    root = tmp_path_factory.mktemp("drift_root")
+    monkeypatch.setenv("DRIFT_ROOT", str(root))
+    yield root
+
+
+@pytest.fixture(scope="session")
+def params():
+    """Table 1 parameters."""
+    return PAPER_PARAMS
+
+
+@pytest.fixture(scope="session")
+def model() -> VehicleModel:
+    """The project's reference model: Table 1, rear friction circle read as ``"clip"``."""
+    return VehicleModel(PAPER_PARAMS, rear_limit="clip")
+
+
+@pytest.fixture()
+def rng() -> np.random.Generator:
+    """NumPy generator seeded with :data:`SEED`."""
+    return np.random.default_rng(SEED)
+
+
+def random_states(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n states [v_y, gamma, v_x] in the drifting range of Section 4 (m/s, rad/s, m/s)."""
+    return np.column_stack([rng.uniform(-8, 8, n), rng.uniform(-0.8, 0.8, n), rng.uniform(5, 35, n)])
+
+
+def random_inputs(rng: np.random.Generator, n: int, p=PAPER_PARAMS) -> np.ndarray:
+    """n inputs [F_yf, F_xr] strictly inside U of (12a) (N)."""
+    return np.column_stack([rng.uniform(-0.95, 0.95, n) * p.Fyf_max, rng.uniform(-0.95, 0.95, n) * p.Fxr_max])

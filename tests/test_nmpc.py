@@ -1,0 +1,102 @@
+"""NMPC of Problem 1, eqs. (18)-(19): closed loop with and without terminal ingredients, failures, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drift.equilibria import find_equilibrium
+from drift.nmpc import NMPC, run_verdict
+from drift.simulation import simulate
+from drift.terminal import lqr_terminal
+from drift.transformed import TransformedSystem
+
+Q = np.diag([250.0, 250.0, 30.0])
+R = np.diag([1e-5, 1e-5])
+ALPHA_PAPER = 13433.0
+DX0 = np.array([-1.2, 0.2, -2.0])
+
+
+@pytest.fixture(scope="module")
+def system(model) -> TransformedSystem:
+    return TransformedSystem.from_equilibrium(model, find_equilibrium(model, np.deg2rad(-10.0), 20.0))
+
+
+@pytest.fixture(scope="module")
+def ti(system):
+    return lqr_terminal(*system.linearize(), Q, R, kappa=1.02)
+
+
+def test_terminal_nmpc_converges_toward_the_reference(system, ti):
+    ctrl = NMPC(system, Q, R, 15, terminal=ti, alpha=ALPHA_PAPER)
+    run = simulate(system, ctrl, DX0, 150)
+    assert not run.terminated
+    assert run.max_constraint_violation() <= 1e-6  # IPOPT's constraint tolerance, in m/s and N
+    # After 1.5 s the lateral states are within 5 % of their initial deviations (0.06 m/s, 0.01 rad/s;
+    # they settle in about 0.6 s in notebook 05) and v_x has recovered by more than half (v_x converges
+    # slowest: its weight is 30 against 250, and the slowest eigenvalue of A_k is 0.99 per step).
+    assert abs(run.dx[-1, 0]) < 0.05 * abs(DX0[0]) and abs(run.dx[-1, 1]) < 0.05 * abs(DX0[1])
+    assert abs(run.dx[-1, 2]) < 0.5 * abs(DX0[2])
+    verdict = run_verdict(run, ti, ALPHA_PAPER)
+    assert not verdict["diverged"] and verdict["stays_in_terminal_region"]
+    # the controller reported every step; failures, if any, used the documented fallback
+    assert all((ok and fb == "") or (not ok and fb in ("shifted_plan", "lqr_saturated"))
+               for ok, fb in zip(run.success, run.fallback))
+
+
+def test_nmpc_without_terminal_ingredients_diverges(system):
+    # The behaviour notebook 05 reports (and the paper claims): the car is lost without (18f), (19c).
+    run = simulate(system, NMPC(system, Q, R, 15), DX0, 150)
+    verdict = run_verdict(run)
+    assert verdict["diverged"]
+    assert run.dx[-1, 0] < 2 * DX0[0]  # v_y deviation more than doubled, drifting away from the reference
+
+
+def test_failed_solve_is_reported_and_counted(system, ti):
+    ctrl = NMPC(system, Q, R, 15, terminal=ti, alpha=ALPHA_PAPER, solver_options={"ipopt.max_iter": 1})
+    res = ctrl.solve(DX0)
+    assert not res.success and res.status == "Maximum_Iterations_Exceeded"
+    assert res.fallback == "lqr_saturated"
+    np.testing.assert_allclose(res.du, np.clip(ti.K @ DX0, ctrl._U_nlp.lb, ctrl._U_nlp.ub))
+    run = simulate(system, ctrl, DX0, 5)
+    assert run.solver_failures == 5
+
+
+def test_state_outside_the_state_set_is_a_failed_result(system):
+    ctrl = NMPC(system, Q, R, 5)
+    res = ctrl.solve(np.array([0.0, 0.9, 0.0]))  # gamma = 0.30 + 0.9 > 1 rad/s
+    assert not res.success and res.status == "initial_state_outside_state_set"
+
+
+def test_bad_input(system, ti, model):
+    with pytest.raises(ValueError, match="horizon"):
+        NMPC(system, Q, R, 0)
+    with pytest.raises(ValueError, match="Q must be positive definite"):
+        NMPC(system, np.diag([1.0, 0.0, 1.0]), R, 5)
+    with pytest.raises(ValueError, match="R must be positive definite"):
+        NMPC(system, Q, -R, 5)
+    with pytest.raises(ValueError, match="alpha"):
+        NMPC(system, Q, R, 5, terminal=ti)
+    with pytest.raises(ValueError, match="not an equilibrium"):
+        TransformedSystem(model, system.x_ref + np.array([0.5, 0.0, 0.0]), system.u_ref)
+    with pytest.raises(ValueError, match="gamma"):
+        simulate(system, NMPC(system, Q, R, 5), [0.0, 0.9, 0.0], 3)
+    with pytest.raises(ValueError, match="dx must be a finite 3-vector"):
+        NMPC(system, Q, R, 5).solve(np.array([np.nan, 0.0, 0.0]))
+
+
+def test_smooth_clip_of_the_predictions_stays_close_to_the_clip(params, rng):
+    # The NMPC predicts with the "smooth_clip" reading of (4c); it must stay within w/2 of the exact clip
+    # (the bound of the rounding, drift.tire docstring) and match it far from the corners.
+    from drift.tire import SMOOTH_CLIP_WIDTH, rear_lateral_force
+
+    alpha_r = rng.uniform(-0.6, 0.6, 4000)
+    Fxr = rng.uniform(-0.99, 0.99, 4000) * params.Fxr_max
+    exact = rear_lateral_force(alpha_r, Fxr, params, "clip")
+    smooth = rear_lateral_force(alpha_r, Fxr, params, "smooth_clip")
+    assert np.max(np.abs(smooth - exact)) <= 0.5 * SMOOTH_CLIP_WIDTH * (1 + 1e-9)
+    limit = np.sqrt(params.Fxr_max**2 - Fxr**2)
+    free = np.abs(rear_lateral_force(alpha_r, Fxr, params, "none")) < 0.5 * limit
+    # Far from the corners each of the two roundings changes the force by at most w^2 / (4 gap), and the gap to
+    # either corner is >= limit / 2 here: the total is <= w^2 / limit (a few N, against forces of ~1e3 N).
+    assert np.all(np.abs(smooth - exact)[free] <= SMOOTH_CLIP_WIDTH**2 / limit[free])

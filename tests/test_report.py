@@ -1,0 +1,210 @@
+"""The reproduction report: verdicts, rendering, and the claims file of the paper."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drift.params import PAPER_PARAMS
+from drift.report import MISSING, Claim, load_claims, lookup, main, render, verdict
+
+CLAIMS_FILE = Path(__file__).resolve().parents[1] / "paper" / "claims.json"
+
+
+def claim(**kw) -> Claim:
+    base = dict(id="c", section="S", source="eq. (1)", description="d", kind="number", paper=-5.1, decimals=1,
+                unit="m/s", result="a.b", if_differs="known reason")
+    base.update(kw)
+    return Claim(**base)
+
+
+@pytest.mark.parametrize("value", [-5.1, -5.149, -5.051, -5.05, -5.15])
+def test_number_matches_within_half_a_unit(value):
+    v = verdict(claim(), value)
+    assert v.status == "matches" and v.text == "matches"
+
+
+@pytest.mark.parametrize("value", [-5.1501, -5.0499, -5.2, 5.1])
+def test_number_differs_beyond_half_a_unit(value):
+    v = verdict(claim(), value)
+    assert v.status == "differs"
+    assert v.text == "differs — known reason"
+    assert v.relative_error == pytest.approx(abs(value + 5.1) / 5.1, rel=1e-12)  # the definition, rounding only
+
+
+def test_decimals_zero_and_integer_values():
+    assert verdict(claim(paper=13433, decimals=0), 13433.4).status == "matches"
+    assert verdict(claim(paper=13433, decimals=0), 13433.6).status == "differs"
+
+
+def test_matrix_is_compared_element_wise_with_per_element_decimals():
+    c = claim(kind="matrix", paper=[1416, 4220.0], decimals=[0, 1])
+    assert verdict(c, [1416.4, 4220.04]).status == "matches"
+    v = verdict(c, [1416.6, 4220.0])
+    assert v.status == "differs"
+    assert v.relative_error == pytest.approx(0.6 / 1416, rel=1e-9)  # the largest element error
+    assert verdict(c, [1416.0, 4220.06]).status == "differs"  # 0.06 > half of the printed 0.1
+
+
+def test_nested_matrix_and_shape_mismatch():
+    c = claim(kind="matrix", paper=[[1.0, 2.0], [3.0, 4.0]], decimals=1)
+    assert verdict(c, [[1.04, 2.0], [3.0, 3.96]]).status == "matches"
+    v = verdict(c, [1.0, 2.0, 3.0, 4.0])
+    assert v.status == "differs" and "shape" in v.text
+
+
+def test_bool_claims():
+    c = claim(kind="bool", paper=True, decimals=None)
+    assert verdict(c, True).status == "matches"
+    v = verdict(c, False)
+    assert (v.status, v.text, v.reproduced) == ("differs", "differs — known reason", "false")
+    with pytest.raises(ValueError, match="true/false"):
+        verdict(c, 1)
+
+
+def test_input_claims_show_the_value_used():
+    c = claim(kind="input", paper=[[250, 0], [0, 30]], decimals=0)
+    v = verdict(c, [[250.0, 0.0], [0.0, 30.0]])
+    assert (v.status, v.text) == ("input", "input (from the paper)")
+    assert v.reproduced == "[[250, 0], [0, 30]]"
+    other = verdict(c, [[251.0, 0.0], [0.0, 30.0]])
+    assert other.status == "input" and "other than the paper" in other.text
+    assert verdict(claim(kind="input", paper=1e-5, decimals=5), 1e-5).reproduced == "0.00001"
+
+
+def test_missing_result_key():
+    v = verdict(claim(result="nmpc.terminal.converged"), MISSING)
+    assert v.status == "missing"
+    assert v.text == "not reproduced yet (no result nmpc.terminal.converged)"
+    assert lookup({"nmpc": {}}, "nmpc.terminal.converged") is MISSING
+    assert lookup({"a": [1, 2]}, "a.5") is MISSING
+    assert lookup({"a": None}, "a") is MISSING
+    assert lookup({"a": [1, 2]}, "a.1") == 2
+
+
+def test_non_finite_or_non_numeric_results_raise():
+    with pytest.raises(ValueError, match="not finite"):
+        verdict(claim(), float("nan"))
+    with pytest.raises(ValueError, match="not bool or text"):
+        verdict(claim(), True)
+    with pytest.raises(ValueError, match="not bool or text"):
+        verdict(claim(), "5.1")
+    with pytest.raises(ValueError, match="rectangular"):
+        verdict(claim(kind="matrix", paper=[[1.0, 2.0], [3.0, 4.0]]), [[1.0, 2.0], [3.0]])
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(kind="vector"), "kind"),
+        (dict(kind="bool", paper=1), "true/false"),
+        (dict(kind="number", paper=[1.0, 2.0]), "scalar"),
+        (dict(kind="matrix", paper=1.0), "needs a \\(nested\\) list"),
+        (dict(kind="matrix", paper=[1.0, 2.0], decimals=[1, 1, 1]), "shape"),
+        (dict(decimals=-1), "decimals"),
+        (dict(decimals=1.5), "decimals"),
+        (dict(result=""), "dotted key"),
+    ],
+)
+def test_malformed_claims_raise(change, message):
+    with pytest.raises(ValueError, match=message):
+        claim(**change)
+
+
+def _synthetic(tmp_path: Path) -> tuple[list[Claim], dict]:
+    claims = [
+        claim(id="a", section="First", result="x.a"),
+        claim(id="b", section="Second", kind="bool", paper=True, decimals=None, result="x.b", description="a | b"),
+        claim(id="c", section="First", kind="input", paper=0.01, decimals=2, result="x.c"),
+        claim(id="d", section="Second", result="x.missing", hardware_dependent=True),
+        claim(id="e", section="First", result="x.e"),
+    ]
+    return claims, {"x": {"a": -5.12, "b": True, "c": 0.01, "e": -4.0}}
+
+
+def test_render_counts_groups_and_is_deterministic(tmp_path):
+    claims, results = _synthetic(tmp_path)
+    text = render(claims, results)
+    assert text == render(claims, json.loads(json.dumps(results)))
+    assert "**Summary:** 5 claims — 2 match, 1 differ, 1 inputs, 1 not reproduced yet." in text
+    assert text.index("## First") < text.index("## Second")
+    first = text[text.index("## First"):text.index("## Second")]
+    assert first.count("\n| eq. (1)") == 3  # a, c and e, in file order
+    assert "a \\| b" in text  # table cells are escaped
+    assert "*(hardware-dependent)*" in text
+    assert "Do not edit it by hand" in text
+    assert not re.search(r"\d{4}-\d{2}-\d{2}|\d{2}:\d{2}:\d{2}", text)  # no dates or times
+
+
+def test_main_writes_the_report(tmp_path, capsys):
+    claims_path, results_path, out = tmp_path / "claims.json", tmp_path / "results.json", tmp_path / "R.md"
+    claims_path.write_text(json.dumps({"claims": [dict(id="a", section="S", source="Table 1", description="D_sf",
+                                                       kind="number", paper=-7295.9, decimals=1, unit="N",
+                                                       result="params.D_sf", if_differs="")]}))
+    results_path.write_text(json.dumps({"params": {"D_sf": PAPER_PARAMS.D_sf}}))
+    assert main(["--claims", str(claims_path), "--results", str(results_path), "--output", str(out)]) == 0
+    assert "1 match" in out.read_text()
+    assert "1 match" in capsys.readouterr().out
+
+
+def test_load_claims_rejects_duplicates_and_unknown_fields(tmp_path):
+    c = dict(id="a", section="S", source="s", description="d", kind="bool", paper=True, decimals=None, unit="",
+             result="r")
+    path = tmp_path / "claims.json"
+    path.write_text(json.dumps({"claims": [c, c]}))
+    with pytest.raises(ValueError, match="duplicated claim id 'a'"):
+        load_claims(path)
+    path.write_text(json.dumps({"claims": [dict(c, colour="red")]}))
+    with pytest.raises(ValueError, match="unknown field"):
+        load_claims(path)
+    path.write_text(json.dumps([c]))
+    with pytest.raises(ValueError, match="claims"):
+        load_claims(path)
+
+
+# ------------------------------------------------------------------ the paper's claims
+def test_the_paper_claims_file_is_valid():
+    claims = load_claims(CLAIMS_FILE)
+    assert len(claims) > 50
+    assert {c.kind for c in claims} == {"number", "matrix", "bool", "input"}
+    for c in claims:
+        if c.kind in ("number", "matrix"):
+            assert c.if_differs, f"claim {c.id} needs a known reason for a difference"
+    render(claims, {})  # renders with no results at all
+
+
+def test_table1_peak_factors_match_the_derived_values():
+    claims = {c.id: c for c in load_claims(CLAIMS_FILE)}
+    assert verdict(claims["table1.D_sf"], PAPER_PARAMS.D_sf).status == "matches"
+    assert verdict(claims["table1.D_sr"], PAPER_PARAMS.D_sr).status == "matches"
+    assert verdict(claims["table1.mu"], PAPER_PARAMS.mu).text == "input (from the paper)"
+
+
+def test_reason_for_eq40_holds(model):
+    # claims.json explains the gap of K to (40) by the paper's model or linearization, not by the
+    # reference: LQR on the linearization at the paper's printed (36) is no closer to (40).
+    import casadi as ca
+
+    from drift.equilibria import find_equilibrium
+    from drift.terminal import lqr_terminal
+
+    f = model.casadi_step(0.01)
+    x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
+    jac = ca.Function("J", [x, u], [ca.jacobian(f(x, u), x), ca.jacobian(f(x, u), u)])
+    Q, R = np.diag([250.0, 250.0, 30.0]), np.diag([1e-5, 1e-5])
+    K40 = np.array([[5639.8, -30937.5, 16.4], [420.9, -325.7, -1736.0]])
+    ref = find_equilibrium(model, np.deg2rad(-10.0), 20.0)
+
+    def gap(xr, ur) -> float:
+        A, B = (np.array(M.full()) for M in jac(xr, ur))
+        return float(np.linalg.norm(lqr_terminal(A, B, Q, R, 1.02).K - K40) / np.linalg.norm(K40))
+
+    at_reproduced, at_printed = gap(ref.x, ref.u), gap([-5.1, 0.3, 20.0], [5879.9, 1970.4])
+    # measured: 0.023 and 0.021 (relative Frobenius); the gap stays above 1 %, i.e. well beyond the
+    # 0.05 printed rounding of the entries of (40) (relative ~1e-6 of ||K||)
+    assert at_reproduced > 0.01 and at_printed > 0.01
+    assert abs(at_printed - at_reproduced) < 0.5 * at_reproduced  # moving the reference does not close the gap

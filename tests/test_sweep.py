@@ -1,0 +1,307 @@
+"""Tests of the sweep machinery (drift.sweep, drift.sweep_cases, drift.cache) with cheap controllers."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drift.cache import RunCache, code_version, input_key
+from drift.simulation import ClosedLoopResult, ControlResult
+from drift.sweep import (
+    ControllerSpec,
+    SuccessCriterion,
+    evaluate,
+    perturbed_plant,
+    reference_system,
+    run_case,
+    run_sweep,
+)
+from drift.sweep_cases import (
+    PAPER_CASE_LABELS,
+    PAPER_DISTURBANCE,
+    RunCase,
+    paper_cases,
+    random_cases,
+    random_initial_states,
+    roa_cases,
+)
+
+LQR = ControllerSpec("lqr", "drift.sweep_controllers:lqr_controller")
+ZERO = ControllerSpec("zero", "drift.sweep_controllers:zero_controller")
+DELTA = float(np.deg2rad(-10.0))
+# Small initial deviation, well inside the LQR's basin: converges in far less than 2 s.
+SMALL = (0.2, 0.02, 0.3)
+
+
+class NaNController:
+    """A broken controller: returns a non-finite input."""
+
+    def reset(self) -> None:
+        pass
+
+    def solve(self, dx):
+        return ControlResult(du=np.array([np.nan, 0.0]), success=True, status="broken", solve_time=0.0)
+
+
+def nan_controller(system):
+    return NaNController()
+
+
+def quick_cases() -> list[RunCase]:
+    # 200 steps keep the runs cheap; the small deviations settle within ~1 s under LQR.
+    return [RunCase(SMALL, n_steps=200, label="a"),
+            RunCase((-0.2, -0.02, -0.3), n_steps=200, label="b"),
+            RunCase(SMALL, d_mu=0.02, n_steps=200, label="c"),
+            RunCase(SMALL, d_Cx=0.05, d_Cy=0.05, n_steps=200, label="d")]
+
+
+# ----------------------------------------------------------------- criterion
+def test_lqr_from_small_deviation_succeeds():
+    r = run_case(LQR, RunCase(SMALL, n_steps=200))
+    assert r.success and r.converged and r.constraints_ok
+    assert r.solver_failures == 0 and r.terminated == "" and r.reason == ""
+    tol = SuccessCriterion().tolerance(reference_system(20.0, DELTA).x_ref)
+    assert np.all(np.asarray(r.steady_state_error) <= tol)
+
+
+def test_open_loop_at_unstable_equilibrium_fails():
+    # du = 0 holds the reference input: the drift equilibrium is a saddle, so the state leaves it.
+    r = run_case(ZERO, RunCase((-1.2, 0.2, -2.0), n_steps=200))
+    assert not r.success and not r.converged
+    assert "not within" in r.reason
+    assert max(r.steady_state_error[0] / 5.14, r.steady_state_error[1] / 0.30) > 0.05
+
+
+def test_terminated_run_fails_and_says_why():
+    system = reference_system(20.0, DELTA)
+    n = 80
+    res = ClosedLoopResult(Ts=0.01, dx=np.zeros((n + 1, 3)), du=np.zeros((n, 2)), success=np.ones(n, bool),
+                           status=[""] * n, fallback=[""] * n, solve_time=np.zeros(n), iterations=np.zeros(n, int),
+                           terminated="plant left its domain at step 80", system=system)
+    r = evaluate(res, RunCase(SMALL, n_steps=100), "x", SuccessCriterion())
+    assert not r.success and not r.converged and "left its domain" in r.reason
+
+
+def test_solver_failure_and_constraint_violation_fail():
+    system = reference_system(20.0, DELTA)
+    n = 100
+    ok = np.ones(n, bool)
+    ok[10] = False
+    base = dict(Ts=0.01, dx=np.zeros((n + 1, 3)), status=[""] * n, fallback=[""] * n, solve_time=np.zeros(n),
+                iterations=np.zeros(n, int), system=system)
+    r = evaluate(ClosedLoopResult(du=np.zeros((n, 2)), success=ok, **base), RunCase(SMALL, n_steps=n), "x",
+                 SuccessCriterion())
+    assert r.converged and not r.success and r.solver_failures == 1
+    du = np.zeros((n, 2))
+    du[3, 0] = system.input_set.ub[0] + 10.0  # 10 N above Delta U
+    r = evaluate(ClosedLoopResult(du=du, success=np.ones(n, bool), **base), RunCase(SMALL, n_steps=n), "x",
+                 SuccessCriterion())
+    assert r.converged and not r.constraints_ok and not r.success
+    assert r.max_constraint_violation == pytest.approx(10.0, rel=1e-9)  # exact arithmetic up to rounding
+
+
+def test_nonfinite_controller_input_is_a_recorded_failure():
+    spec = ControllerSpec("nan", "test_sweep:nan_controller")
+    r = run_case(spec, RunCase(SMALL, n_steps=10))
+    assert not r.success and r.terminated.startswith("controller error")
+
+
+def test_perturbed_plant_changes_only_the_plant():
+    system = reference_system(20.0, DELTA)
+    plant = perturbed_plant(system, d_mu=-0.05, d_Cx=0.1, d_Cy=0.1)
+    p = plant.model.params
+    assert p.mu == pytest.approx(0.70) and p.C_x == pytest.approx(0.47) and p.C_y == pytest.approx(-0.25)
+    assert system.model.params.mu == 0.75 and plant.model.rear_limit == system.model.rear_limit
+    # the nominal reference is no longer an equilibrium of the perturbed plant
+    assert np.max(np.abs(plant.model.rates(system.x_ref, system.u_ref))) > 1e-3
+
+
+# ----------------------------------------------------------------- cases
+def test_paper_cases_and_disturbance():
+    cases = paper_cases((-1.2, 0.2, -2.0))
+    assert tuple(cases) == PAPER_CASE_LABELS
+    assert cases["mu-0.05"].d_mu == -0.05 and cases["C+0.1"].d_Cx == cases["C+0.1"].d_Cy == 0.1
+    d = PAPER_DISTURBANCE.function(0, 100)
+    assert np.all(d(54) == 0) and np.all(d(66) == 0)
+    np.testing.assert_array_equal(d(55), [0.01, -0.01, 0.01])
+    np.testing.assert_array_equal(d(65), [0.01, -0.01, 0.01])
+
+
+def test_random_draws_are_prefix_stable_and_seeded():
+    a, b = random_cases(5, seed=7, d_mu=(-0.1, 0.1)), random_cases(3, seed=7, d_mu=(-0.1, 0.1))
+    assert a[:3] == b
+    assert random_cases(3, seed=8, d_mu=(-0.1, 0.1)) != b
+    x = random_initial_states(4, seed=3, half_width=(1.0, 0.1, 2.0))
+    assert x.shape == (4, 3) and np.all(np.abs(x) <= [1.0, 0.1, 2.0])
+    np.testing.assert_array_equal(x, random_initial_states(4, seed=3, half_width=(1.0, 0.1, 2.0)))
+
+
+def test_roa_cases_order():
+    x_ref = reference_system(20.0, DELTA).x_ref
+    cases = roa_cases(x_ref, [-6.0, -5.0], [0.2, 0.3, 0.4], n_steps=10)
+    assert len(cases) == 6
+    np.testing.assert_allclose(cases[1].dx0, [-6.0 - x_ref[0], 0.3 - x_ref[1], 0.0])
+
+
+def test_bad_inputs_raise():
+    with pytest.raises(ValueError, match="n_steps"):
+        RunCase(SMALL, n_steps=0)
+    with pytest.raises(ValueError, match="dx0"):
+        RunCase((0.0, 0.0))
+    with pytest.raises(ValueError, match="backend"):
+        run_sweep(LQR, quick_cases(), backend="spark", cache_dir=False, progress=False)
+    with pytest.raises(ValueError, match="outside the set"):
+        run_sweep(LQR, [RunCase((0.0, 5.0, 0.0), n_steps=5)], n_jobs=1, cache_dir=False, progress=False)
+    with pytest.raises(ValueError, match="factory"):
+        ControllerSpec("x", "no_colon")
+
+
+# ------------------------------------------------------- parallel and cache
+def test_parallel_and_serial_are_identical():
+    cases = quick_cases()
+    serial = run_sweep(LQR, cases, n_jobs=1, cache_dir=False, progress=False)
+    parallel = run_sweep(LQR, cases, n_jobs=2, cache_dir=False, progress=False)
+    assert serial.runs == parallel.runs  # every deterministic field, exact equality
+    assert all(a.same_trajectory(b) for a, b in zip(serial.runs, parallel.runs))
+    assert serial.n_computed == parallel.n_computed == len(cases)
+
+
+def test_cache_hit_and_invalidation(tmp_path):
+    cases = quick_cases()
+    first = run_sweep(LQR, cases, n_jobs=1, cache_dir=tmp_path, progress=False)
+    assert (first.n_computed, first.n_cached) == (4, 0) and len(RunCache(tmp_path)) == 4
+    second = run_sweep(LQR, cases, n_jobs=1, cache_dir=tmp_path, progress=False)
+    assert (second.n_computed, second.n_cached) == (0, 4)
+    assert second.runs == first.runs and all(r.from_cache for r in second.runs)
+    assert all(a.same_trajectory(b) for a, b in zip(first.runs, second.runs))
+    np.testing.assert_array_equal(second.runs[0].solve_time, first.runs[0].solve_time)
+    # one case changed: only it is recomputed
+    changed = list(cases)
+    changed[2] = replace(cases[2], d_mu=0.03)
+    third = run_sweep(LQR, changed, n_jobs=1, cache_dir=tmp_path, progress=False)
+    assert (third.n_computed, third.n_cached) == (1, 3)
+    # controller options, criterion and initial state each enter the key
+    assert run_sweep(LQR.with_options(Q=(250.0, 250.0, 60.0)), cases[:1], n_jobs=1, cache_dir=tmp_path,
+                     progress=False).n_computed == 1
+    assert run_sweep(LQR, cases[:1], SuccessCriterion(rel_tol=0.1), n_jobs=1, cache_dir=tmp_path,
+                     progress=False).n_computed == 1
+    assert run_sweep(LQR, [replace(cases[0], dx0=(0.2, 0.02, 0.31))], n_jobs=1, cache_dir=tmp_path,
+                     progress=False).n_computed == 1
+
+
+def test_code_version_enters_the_key():
+    case = RunCase(SMALL)
+    assert input_key(LQR, case, version="a") != input_key(LQR, case, version="b")
+    assert input_key(LQR, case) == input_key(LQR, case, version=code_version())
+    assert input_key(LQR, case) != input_key(LQR, replace(case, seed=1))
+
+
+def test_dask_backend_on_a_local_cluster():
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
+    cases = quick_cases()[:2]
+    serial = run_sweep(LQR, cases, n_jobs=1, cache_dir=False, progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster):
+        on_dask = run_sweep(LQR, cases, backend="dask", n_jobs=-1, cache_dir=False, progress=False)
+    assert on_dask.runs == serial.runs
+    assert all(a.same_trajectory(b) for a, b in zip(serial.runs, on_dask.runs))
+
+
+def test_dask_backend_without_client_raises():
+    pytest.importorskip("distributed", reason="dask.distributed is not installed")
+    with pytest.raises(ValueError, match="Client"):
+        run_sweep(LQR, quick_cases()[:1], backend="dask", n_jobs=-1, cache_dir=False, progress=False)
+
+
+def test_stop_rules_end_hopeless_runs_early():
+    # the LQR gain with the wrong sign drives the state out of X
+    spec = ControllerSpec("anti", "test_sweep:anti_lqr_controller")
+    r = run_case(spec, RunCase(SMALL, n_steps=2000, stop_outside_state_set=True))
+    assert not r.success and "left X" in r.terminated and len(r.du) < 2000
+    spec = ControllerSpec("failing", "test_sweep:failing_controller")
+    r = run_case(spec, RunCase(SMALL, n_steps=100, max_consecutive_failures=5))
+    assert not r.success and not r.stabilized and "5 solver failures in a row" in r.terminated
+    assert len(r.du) == 4  # the step of the 5th failure is not applied
+
+
+class FailingController:
+    """Always reports a failed solve, with du = 0 as its fallback."""
+
+    def reset(self) -> None:
+        pass
+
+    def solve(self, dx):
+        return ControlResult(du=np.zeros(2), success=False, status="infeasible", solve_time=0.0, fallback="zero")
+
+
+def anti_lqr_controller(system):
+    from drift.simulation import LinearFeedback
+    from drift.sweep_controllers import lqr_gain
+
+    return LinearFeedback(-lqr_gain(system))
+
+
+def failing_controller(system):
+    return FailingController()
+
+
+def test_offset_run_settles_without_converging():
+    # Delta mu = -0.05 moves the plant's equilibrium; the LQR (no integral action) comes to rest at an offset
+    # of about 7 % of gamma_ref (above the 5 % tolerance) within 3 s.
+    r = run_case(LQR, RunCase(SMALL, d_mu=-0.05, n_steps=300))
+    assert r.settled and not r.converged and not r.success
+    assert r.steady_state_error[1] > 0.05 * 0.30
+
+
+def test_code_version_follows_imports_only(tmp_path):
+    from drift.cache import _code_version_of
+
+    (tmp_path / "a.py").write_text("def f():\n    from .b import g\n    return g\n")
+    (tmp_path / "b.py").write_text("g = 1\n")
+    (tmp_path / "c.py").write_text("h = 1\n")
+    v = lambda: _code_version_of(str(tmp_path), ("drift.a",), (len(list(tmp_path.iterdir())),  # noqa: E731
+                                                               (tmp_path / "b.py").read_text(),
+                                                               (tmp_path / "c.py").read_text()))
+    v0 = v()
+    (tmp_path / "c.py").write_text("h = 2\n")   # not imported by a: same version
+    assert v() == v0
+    (tmp_path / "b.py").write_text("g = 2\n")   # imported lazily by a: new version
+    assert v() != v0
+
+
+# ------------------------------------------------------------ study helpers
+def test_sweep_sizes_and_env(monkeypatch):
+    from drift.robustness import sweep_sizes
+
+    monkeypatch.delenv("DRIFT_SWEEP", raising=False)
+    assert sweep_sizes().mode == "quick"
+    monkeypatch.setenv("DRIFT_SWEEP", "full")
+    full = sweep_sizes()
+    assert full.mode == "full" and full.mu_grid[0] == 0.5 and full.mu_grid[-1] == 1.0 and 0.75 in full.mu_grid
+    monkeypatch.setenv("DRIFT_SWEEP", "huge")
+    with pytest.raises(ValueError, match="huge"):
+        sweep_sizes()
+
+
+def test_rates_roa_codes_and_claims():
+    from drift.robustness import ROA_CONVERGED, ROA_FAILED, ROA_SUCCESS, case_summaries, claim_holds, rates_on_grid, roa_codes
+
+    cases = [RunCase(SMALL, n_steps=200, label="ok"), RunCase(SMALL, d_mu=-0.05, n_steps=200, label="offset")]
+    res = run_sweep(LQR, cases, n_jobs=1, cache_dir=False, progress=False)
+    ok, offset = res.runs
+    assert ok.success and not offset.success
+    assert rates_on_grid(res, "d_mu", [0.70, 0.75], offset=0.75) == [0.0, 1.0]
+    with pytest.raises(ValueError, match="no runs"):
+        rates_on_grid(res, "d_mu", [0.9], offset=0.75)
+    codes = roa_codes(res, (1, 2))
+    assert codes[0, 0] == ROA_SUCCESS and codes[0, 1] in (ROA_CONVERGED, ROA_FAILED)
+    rows = case_summaries(res, reference_system(20.0, DELTA).x_ref)
+    assert claim_holds(rows, ["ok"]) and not claim_holds(rows, ["ok", "offset"])
+    assert rows["offset"]["steady_state_error_percent"][1] > 5.0  # the 5 % tolerance is what fails it
+
+
+def test_progress_bar_path_runs(capsys):
+    res = run_sweep(LQR, quick_cases()[:1], n_jobs=1, cache_dir=False, progress=True)
+    assert res.n_computed == 1 and res.runs[0].success

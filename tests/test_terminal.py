@@ -1,0 +1,113 @@
+"""Terminal ingredients (Section 3.1): LQR gain, Lyapunov penalty, certified alpha; Fig. 7/8 helpers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from drift.closed_loop_plots import ellipse_projection
+from drift.equilibria import find_equilibrium
+from drift.terminal import (alpha_input_set, alpha_state_set, certify_alpha, check_alpha, lqr_terminal,
+                            worst_decrease)
+from drift.transformed import TransformedSystem
+from drift.vehicle_motion import car_outline, integrate_pose
+
+Q = np.diag([250.0, 250.0, 30.0])
+R = np.diag([1e-5, 1e-5])
+ALPHA_PAPER = 13433.0
+
+
+@pytest.fixture(scope="module")
+def system(model) -> TransformedSystem:
+    return TransformedSystem.from_equilibrium(model, find_equilibrium(model, np.deg2rad(-10.0), 20.0))
+
+
+@pytest.fixture(scope="module")
+def ti(system):
+    return lqr_terminal(*system.linearize(), Q, R, kappa=1.02)
+
+
+def test_gain_solves_the_riccati_equation(ti):
+    # Independent solution of the DARE by SciPy; K must be the paper-sign LQR gain -(R + B'SB)^-1 B'SA.
+    A, B = ti.A_hat, ti.B_hat
+    S = sla.solve_discrete_are(A, B, Q, R)
+    K = -np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
+    # rtol 1e-6: two DARE solvers on a problem with condition number ~1e9 (R = 1e-5 against Q = 250)
+    np.testing.assert_allclose(ti.K, K, rtol=1e-6, atol=1e-6 * np.abs(K).max())
+    assert ti.riccati_residual < 1e-9
+    assert np.max(np.abs(np.linalg.eigvals(ti.A_k))) < 1.0
+
+
+def test_penalty_solves_lyapunov_23(ti):
+    lhs = ti.A_k.T @ ti.P @ ti.A_k - ti.P + ti.kappa * (Q + ti.K.T @ R @ ti.K)
+    # 1e-9 relative to |P| (~1e5): far below any entry of P printed in (41)
+    assert np.linalg.norm(lhs) < 1e-9 * np.linalg.norm(ti.P)
+    assert np.all(np.linalg.eigvalsh(ti.P) > 0)
+
+
+def test_gain_regression_and_open_loop_instability(ti):
+    # Reference gain of the project's model at the 20 m/s, -10 deg equilibrium (shared context of the issue);
+    # 0.1 % of each row's largest entry covers the rounding of the quoted numbers.
+    K_ref = np.array([[5566.7, -30225.0, 9.1], [428.0, -356.4, -1733.6]])
+    np.testing.assert_allclose(ti.K, K_ref, atol=1e-3 * np.abs(K_ref).max())
+    assert ti.A_hat_unstable and ti.controllable
+
+
+def test_certified_alpha_holds_on_fresh_samples(system, ti):
+    # a coarse certification (bracket from 1000, 2 % bisection) keeps the test fast; the notebook uses finer settings
+    cert = certify_alpha(system, ti, seed=3, n_samples=1000, rtol=2e-2, alpha_max=1000.0)
+    assert cert.alpha == min(cert.components().values())
+    # fresh samples: another seed and more points than the certification used
+    check = check_alpha(system, ti, cert.alpha, seed=777, n_samples=6000)
+    assert check.state_set and check.input_set and check.decrease
+    assert check.state_violation == 0.0 and check.input_violation == 0.0
+    # and a clearly larger level fails the decrease condition (the bisection bracket is meaningful)
+    assert not worst_decrease(system, ti, 3.0 * cert.alpha, n_samples=1500, seed=5).holds
+
+
+def test_paper_alpha_violates_input_set(system, ti):
+    U = system.input_set.symmetric()
+    X = system.state_set.symmetric()
+    assert alpha_input_set(ti.P, ti.K, U) < ALPHA_PAPER < alpha_state_set(ti.P, X)
+
+
+def test_bad_terminal_input(ti):
+    with pytest.raises(ValueError, match="kappa"):
+        lqr_terminal(ti.A_hat, ti.B_hat, Q, R, kappa=1.0)
+    with pytest.raises(ValueError, match="Q must be positive definite"):
+        lqr_terminal(ti.A_hat, ti.B_hat, np.diag([1.0, -1.0, 1.0]), R)
+    with pytest.raises(ValueError, match="R must be 2x2"):
+        lqr_terminal(ti.A_hat, ti.B_hat, Q, np.eye(3))
+
+
+def test_ellipse_projection_is_the_shadow(ti, rng):
+    # The projection's extent along v_y equals max over the ellipsoid, sqrt(alpha (P^-1)_11).
+    poly = ellipse_projection(ti.P, ALPHA_PAPER)
+    expected = np.sqrt(ALPHA_PAPER * np.linalg.inv(ti.P)[0, 0])
+    # 1e-3 relative: 200 boundary points resolve the extreme to (pi/200)^2 / 2 ~ 1.2e-4
+    assert abs(poly[:, 0].max() - expected) < 1e-3 * expected
+    # every point of the ellipsoid projects inside the ellipse
+    L = np.linalg.cholesky(ti.P)
+    s = rng.standard_normal((2000, 3))
+    pts = np.sqrt(ALPHA_PAPER) * np.linalg.solve(L.T, (s / np.linalg.norm(s, axis=1, keepdims=True)).T).T
+    M = np.linalg.inv(np.linalg.inv(ti.P)[:2, :2])
+    assert np.all(np.einsum("ni,ij,nj->n", pts[:, :2], M, pts[:, :2]) <= ALPHA_PAPER * (1 + 1e-9))
+
+
+def test_pose_of_a_steady_drift_is_a_circle():
+    # Constant velocities: the centre of mass moves on a circle of radius |v| / gamma.
+    vy, r, vx = -5.0, 0.3, 20.0
+    pose = integrate_pose(np.tile([vy, r, vx], (600, 1)), Ts=0.01)
+    radius = np.hypot(vx, vy) / r
+    centre = np.array([-radius * np.sin(np.arctan2(vy, vx)), radius * np.cos(np.arctan2(vy, vx))])
+    dist = np.hypot(pose.X - centre[0], pose.Y - centre[1])
+    # the trapezoidal rule on a 0.003 rad step is exact to ~1e-5 relative
+    np.testing.assert_allclose(dist, radius, rtol=1e-4)
+    np.testing.assert_allclose(pose.psi[-1], r * 0.01 * 599)
+
+
+def test_car_outline_nose_points_along_heading():
+    poly = car_outline(1.0, 2.0, np.pi / 2)
+    nose = poly[2]
+    assert nose[1] == pytest.approx(poly[:, 1].max()) and nose[0] == pytest.approx(1.0)
