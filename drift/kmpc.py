@@ -34,8 +34,8 @@ import scipy.sparse as sp
 
 from .constraints import Box
 from .dmdc import DMDcModel, SnapshotData, fit_dmdc, generate_snapshots
-from .equilibria import find_equilibrium
 from .model import VehicleModel
+from .scenarios import KOOPMAN_REFERENCE, PAPER_HORIZON, PAPER_KAPPA, PAPER_Q, PAPER_R, reference_system
 from .simulation import ControlResult, LinearFeedback
 from .terminal import TerminalIngredients, lqr_terminal
 from .terminal_set import Polytope, box_polytope, maximal_admissible_set
@@ -318,27 +318,9 @@ class KoopmanMPC:
 
 
 # ------------------------------------------------------------------- design
-PAPER_Q = np.diag([250.0, 250.0, 30.0])
-"""Q_bar = Q of (39) (weights on (m/s)^2, (rad/s)^2, (m/s)^2)."""
-
-PAPER_R = np.diag([1e-5, 1e-5])
-"""R_bar = R of (39) (per N^2)."""
-
-PAPER_KAPPA = 1.02
-"""kappa of (23)."""
-
-PAPER_HORIZON = 15
-"""Prediction horizon N of Section 4.2."""
-
-KOOPMAN_REFERENCE = (np.deg2rad(-10.0), 30.0)
-"""Reference (delta_f (rad), v_x (m/s)) of the Koopman-MPC, eq. (43)."""
-
-
 def koopman_reference_system(model: VehicleModel | None = None) -> TransformedSystem:
     """Transformed system (15) at the delta_f = -10 deg, v_x = 30 m/s drift equilibrium (43)."""
-    model = VehicleModel(rear_limit="clip") if model is None else model
-    delta, vx = KOOPMAN_REFERENCE
-    return TransformedSystem.from_equilibrium(model, find_equilibrium(model, delta, vx))
+    return reference_system(KOOPMAN_REFERENCE, model)
 
 
 @dataclass(frozen=True)

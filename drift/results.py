@@ -76,16 +76,26 @@ def load_results(path: Path | None = None) -> dict:
 def get(results: dict, key: str) -> Any:
     """Value at dotted ``key`` in ``results``; list items by integer parts (``"a.x.0"``).
 
+    A dict key that itself contains dots (``"cases.mu-0.05.success"``) is
+    found by trying the longest run of parts that names an existing key.
     Raises :class:`KeyError` naming the missing part.
     """
     node: Any = results
-    for part in key.split("."):
+    parts = key.split(".")
+    i = 0
+    while i < len(parts):
         if isinstance(node, list):
-            node = node[int(part)]
-        elif isinstance(node, dict) and part in node:
-            node = node[part]
+            node, i = node[int(parts[i])], i + 1
+            continue
+        if not isinstance(node, dict):
+            raise KeyError(f"results.json has no entry {key!r} (missing {parts[i]!r})")
+        for j in range(len(parts), i, -1):
+            name = ".".join(parts[i:j])
+            if name in node:
+                node, i = node[name], j
+                break
         else:
-            raise KeyError(f"results.json has no entry {key!r} (missing {part!r})")
+            raise KeyError(f"results.json has no entry {key!r} (missing {parts[i]!r})")
     return node
 
 

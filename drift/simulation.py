@@ -126,7 +126,11 @@ class ClosedLoopResult:
         return float(max(np.max(sx), np.max(su)))
 
     def summary(self, **converged_kwargs) -> dict:
-        """JSON-ready summary with the keys used in ``results.json``."""
+        """JSON-ready summary with the keys used in ``results.json``.
+
+        Solve times are left out on purpose: they differ from run to run, and
+        ``results.json`` must not (timings belong to :mod:`drift.benchmark`).
+        """
         return {
             "converged": self.converged(**converged_kwargs),
             "final_error": [float(v) for v in self.dx[-1]],
@@ -134,7 +138,6 @@ class ClosedLoopResult:
             "solver_failures": self.solver_failures,
             "steps": int(len(self.du)),
             "terminated": self.terminated,
-            "mean_solve_time_s": float(np.mean(self.solve_time)) if len(self.solve_time) else 0.0,
         }
 
 

@@ -28,7 +28,7 @@ from typing import Any, Iterable, Literal, Sequence
 import numpy as np
 
 from .cache import RunCache, input_key
-from .equilibria import find_equilibrium
+from . import scenarios
 from .constraints import state_box
 from .model import SAMPLE_TIME, DomainError, VehicleModel
 from .params import PAPER_PARAMS
@@ -163,13 +163,16 @@ class RunResult:
                                 iterations=np.zeros(n, dtype=int), terminated=self.terminated, system=system)
 
     def summary(self) -> dict:
-        """JSON-ready dict (the keys of ``robustness.*.cases``)."""
+        """JSON-ready dict (the keys of ``robustness.*.cases``).
+
+        Solve times (:attr:`solve_time_mean`, :attr:`solve_time_max`) are left
+        out: they differ between reruns, and ``results.json`` must not.
+        """
         return {"steady_state_error": list(self.steady_state_error), "success": self.success,
                 "stabilized": self.stabilized, "settled": self.settled,
                 "converged": self.converged, "constraints_ok": self.constraints_ok,
                 "solver_failures": self.solver_failures, "terminated": self.terminated,
-                "max_constraint_violation": self.max_constraint_violation, "reason": self.reason,
-                "solve_time_mean_s": self.solve_time_mean, "solve_time_max_s": self.solve_time_max}
+                "max_constraint_violation": self.max_constraint_violation, "reason": self.reason}
 
     # cache round trip
     def _header(self) -> dict:
@@ -191,8 +194,7 @@ class RunResult:
 @lru_cache(maxsize=16)
 def reference_system(vx_ref: float, delta_ref: float, rear_limit: str = "clip") -> TransformedSystem:
     """Nominal transformed system (15) around the equilibrium at (delta_f^ref (rad), v_x^ref (m/s))."""
-    model = VehicleModel(PAPER_PARAMS, rear_limit=rear_limit)
-    return TransformedSystem.from_equilibrium(model, find_equilibrium(model, delta_ref, vx_ref))
+    return scenarios.reference_system((delta_ref, vx_ref), VehicleModel(PAPER_PARAMS, rear_limit=rear_limit))
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import scenarios
 from .simulation import ControlResult, LinearFeedback
 from .sweep import ControllerSpec
 from .transformed import TransformedSystem
@@ -21,9 +22,9 @@ from .transformed import TransformedSystem
 __all__ = ["PAPER_Q", "PAPER_R", "lqr_gain", "lqr_controller", "ZeroController", "zero_controller",
            "nmpc_controller", "kmpc_controller", "NMPC_SPEC", "KMPC_SPEC", "LQR_SPEC", "ZERO_SPEC"]
 
-PAPER_Q = (250.0, 250.0, 30.0)
+PAPER_Q = tuple(np.diag(scenarios.PAPER_Q))
 """Diagonal of the state weight Q of eq. (39)."""
-PAPER_R = (1e-5, 1e-5)
+PAPER_R = tuple(np.diag(scenarios.PAPER_R))
 """Diagonal of the input weight R of eq. (39) (1/N^2)."""
 
 
@@ -57,22 +58,15 @@ def zero_controller(system: TransformedSystem) -> ZeroController:
     return ZeroController()
 
 
-def nmpc_controller(system: TransformedSystem, horizon: int = 15, kappa: float = 1.02, alpha: float = 13433.0,
-                    terminal: bool = True, Q: Sequence[float] = PAPER_Q, R: Sequence[float] = PAPER_R):
-    """Factory: the NMPC of Problem 1 (:class:`drift.nmpc.NMPC`) with the LQR terminal ingredients of (21)-(23).
+def nmpc_controller(system: TransformedSystem, horizon: int = scenarios.PAPER_HORIZON, kappa: float = scenarios.PAPER_KAPPA,
+                    alpha: float = scenarios.PAPER_ALPHA, terminal: bool = True):
+    """Factory: the NMPC of Problem 1 with the paper's settings, :func:`drift.scenarios.paper_nmpc`.
 
     ``alpha`` is the level of Omega (24); the default is the paper's 13 433
     (Section 4.1), used as an input.  ``terminal=False`` gives the NMPC
     without guaranteed stability (no (18f), no (19c)).
     """
-    from .nmpc import NMPC
-    from .terminal import lqr_terminal
-
-    if not terminal:
-        return NMPC(system, np.diag(Q), np.diag(R), int(horizon))
-    A, B = system.linearize()
-    ti = lqr_terminal(A, B, np.diag(Q), np.diag(R), kappa)
-    return NMPC(system, np.diag(Q), np.diag(R), int(horizon), terminal=ti, alpha=float(alpha))
+    return scenarios.paper_nmpc(system, terminal=bool(terminal), alpha=float(alpha), horizon=int(horizon), kappa=float(kappa))
 
 
 def kmpc_controller(system: TransformedSystem, seed: int = 0, terminal: bool = True, formulation: str = "problem2"):

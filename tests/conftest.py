@@ -12,6 +12,9 @@ from hypothesis import HealthCheck, settings
 
 from drift.model import VehicleModel
 from drift.params import PAPER_PARAMS
+from drift.scenarios import NMPC_REFERENCE, PAPER_KAPPA, PAPER_Q, PAPER_R, reference_system
+from drift.terminal import TerminalIngredients, lqr_terminal
+from drift.transformed import TransformedSystem
 
 SEED = 20240601
 """Seed of every NumPy random generator in the tests."""
@@ -65,3 +68,15 @@ def random_states(rng: np.random.Generator, n: int) -> np.ndarray:
 def random_inputs(rng: np.random.Generator, n: int, p=PAPER_PARAMS) -> np.ndarray:
     """n inputs [F_yf, F_xr] strictly inside U of (12a) (N)."""
     return np.column_stack([rng.uniform(-0.95, 0.95, n) * p.Fyf_max, rng.uniform(-0.95, 0.95, n) * p.Fxr_max])
+
+
+@pytest.fixture(scope="session")
+def nmpc_system() -> TransformedSystem:
+    """Transformed system (15) at the NMPC reference (36): delta_f = -10 deg, v_x = 20 m/s."""
+    return reference_system(NMPC_REFERENCE, VehicleModel(PAPER_PARAMS, rear_limit="clip"))
+
+
+@pytest.fixture(scope="session")
+def nmpc_terminal(nmpc_system: TransformedSystem) -> TerminalIngredients:
+    """LQR terminal ingredients (21)-(23) with the paper's Q, R (39) and kappa = 1.02."""
+    return lqr_terminal(*nmpc_system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)

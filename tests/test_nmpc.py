@@ -5,26 +5,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drift.equilibria import find_equilibrium
 from drift.nmpc import NMPC, run_verdict
 from drift.simulation import simulate
-from drift.terminal import lqr_terminal
+from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER, PAPER_Q as Q, PAPER_R as R, NMPC_DX0 as DX0
 from drift.transformed import TransformedSystem
 
-Q = np.diag([250.0, 250.0, 30.0])
-R = np.diag([1e-5, 1e-5])
-ALPHA_PAPER = 13433.0
-DX0 = np.array([-1.2, 0.2, -2.0])
 
 
 @pytest.fixture(scope="module")
-def system(model) -> TransformedSystem:
-    return TransformedSystem.from_equilibrium(model, find_equilibrium(model, np.deg2rad(-10.0), 20.0))
+def system(nmpc_system) -> TransformedSystem:
+    return nmpc_system
 
 
 @pytest.fixture(scope="module")
-def ti(system):
-    return lqr_terminal(*system.linearize(), Q, R, kappa=1.02)
+def ti(nmpc_terminal):
+    return nmpc_terminal
 
 
 def test_terminal_nmpc_converges_toward_the_reference(system, ti):

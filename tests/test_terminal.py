@@ -7,25 +7,22 @@ import pytest
 import scipy.linalg as sla
 
 from drift.closed_loop_plots import ellipse_projection
-from drift.equilibria import find_equilibrium
 from drift.terminal import (alpha_input_set, alpha_state_set, certify_alpha, check_alpha, lqr_terminal,
                             worst_decrease)
+from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER, PAPER_Q as Q, PAPER_R as R
 from drift.transformed import TransformedSystem
 from drift.vehicle_motion import car_outline, integrate_pose
 
-Q = np.diag([250.0, 250.0, 30.0])
-R = np.diag([1e-5, 1e-5])
-ALPHA_PAPER = 13433.0
 
 
 @pytest.fixture(scope="module")
-def system(model) -> TransformedSystem:
-    return TransformedSystem.from_equilibrium(model, find_equilibrium(model, np.deg2rad(-10.0), 20.0))
+def system(nmpc_system) -> TransformedSystem:
+    return nmpc_system
 
 
 @pytest.fixture(scope="module")
-def ti(system):
-    return lqr_terminal(*system.linearize(), Q, R, kappa=1.02)
+def ti(nmpc_terminal):
+    return nmpc_terminal
 
 
 def test_gain_solves_the_riccati_equation(ti):
