@@ -7,8 +7,9 @@ Study-level helpers for notebook 08 built on :mod:`drift.sweep`:
   (``"full"``), chosen by the environment variable ``DRIFT_SWEEP``;
 * :func:`case_summaries` and :func:`claim_holds`: the rows of the uncertainty
   cases (Figs. 9, 10, 16, 17) and the paper's "stabilized near the reference";
-* :func:`rates_on_grid`, :func:`roa_codes`: success rates against a swept
-  parameter and the region-of-attraction map;
+* :func:`rates_on_grid`, :func:`sweep_summary`, :func:`roa_codes`: outcome
+  rates against a swept parameter, the record of the sweep, and the
+  region-of-attraction map;
 * :func:`plot_success_rates`, :func:`plot_roa`: the two figures beyond the paper.
 """
 
@@ -22,11 +23,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .closed_loop_plots import STATE_LABELS
+from .params import PAPER_PARAMS
 from .plotting import COLORS
 from .sweep import SweepResult
 
 __all__ = ["SweepSizes", "sweep_sizes", "case_summaries", "claim_holds", "rates_on_grid", "roa_codes",
-           "plot_success_rates", "plot_roa", "ROA_SUCCESS", "ROA_CONVERGED", "ROA_FAILED"]
+           "sweep_summary", "plot_success_rates", "plot_roa", "ROA_SUCCESS", "ROA_CONVERGED", "ROA_FAILED"]
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,51 @@ def rates_on_grid(result: SweepResult, attribute: str, grid: Sequence[float], of
         if not hits:
             raise ValueError(f"no runs at {attribute} + {offset} = {g}")
         out.append(hits[0])
+    return out
+
+
+def sweep_summary(sweeps: Mapping[str, Mapping[str, SweepResult]], sizes: SweepSizes, seed: int,
+                  criterion, x_refs: Mapping[str, Sequence[float]], mu_nominal: float = PAPER_PARAMS.mu) -> dict:
+    """The record ``robustness.sweep``: outcome rates of each controller, overall and on the grids.
+
+    Parameters
+    ----------
+    sweeps : mapping controller -> {"mu": SweepResult, "C": SweepResult}
+        The friction sweep (cases vary ``d_mu``) and the air-resistance sweep
+        (cases vary ``d_Cx`` = ``d_Cy``) of :func:`uncertainty_sweep_cases`.
+    sizes : SweepSizes
+        The grids swept.
+    seed : int
+        Base seed of the random initial states (recorded).
+    criterion : drift.sweep.SuccessCriterion
+        The success criterion used (recorded with its absolute tolerances).
+    x_refs : mapping name -> x_ref
+        References whose absolute tolerances are recorded (e.g. ``{"20mps": ..., "30mps": ...}``).
+    mu_nominal : float
+        Nominal road friction mu of Table 1; the mu grid is mu_nominal + d_mu.
+
+    Solve times are left out: they change between reruns.
+    """
+    all_runs = {n: s["mu"].runs + s["C"].runs for n, s in sweeps.items()}
+
+    def rate(runs, outcome):
+        return float(np.mean([getattr(r, outcome) for r in runs]))
+
+    out: dict = {
+        "n_runs": sum(len(v) for v in all_runs.values()),
+        "runs_per_controller": len(next(iter(all_runs.values()))),
+        "mu_grid": list(sizes.mu_grid), "dC_grid": list(sizes.dC_grid),
+        "solver_failures": {n: int(sum(r.solver_failures for r in v)) for n, v in all_runs.items()},
+        "seed": seed, "mode": sizes.mode, "n_initial": sizes.n_initial, "n_steps": sizes.sweep_steps,
+        "initial_half_width": list(sizes.initial_half_width),
+        "tolerance": {"rel_tol": criterion.rel_tol, "window": criterion.window, "constraint_tol": criterion.constraint_tol,
+                      **{f"abs_{k}": criterion.tolerance(x) for k, x in x_refs.items()}},
+    }
+    for outcome in ("success", "stabilized", "settled"):
+        out[f"{outcome}_rate"] = {n: rate(v, outcome) for n, v in all_runs.items()}
+        out[f"{outcome}_by_mu"] = {n: rates_on_grid(s["mu"], "d_mu", sizes.mu_grid, mu_nominal, outcome)
+                                   for n, s in sweeps.items()}
+        out[f"{outcome}_by_dC"] = {n: rates_on_grid(s["C"], "d_Cx", sizes.dC_grid, 0.0, outcome) for n, s in sweeps.items()}
     return out
 
 

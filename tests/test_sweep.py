@@ -305,3 +305,21 @@ def test_rates_roa_codes_and_claims():
 def test_progress_bar_path_runs(capsys):
     res = run_sweep(LQR, quick_cases()[:1], n_jobs=1, cache_dir=False, progress=True)
     assert res.n_computed == 1 and res.runs[0].success
+
+
+def test_sweep_summary_counts_and_rates():
+    from drift.robustness import SweepSizes, sweep_summary, uncertainty_sweep_cases
+    from drift.sweep import SuccessCriterion
+
+    sizes = SweepSizes("quick", (0.7, 0.75), (0.0, 0.1), 1, (0.2, 0.02, 0.2), 60, (2, 2), (1.0, 0.1), 60)
+    cases = uncertainty_sweep_cases(sizes, seed=3)
+    sweeps = {"lqr": {k: run_sweep(LQR, v, n_jobs=1, cache_dir=False, progress=False) for k, v in cases.items()}}
+    x_ref = reference_system(LQR.vx_ref, LQR.delta_ref).x_ref
+    s = sweep_summary(sweeps, sizes, 3, SuccessCriterion(), {"20mps": x_ref})
+    assert s["n_runs"] == 4 and s["runs_per_controller"] == 4
+    assert len(s["success_by_mu"]["lqr"]) == 2 and len(s["settled_by_dC"]["lqr"]) == 2
+    for outcome in ("success", "stabilized", "settled"):
+        assert 0.0 <= s[f"{outcome}_rate"]["lqr"] <= 1.0
+    # success is stabilized without solver failures, so its rate cannot be larger
+    assert s["success_rate"]["lqr"] <= s["stabilized_rate"]["lqr"]
+    assert not any("time" in k for k in s)   # no solve times: results.json must not change between reruns
