@@ -33,12 +33,11 @@ from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
 import casadi as ca
-import control
 import numpy as np
 
 from .constraints import Box
 from .simulation import ClosedLoopResult, ControlResult
-from .terminal import TerminalIngredients, _require_spd
+from .terminal import TerminalIngredients, _require_spd, lqr_terminal
 from .transformed import TransformedSystem
 
 __all__ = ["NMPC", "FeasibilityResult", "feasibility_scan", "min_feasible_horizon", "reachable_terminal_value",
@@ -153,7 +152,7 @@ class NMPC:
             self.K = np.asarray(terminal.K, dtype=float)
         else:
             A, B = system.linearize()
-            self.K = -np.asarray(control.dlqr(A, B, self.Q, self.R)[0], dtype=float)
+            self.K = lqr_terminal(A, B, self.Q, self.R).K
         self._build()
         self.reset()
 

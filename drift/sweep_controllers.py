@@ -30,11 +30,9 @@ PAPER_R = tuple(np.diag(scenarios.PAPER_R))
 
 def lqr_gain(system: TransformedSystem, Q: Sequence[float] = PAPER_Q, R: Sequence[float] = PAPER_R) -> np.ndarray:
     """Discrete LQR gain K (2x3) of the linearization (22), du = K dx (sign of eq. (40))."""
-    import control
+    from .terminal import lqr_terminal
 
-    A, B = system.linearize()
-    K, _, _ = control.dlqr(A, B, np.diag(Q), np.diag(R))
-    return -np.asarray(K)
+    return lqr_terminal(*system.linearize(), np.diag(Q), np.diag(R)).K
 
 
 def lqr_controller(system: TransformedSystem, Q: Sequence[float] = PAPER_Q, R: Sequence[float] = PAPER_R) -> LinearFeedback:

@@ -12,19 +12,9 @@ from drift.transformed import TransformedSystem
 
 
 
-@pytest.fixture(scope="module")
-def system(nmpc_system) -> TransformedSystem:
-    return nmpc_system
-
-
-@pytest.fixture(scope="module")
-def ti(nmpc_terminal):
-    return nmpc_terminal
-
-
-def test_terminal_nmpc_converges_toward_the_reference(system, ti):
-    ctrl = NMPC(system, Q, R, 15, terminal=ti, alpha=ALPHA_PAPER)
-    run = simulate(system, ctrl, DX0, 150)
+def test_terminal_nmpc_converges_toward_the_reference(nmpc_system, nmpc_terminal):
+    ctrl = NMPC(nmpc_system, Q, R, 15, terminal=nmpc_terminal, alpha=ALPHA_PAPER)
+    run = simulate(nmpc_system, ctrl, DX0, 150)
     assert not run.terminated
     assert run.max_constraint_violation() <= 1e-6  # IPOPT's constraint tolerance, in m/s and N
     # After 1.5 s the lateral states are within 5 % of their initial deviations (0.06 m/s, 0.01 rad/s;
@@ -32,52 +22,52 @@ def test_terminal_nmpc_converges_toward_the_reference(system, ti):
     # slowest: its weight is 30 against 250, and the slowest eigenvalue of A_k is 0.99 per step).
     assert abs(run.dx[-1, 0]) < 0.05 * abs(DX0[0]) and abs(run.dx[-1, 1]) < 0.05 * abs(DX0[1])
     assert abs(run.dx[-1, 2]) < 0.5 * abs(DX0[2])
-    verdict = run_verdict(run, ti, ALPHA_PAPER)
+    verdict = run_verdict(run, nmpc_terminal, ALPHA_PAPER)
     assert not verdict["diverged"] and verdict["stays_in_terminal_region"]
     # the controller reported every step; failures, if any, used the documented fallback
     assert all((ok and fb == "") or (not ok and fb in ("shifted_plan", "lqr_saturated"))
                for ok, fb in zip(run.success, run.fallback))
 
 
-def test_nmpc_without_terminal_ingredients_diverges(system):
+def test_nmpc_without_terminal_ingredients_diverges(nmpc_system):
     # The behaviour notebook 05 reports (and the paper claims): the car is lost without (18f), (19c).
-    run = simulate(system, NMPC(system, Q, R, 15), DX0, 150)
+    run = simulate(nmpc_system, NMPC(nmpc_system, Q, R, 15), DX0, 150)
     verdict = run_verdict(run)
     assert verdict["diverged"]
     assert run.dx[-1, 0] < 2 * DX0[0]  # v_y deviation more than doubled, drifting away from the reference
 
 
-def test_failed_solve_is_reported_and_counted(system, ti):
-    ctrl = NMPC(system, Q, R, 15, terminal=ti, alpha=ALPHA_PAPER, solver_options={"ipopt.max_iter": 1})
+def test_failed_solve_is_reported_and_counted(nmpc_system, nmpc_terminal):
+    ctrl = NMPC(nmpc_system, Q, R, 15, terminal=nmpc_terminal, alpha=ALPHA_PAPER, solver_options={"ipopt.max_iter": 1})
     res = ctrl.solve(DX0)
     assert not res.success and res.status == "Maximum_Iterations_Exceeded"
     assert res.fallback == "lqr_saturated"
-    np.testing.assert_allclose(res.du, np.clip(ti.K @ DX0, ctrl._U_nlp.lb, ctrl._U_nlp.ub))
-    run = simulate(system, ctrl, DX0, 5)
+    np.testing.assert_allclose(res.du, np.clip(nmpc_terminal.K @ DX0, ctrl._U_nlp.lb, ctrl._U_nlp.ub))
+    run = simulate(nmpc_system, ctrl, DX0, 5)
     assert run.solver_failures == 5
 
 
-def test_state_outside_the_state_set_is_a_failed_result(system):
-    ctrl = NMPC(system, Q, R, 5)
+def test_state_outside_the_state_set_is_a_failed_result(nmpc_system):
+    ctrl = NMPC(nmpc_system, Q, R, 5)
     res = ctrl.solve(np.array([0.0, 0.9, 0.0]))  # gamma = 0.30 + 0.9 > 1 rad/s
     assert not res.success and res.status == "initial_state_outside_state_set"
 
 
-def test_bad_input(system, ti, model):
+def test_bad_input(nmpc_system, nmpc_terminal, model):
     with pytest.raises(ValueError, match="horizon"):
-        NMPC(system, Q, R, 0)
+        NMPC(nmpc_system, Q, R, 0)
     with pytest.raises(ValueError, match="Q must be positive definite"):
-        NMPC(system, np.diag([1.0, 0.0, 1.0]), R, 5)
+        NMPC(nmpc_system, np.diag([1.0, 0.0, 1.0]), R, 5)
     with pytest.raises(ValueError, match="R must be positive definite"):
-        NMPC(system, Q, -R, 5)
+        NMPC(nmpc_system, Q, -R, 5)
     with pytest.raises(ValueError, match="alpha"):
-        NMPC(system, Q, R, 5, terminal=ti)
+        NMPC(nmpc_system, Q, R, 5, terminal=nmpc_terminal)
     with pytest.raises(ValueError, match="not an equilibrium"):
-        TransformedSystem(model, system.x_ref + np.array([0.5, 0.0, 0.0]), system.u_ref)
+        TransformedSystem(model, nmpc_system.x_ref + np.array([0.5, 0.0, 0.0]), nmpc_system.u_ref)
     with pytest.raises(ValueError, match="gamma"):
-        simulate(system, NMPC(system, Q, R, 5), [0.0, 0.9, 0.0], 3)
+        simulate(nmpc_system, NMPC(nmpc_system, Q, R, 5), [0.0, 0.9, 0.0], 3)
     with pytest.raises(ValueError, match="dx must be a finite 3-vector"):
-        NMPC(system, Q, R, 5).solve(np.array([np.nan, 0.0, 0.0]))
+        NMPC(nmpc_system, Q, R, 5).solve(np.array([np.nan, 0.0, 0.0]))
 
 
 def test_smooth_clip_of_the_predictions_stays_close_to_the_clip(params, rng):

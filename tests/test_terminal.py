@@ -10,85 +10,74 @@ from drift.closed_loop_plots import ellipse_projection
 from drift.terminal import (alpha_input_set, alpha_state_set, certify_alpha, check_alpha, lqr_terminal,
                             worst_decrease)
 from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER, PAPER_Q as Q, PAPER_R as R
-from drift.transformed import TransformedSystem
 from drift.vehicle_motion import car_outline, integrate_pose
 
 
 
-@pytest.fixture(scope="module")
-def system(nmpc_system) -> TransformedSystem:
-    return nmpc_system
-
-
-@pytest.fixture(scope="module")
-def ti(nmpc_terminal):
-    return nmpc_terminal
-
-
-def test_gain_solves_the_riccati_equation(ti):
+def test_gain_solves_the_riccati_equation(nmpc_terminal):
     # Independent solution of the DARE by SciPy; K must be the paper-sign LQR gain -(R + B'SB)^-1 B'SA.
-    A, B = ti.A_hat, ti.B_hat
+    A, B = nmpc_terminal.A_hat, nmpc_terminal.B_hat
     S = sla.solve_discrete_are(A, B, Q, R)
     K = -np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
     # rtol 1e-6: two DARE solvers on a problem with condition number ~1e9 (R = 1e-5 against Q = 250)
-    np.testing.assert_allclose(ti.K, K, rtol=1e-6, atol=1e-6 * np.abs(K).max())
-    assert ti.riccati_residual < 1e-9
-    assert np.max(np.abs(np.linalg.eigvals(ti.A_k))) < 1.0
+    np.testing.assert_allclose(nmpc_terminal.K, K, rtol=1e-6, atol=1e-6 * np.abs(K).max())
+    assert nmpc_terminal.riccati_residual < 1e-9
+    assert np.max(np.abs(np.linalg.eigvals(nmpc_terminal.A_k))) < 1.0
 
 
-def test_penalty_solves_lyapunov_23(ti):
-    lhs = ti.A_k.T @ ti.P @ ti.A_k - ti.P + ti.kappa * (Q + ti.K.T @ R @ ti.K)
+def test_penalty_solves_lyapunov_23(nmpc_terminal):
+    lhs = nmpc_terminal.A_k.T @ nmpc_terminal.P @ nmpc_terminal.A_k - nmpc_terminal.P + nmpc_terminal.kappa * (Q + nmpc_terminal.K.T @ R @ nmpc_terminal.K)
     # 1e-9 relative to |P| (~1e5): far below any entry of P printed in (41)
-    assert np.linalg.norm(lhs) < 1e-9 * np.linalg.norm(ti.P)
-    assert np.all(np.linalg.eigvalsh(ti.P) > 0)
+    assert np.linalg.norm(lhs) < 1e-9 * np.linalg.norm(nmpc_terminal.P)
+    assert np.all(np.linalg.eigvalsh(nmpc_terminal.P) > 0)
 
 
-def test_gain_regression_and_open_loop_instability(ti):
+def test_gain_regression_and_open_loop_instability(nmpc_terminal):
     # Reference gain of the project's model at the 20 m/s, -10 deg equilibrium (shared context of the issue);
     # 0.1 % of each row's largest entry covers the rounding of the quoted numbers.
     K_ref = np.array([[5566.7, -30225.0, 9.1], [428.0, -356.4, -1733.6]])
-    np.testing.assert_allclose(ti.K, K_ref, atol=1e-3 * np.abs(K_ref).max())
-    assert ti.A_hat_unstable and ti.controllable
+    np.testing.assert_allclose(nmpc_terminal.K, K_ref, atol=1e-3 * np.abs(K_ref).max())
+    assert nmpc_terminal.A_hat_unstable and nmpc_terminal.controllable
 
 
-def test_certified_alpha_holds_on_fresh_samples(system, ti):
+def test_certified_alpha_holds_on_fresh_samples(nmpc_system, nmpc_terminal):
     # a coarse certification (bracket from 1000, 2 % bisection) keeps the test fast; the notebook uses finer settings
-    cert = certify_alpha(system, ti, seed=3, n_samples=1000, rtol=2e-2, alpha_max=1000.0)
+    cert = certify_alpha(nmpc_system, nmpc_terminal, seed=3, n_samples=1000, rtol=2e-2, alpha_max=1000.0)
     assert cert.alpha == min(cert.components().values())
     # fresh samples: another seed and more points than the certification used
-    check = check_alpha(system, ti, cert.alpha, seed=777, n_samples=6000)
+    check = check_alpha(nmpc_system, nmpc_terminal, cert.alpha, seed=777, n_samples=6000)
     assert check.state_set and check.input_set and check.decrease
     assert check.state_violation == 0.0 and check.input_violation == 0.0
     # and a clearly larger level fails the decrease condition (the bisection bracket is meaningful)
-    assert not worst_decrease(system, ti, 3.0 * cert.alpha, n_samples=1500, seed=5).holds
+    assert not worst_decrease(nmpc_system, nmpc_terminal, 3.0 * cert.alpha, n_samples=1500, seed=5).holds
 
 
-def test_paper_alpha_violates_input_set(system, ti):
-    U = system.input_set.symmetric()
-    X = system.state_set.symmetric()
-    assert alpha_input_set(ti.P, ti.K, U) < ALPHA_PAPER < alpha_state_set(ti.P, X)
+def test_paper_alpha_violates_input_set(nmpc_system, nmpc_terminal):
+    U = nmpc_system.input_set.symmetric()
+    X = nmpc_system.state_set.symmetric()
+    assert alpha_input_set(nmpc_terminal.P, nmpc_terminal.K, U) < ALPHA_PAPER < alpha_state_set(nmpc_terminal.P, X)
 
 
-def test_bad_terminal_input(ti):
+def test_bad_terminal_input(nmpc_terminal):
     with pytest.raises(ValueError, match="kappa"):
-        lqr_terminal(ti.A_hat, ti.B_hat, Q, R, kappa=1.0)
+        lqr_terminal(nmpc_terminal.A_hat, nmpc_terminal.B_hat, Q, R, kappa=1.0)
     with pytest.raises(ValueError, match="Q must be positive definite"):
-        lqr_terminal(ti.A_hat, ti.B_hat, np.diag([1.0, -1.0, 1.0]), R)
+        lqr_terminal(nmpc_terminal.A_hat, nmpc_terminal.B_hat, np.diag([1.0, -1.0, 1.0]), R)
     with pytest.raises(ValueError, match="R must be 2x2"):
-        lqr_terminal(ti.A_hat, ti.B_hat, Q, np.eye(3))
+        lqr_terminal(nmpc_terminal.A_hat, nmpc_terminal.B_hat, Q, np.eye(3))
 
 
-def test_ellipse_projection_is_the_shadow(ti, rng):
+def test_ellipse_projection_is_the_shadow(nmpc_terminal, rng):
     # The projection's extent along v_y equals max over the ellipsoid, sqrt(alpha (P^-1)_11).
-    poly = ellipse_projection(ti.P, ALPHA_PAPER)
-    expected = np.sqrt(ALPHA_PAPER * np.linalg.inv(ti.P)[0, 0])
+    poly = ellipse_projection(nmpc_terminal.P, ALPHA_PAPER)
+    expected = np.sqrt(ALPHA_PAPER * np.linalg.inv(nmpc_terminal.P)[0, 0])
     # 1e-3 relative: 200 boundary points resolve the extreme to (pi/200)^2 / 2 ~ 1.2e-4
     assert abs(poly[:, 0].max() - expected) < 1e-3 * expected
     # every point of the ellipsoid projects inside the ellipse
-    L = np.linalg.cholesky(ti.P)
+    L = np.linalg.cholesky(nmpc_terminal.P)
     s = rng.standard_normal((2000, 3))
     pts = np.sqrt(ALPHA_PAPER) * np.linalg.solve(L.T, (s / np.linalg.norm(s, axis=1, keepdims=True)).T).T
-    M = np.linalg.inv(np.linalg.inv(ti.P)[:2, :2])
+    M = np.linalg.inv(np.linalg.inv(nmpc_terminal.P)[:2, :2])
     assert np.all(np.einsum("ni,ij,nj->n", pts[:, :2], M, pts[:, :2]) <= ALPHA_PAPER * (1 + 1e-9))
 
 
