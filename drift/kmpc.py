@@ -357,7 +357,14 @@ class KoopmanDesign:
     horizon: int
 
     def controller(self, terminal: bool = True, formulation: str = "problem2", solver_options: dict | None = None) -> KoopmanMPC:
-        """A fresh Koopman-MPC (``terminal=True``) or the MPC without (33f) and (34c)."""
+        """A fresh Koopman-MPC (``terminal=True``) or the MPC without (33f) and (34c).
+
+        ``formulation="daqp"`` gives the real-time path of :mod:`drift.kmpc_daqp`
+        (Problem 3 with DAQP; ``solver_options`` then set its Clarabel reference path).
+        """
+        if formulation == "daqp":
+            from .kmpc_daqp import daqp_controller
+            return daqp_controller(self, terminal, solver_options)
         return KoopmanMPC(self.dmdc.A_D, self.dmdc.B_D, self.Q, self.R, self.horizon, self.state_set, self.input_set,
                           terminal_set=self.terminal_set if terminal else None,
                           P=self.terminal.P if terminal else None, K=self.terminal.K, formulation=formulation,

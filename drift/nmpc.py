@@ -52,6 +52,7 @@ _IPOPT_DEFAULTS: dict[str, Any] = {
     "ipopt.sb": "yes",
     "ipopt.max_iter": 200,
     "ipopt.tol": 1e-8,
+    "record_time": True,  # IPOPT's own time, ControlResult.solver_time
 }
 
 
@@ -157,8 +158,26 @@ class NMPC:
         self.reset()
 
     # ----------------------------------------------------------------- NLP
-    def _prediction_step(self) -> ca.Function:
-        """f~ of (15) used in the NLP (smoothed clip if requested), with f~(0, 0) = 0."""
+    @property
+    def state_box(self) -> Box:
+        """Delta X (17b) imposed on dx(k..k+N-1) (m/s, rad/s, m/s)."""
+        return self._X
+
+    @property
+    def input_box(self) -> Box:
+        """Delta U (17a) of the NLP, tightened by ``input_margin`` (N)."""
+        return self._U_nlp
+
+    @property
+    def variable_scaling(self) -> tuple[np.ndarray, np.ndarray]:
+        """Scales of the NLP variables: states (m/s, rad/s, m/s) and inputs (N) per unit."""
+        return _X_SCALE.copy(), _U_SCALE.copy()
+
+    def prediction_step(self) -> ca.Function:
+        """CasADi function dx_next = f~(dx, du) of (15) used in the NLP (smoothed clip if requested).
+
+        Deviations in (m/s, rad/s, m/s) and N; f~(0, 0) = 0 (A1).
+        """
         model = self.system.model
         if not (self.smooth_rear_clip and model.rear_limit == "clip"):
             return self.system.casadi_step
@@ -169,7 +188,7 @@ class NMPC:
         return ca.Function("f_tilde_pred", [dx, du], [F(xr + dx, ur + du) - offset], ["dx", "du"], ["dx_next"])
 
     def _build(self) -> None:
-        N, f = self.N, self._prediction_step()
+        N, f = self.N, self.prediction_step()
         xs, us = ca.DM(_X_SCALE), ca.DM(_U_SCALE)
         Z = ca.SX.sym("z", 3 * (N + 1) + 2 * N)
         p = ca.SX.sym("dx0", 3)
@@ -208,17 +227,41 @@ class NMPC:
     def reset(self) -> None:
         """Forget the warm start and the last successful plan."""
         self._z = None
+        self._z_shift = True
         self._plan: np.ndarray | None = None
         self._plan_age = 0
 
-    def _saturate(self, du: np.ndarray) -> np.ndarray:
+    def saturate(self, du: np.ndarray) -> np.ndarray:
+        """``du`` (N) clipped to the input box of the NLP."""
         return np.clip(du, self._U_nlp.lb, self._U_nlp.ub)
+
+    def initial_guess(self, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cold-start plan (dx (N+1, 3), dU (N, 2) in N): the saturated LQR feedback simulated from dx."""
+        return self._unpack(self._rollout_guess(np.asarray(dx, dtype=float)))
+
+    def set_plan(self, dx_pred: np.ndarray, du_pred: np.ndarray, age: int = 0, shift: bool = True) -> None:
+        """Adopt a plan (dx (N+1, 3), dU (N, 2) in N) as if this controller had found it.
+
+        It becomes the warm start of the next :meth:`solve` and the plan of the
+        ``"shifted_plan"`` fallback; used by solvers that share this problem
+        (:mod:`drift.nmpc_sqp`).  ``age`` is the number of sampling instants
+        between the plan and the previous one of the next solve (0: the plan
+        was made at the previous instant).  With ``shift=False`` the next solve
+        starts from the plan itself, unshifted (a solve at the same instant,
+        e.g. to check that the plan is a local solution).
+        """
+        dxs, dus = np.asarray(dx_pred, dtype=float), np.asarray(du_pred, dtype=float)
+        if dxs.shape != (self.N + 1, 3) or dus.shape != (self.N, 2):
+            raise ValueError(f"plan must have shapes ({self.N + 1}, 3) and ({self.N}, 2), got {dxs.shape}, {dus.shape}")
+        self._z = self._pack(dxs, dus)
+        self._z_shift = bool(shift)
+        self._plan, self._plan_age = dus.copy(), int(age) - (0 if shift else 1)
 
     def _rollout_guess(self, dx: np.ndarray) -> np.ndarray:
         """Cold start: the saturated LQR feedback simulated over the horizon."""
         xs, us = [dx], []
         for _ in range(self.N):
-            du = self._saturate(self.K @ xs[-1])
+            du = self.saturate(self.K @ xs[-1])
             try:
                 nxt = self.system.step(xs[-1], du)
             except ValueError:
@@ -239,7 +282,7 @@ class NMPC:
 
     def _shifted_guess(self, dx: np.ndarray) -> np.ndarray:
         dxs, dus = self._unpack(self._z)
-        last_u = self._saturate(self.K @ dxs[-1]) if self.terminal is not None else dus[-1]
+        last_u = self.saturate(self.K @ dxs[-1]) if self.terminal is not None else dus[-1]
         try:
             last_x = self.system.step(dxs[-1], last_u)
         except ValueError:
@@ -251,7 +294,7 @@ class NMPC:
     def _fallback(self, dx: np.ndarray) -> tuple[np.ndarray, str]:
         if self._plan is not None and self._plan_age < len(self._plan):
             return self._plan[self._plan_age].copy(), "shifted_plan"
-        return self._saturate(self.K @ dx), "lqr_saturated"
+        return self.saturate(self.K @ dx), "lqr_saturated"
 
     def solve(self, dx: np.ndarray) -> ControlResult:
         """Solve Problem 1 for the measured deviation dx(k) (m/s, rad/s, m/s).
@@ -278,7 +321,8 @@ class NMPC:
             return ControlResult(du=du, success=False, status="initial_state_outside_state_set", solve_time=0.0,
                                  iterations=0, fallback=fb)
         if self.warm_start and self._z is not None:
-            z0 = self._shifted_guess(dx)
+            z0 = self._shifted_guess(dx) if self._z_shift else self._z
+            self._z_shift = True
         else:
             z0 = self._rollout_guess(dx)
         args = dict(x0=z0, p=dx, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
@@ -290,6 +334,8 @@ class NMPC:
             sol, error = None, str(exc)
         solve_time = time.perf_counter() - t0
         stats = self._solver.stats()
+        inner = stats.get("t_wall_total")
+        inner = float(inner) if inner is not None and np.isfinite(inner) else None
         status = str(stats.get("return_status", error or "unknown"))
         iters = int(stats.get("iter_count", 0))
         ok = sol is not None and bool(stats.get("success", False))
@@ -300,12 +346,13 @@ class NMPC:
             du, fb = self._fallback(dx)
             self._z = None  # do not warm-start from a failed iterate
             return ControlResult(du=du, success=False, status=status, solve_time=solve_time, iterations=iters,
-                                 fallback=fb)
+                                 fallback=fb, solver_time=inner)
         self._z = z
         dxs, dus = self._unpack(z)
         self._plan, self._plan_age = dus, 0
         return ControlResult(du=dus[0].copy(), success=True, status=status, solve_time=solve_time, iterations=iters,
-                             fallback="", dx_pred=dxs, du_pred=dus, cost=float(sol["f"]))
+                             fallback="", dx_pred=dxs, du_pred=dus, cost=float(sol["f"]),
+                             solver_time=inner)
 
     def __repr__(self) -> str:
         term = "none" if self.terminal is None else f"alpha={self.alpha:g}"

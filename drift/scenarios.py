@@ -60,22 +60,30 @@ def reference_system(reference: tuple[float, float] = NMPC_REFERENCE, model: Veh
 
 
 def paper_nmpc(system: TransformedSystem | None = None, terminal: bool = True, alpha: float = PAPER_ALPHA,
-               horizon: int = PAPER_HORIZON, kappa: float = PAPER_KAPPA, **options):
+               horizon: int = PAPER_HORIZON, kappa: float = PAPER_KAPPA, fast: bool = False, **options):
     """The NMPC of Problem 1 with the paper's settings (Section 4.1).
 
     ``terminal=True`` adds the LQR terminal ingredients (21)-(23) of the
     linearization at ``system``'s reference and the terminal region of level
     ``alpha``; ``terminal=False`` is the NMPC without guaranteed stability.
-    Further keyword ``options`` go to :class:`drift.nmpc.NMPC`.
+    Further keyword ``options`` go to :class:`drift.nmpc.NMPC`.  With
+    ``fast=True`` the result is the real-time path
+    :class:`drift.nmpc_sqp.SQPNMPC` of that same NMPC (which stays its
+    reference and fallback).
     """
     from .nmpc import NMPC
     from .terminal import lqr_terminal
 
     system = reference_system(NMPC_REFERENCE) if system is None else system
     if not terminal:
-        return NMPC(system, PAPER_Q, PAPER_R, int(horizon), **options)
-    ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, kappa)
-    return NMPC(system, PAPER_Q, PAPER_R, int(horizon), terminal=ti, alpha=float(alpha), **options)
+        nmpc = NMPC(system, PAPER_Q, PAPER_R, int(horizon), **options)
+    else:
+        ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, kappa)
+        nmpc = NMPC(system, PAPER_Q, PAPER_R, int(horizon), terminal=ti, alpha=float(alpha), **options)
+    if fast:
+        from .nmpc_sqp import SQPNMPC
+        return SQPNMPC(nmpc)
+    return nmpc
 
 
 __all__.append("paper_nmpc")

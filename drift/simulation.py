@@ -45,6 +45,15 @@ class ControlResult:
         Predicted state (N+1, 3) and input (N, 2) trajectories, if any.
     cost : float
         Optimal cost, NaN-free (``inf`` if unknown).
+    solver_time : float or None
+        Time spent inside the numerical solver (s), as the solver reports it
+        (IPOPT's ``t_wall_total``, DAQP's or Clarabel's ``solve_time``);
+        ``None`` if the solver reports none.  ``solve_time`` is the wall time
+        of the whole call, modelling layer included.
+    reference_fallback : bool
+        True if a fast solver path failed and this result came from the
+        controller's reference path instead (see :mod:`drift.nmpc_sqp` and
+        :mod:`drift.kmpc_daqp`); counted by :func:`simulate`.
     """
 
     du: np.ndarray
@@ -56,6 +65,8 @@ class ControlResult:
     dx_pred: np.ndarray | None = None
     du_pred: np.ndarray | None = None
     cost: float = float("inf")
+    solver_time: float | None = None
+    reference_fallback: bool = False
 
 
 class Controller(Protocol):
@@ -75,7 +86,11 @@ class ClosedLoopResult:
     """Record of a closed-loop run in deviation coordinates.
 
     ``dx`` has one row more than ``du``.  ``terminated`` is ``""`` if all
-    steps ran, or the reason the plant left its domain.
+    steps ran, or the reason the plant left its domain.  ``solve_time`` is
+    the wall time of each controller call (s); ``solver_time`` the time the
+    solver reports for itself (s), equal to ``solve_time`` where it reports
+    none; ``reference_fallback`` marks the steps where a fast path failed and
+    the reference path answered.
     """
 
     Ts: float
@@ -88,6 +103,20 @@ class ClosedLoopResult:
     iterations: np.ndarray
     terminated: str = ""
     system: TransformedSystem | None = field(default=None, repr=False)
+    solver_time: np.ndarray | None = None
+    reference_fallback: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.solve_time)
+        if self.solver_time is None:
+            self.solver_time = np.asarray(self.solve_time, dtype=float).copy()
+        if self.reference_fallback is None:
+            self.reference_fallback = np.zeros(n, dtype=bool)
+
+    @property
+    def reference_fallbacks(self) -> int:
+        """Number of steps where a fast solver path failed and the reference path answered."""
+        return int(np.sum(self.reference_fallback))
 
     @property
     def t(self) -> np.ndarray:
@@ -184,6 +213,7 @@ def simulate(
     plant = system if plant is None else plant
     controller.reset()
     dxs, dus, ok, status, fallback, times, iters = [dx0], [], [], [], [], [], []
+    inner, ref_fb = [], []
     terminated = ""
     for k in range(n_steps):
         res = controller.solve(dxs[-1])
@@ -207,6 +237,8 @@ def simulate(
         status.append(res.status)
         fallback.append(res.fallback)
         times.append(res.solve_time)
+        inner.append(res.solve_time if res.solver_time is None else res.solver_time)
+        ref_fb.append(bool(res.reference_fallback))
         iters.append(res.iterations)
         dxs.append(x_next - system.x_ref)
     return ClosedLoopResult(
@@ -220,6 +252,8 @@ def simulate(
         iterations=np.array(iters, dtype=int),
         terminated=terminated,
         system=system,
+        solver_time=np.array(inner, dtype=float),
+        reference_fallback=np.array(ref_fb, dtype=bool),
     )
 
 

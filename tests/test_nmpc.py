@@ -42,7 +42,7 @@ def test_failed_solve_is_reported_and_counted(nmpc_system, nmpc_terminal):
     res = ctrl.solve(DX0)
     assert not res.success and res.status == "Maximum_Iterations_Exceeded"
     assert res.fallback == "lqr_saturated"
-    np.testing.assert_allclose(res.du, np.clip(nmpc_terminal.K @ DX0, ctrl._U_nlp.lb, ctrl._U_nlp.ub))
+    np.testing.assert_allclose(res.du, np.clip(nmpc_terminal.K @ DX0, ctrl.input_box.lb, ctrl.input_box.ub))
     run = simulate(nmpc_system, ctrl, DX0, 5)
     assert run.solver_failures == 5
 
