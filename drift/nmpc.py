@@ -291,10 +291,18 @@ class NMPC:
         new_u = np.vstack([dus[1:], last_u])
         return self._pack(new_x, new_u)
 
-    def _fallback(self, dx: np.ndarray) -> tuple[np.ndarray, str]:
-        if self._plan is not None and self._plan_age < len(self._plan):
-            return self._plan[self._plan_age].copy(), "shifted_plan"
+    def fallback_input(self, dx: np.ndarray, plan: np.ndarray | None, age: int) -> tuple[np.ndarray, str]:
+        """The documented fallback (module docstring) for dx, given the last plan (N, 2) made ``age`` steps ago.
+
+        Returns the input (N) and its name, ``"shifted_plan"`` or ``"lqr_saturated"``;
+        shared by the solvers of this problem (:mod:`drift.peers`).
+        """
+        if plan is not None and age < len(plan):
+            return plan[age].copy(), "shifted_plan"
         return self.saturate(self.K @ dx), "lqr_saturated"
+
+    def _fallback(self, dx: np.ndarray) -> tuple[np.ndarray, str]:
+        return self.fallback_input(dx, self._plan, self._plan_age)
 
     def solve(self, dx: np.ndarray) -> ControlResult:
         """Solve Problem 1 for the measured deviation dx(k) (m/s, rad/s, m/s).

@@ -7,12 +7,13 @@ and falls back to that reference, visibly, whenever it cannot certify its own
 answer.  Each SQP iteration
 
 1. evaluates, in one compiled CasADi function mapped over the N stages
-   (:mod:`drift.codegen`), the prediction f~(dx_k, dU_k), its Jacobians A_k,
+   (:mod:`drift.codegen`, :mod:`drift.nmpc_sqp_functions`), the prediction f~(dx_k, dU_k), its Jacobians A_k,
    B_k and the Hessian of lambda_{k+1}' f~ with respect to (dx_k, dU_k);
 2. builds the exact Hessian of the Lagrangian stage by stage (2Q, 2R, 2P and
-   the terminal multiplier times 2P), and clips each stage block's
-   eigenvalues to at least ``hessian_floor`` (a convex QP; the converged point
-   is a KKT point of Problem 1 whatever the clipping);
+   the terminal multiplier times 2P); a stage block that is not positive
+   definite has its eigenvalues w replaced by max(|w|, ``hessian_floor``)
+   (a convex QP; the converged point is a KKT point of Problem 1 whatever the
+   modification, only the convergence rate changes);
 3. condenses the multiple-shooting QP onto the inputs (2N variables, in kN):
    the input box (18d) as simple bounds, the state box (18e) at
    tau = k+1..k+N-1 and the linearized terminal constraint (18f) as general
@@ -21,7 +22,10 @@ answer.  Each SQP iteration
    the dynamics multipliers by the backward recursion of the QP's KKT
    conditions;
 5. takes the step with a backtracking line search on the l1 merit function
-   J + rho (|defects|_1 + state-box and terminal violations).
+   J + rho (|defects|_1 + state-box and terminal violations); if the full
+   step is rejected, a second-order correction is tried first: the trial
+   inputs simulated from dx(k) (no defects), which avoids the short steps
+   that a defect-dominated merit function forces on a curved constraint.
 
 It stops when the step is below ``step_tol`` (kN on inputs, m/s and rad/s on
 states) and the new point satisfies the dynamics, Delta X and (18f) to
@@ -41,143 +45,17 @@ outside Delta X goes to the reference directly (it reports the failure).
 from __future__ import annotations
 
 import time
-import casadi as ca
 import daqp
 import numpy as np
 
 from .codegen import NumericFunction, compile_function
+from .nmpc_sqp_functions import INPUT_UNIT as _KN, problem_functions
 from .nmpc import NMPC
 from .simulation import ControlResult
 
 __all__ = ["SQPNMPC"]
 
-_KN = 1e3        # N per kN: internal input unit
-_INF = 1e30      # DAQP's "no bound"
 
-
-
-def _cholesky_sx(H: ca.SX, floor: float) -> ca.SX:
-    """Lower Cholesky factor of the symmetric SX matrix H; NaN entries if a pivot is below ``floor``."""
-    n = H.shape[0]
-    L = ca.SX.zeros(n, n)
-    for j in range(n):
-        d = H[j, j] - ca.sumsqr(L[j, :j]) if j else H[j, j]
-        L[j, j] = ca.if_else(d >= floor, ca.sqrt(d), np.nan)
-        for i in range(j + 1, n):
-            off = H[i, j] - ca.dot(L[i, :j], L[j, :j]) if j else H[i, j]
-            L[i, j] = off / L[j, j]
-    return L
-
-
-def _problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function]:
-    """CasADi functions of one SQP iteration of Problem 1 (inputs in kN, states as in (15)).
-
-    X is 3 x (N+1) (dx_0..dx_N), U 2 x N, lam 3 x N (lam_k multiplies the
-    defect x_{k+1} - f~(x_k, u_k)), mu the multiplier of (18f) per unit of V.
-
-    * ``linearize`` (X, U, lam, mu): the condensing matrix G
-      (dx_1..dx_N = G [dU; 1]); the general rows of the condensed QP (Delta X
-      at tau = k+1..k+N-1, linearized (18f) scaled by 1/alpha) and their
-      bounds; the square root S of the condensed Hessian (H = S'S, rows
-      L_k' M_k from the Cholesky factor L_k of each stage block, NaN if a
-      block has an eigenvalue below ``hessian_floor``); the condensed gradient;
-      the stage Jacobians [A_k B_k] and blocks; the merit terms at (X, U);
-    * ``recover`` (X, G, dU, nu, mu_t, mu, jac, blocks): the state step and
-      the dynamics multipliers of the QP solution (backward recursion of its
-      KKT conditions);
-    * ``merit`` (X, U): cost J, l1 norm of the defects of (18b), l1
-      violation of Delta X, terminal violation max(0, V - alpha)/alpha, and
-      the largest defect;
-    * ``step``: f~ itself, for the shifted warm start.
-    """
-    N, f = nmpc.N, nmpc.prediction_step()
-    n = 2 * N
-    Q, R = ca.DM(nmpc.Q), ca.DM(nmpc.R * _KN ** 2)
-    has_term = nmpc.terminal is not None
-    P = ca.DM(nmpc.terminal.P) if has_term else ca.DM.zeros(3, 3)
-    LP = ca.DM(np.linalg.cholesky(2.0 * nmpc.terminal.P)) if has_term else ca.DM.zeros(3, 3)
-    alpha = float(nmpc.alpha) if has_term else 1.0
-    lbX, ubX = ca.DM(nmpc.state_box.lb), ca.DM(nmpc.state_box.ub)
-    H0 = ca.diagcat(2 * Q, 2 * R)
-    # stage functions, SX, mapped over the horizon
-    x, v, lam = ca.SX.sym("dx", 3), ca.SX.sym("du_kN", 2), ca.SX.sym("lam", 3)
-    fx = f(x, _KN * v)
-    z = ca.vertcat(x, v)
-    Hk = H0 + ca.hessian(ca.dot(lam, fx), z)[0]
-    stage = ca.Function("stage", [x, v, lam], [fx, ca.densify(ca.jacobian(fx, z)), ca.densify(Hk),
-                                               ca.densify(_cholesky_sx(Hk, hessian_floor))])
-    stage_map = stage.map("stage_map", "serial", N, [], [])
-    step = ca.Function("drift_nmpc_step", [x, v], [fx])
-    dyn_map = ca.Function("dyn", [x, v], [fx]).map("dyn_map", "serial", N, [], [])
-
-    # condensing, merit terms and recovery: SX (flat, sparse-aware C); the stage map stays a call
-    Xs, Us, mu = ca.SX.sym("X", 3, N + 1), ca.SX.sym("U", 2, N), ca.SX.sym("mu")
-    Fs, Js, Lbs = ca.SX.sym("F", 3, N), ca.SX.sym("jac", 3, 5 * N), ca.SX.sym("L", 5, 5 * N)
-
-    def merit_terms(F):
-        J = ca.sumsqr(ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.Q).T), Xs[:, 1:N])) \
-            + ca.sumsqr(ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.R * _KN ** 2).T), Us))
-        tv = ca.SX(0)
-        if has_term:
-            VN = ca.bilin(P, Xs[:, N], Xs[:, N])
-            J += VN
-            tv = ca.fmax(0, VN - alpha) / alpha
-        Xi = Xs[:, 1:N]
-        box = ca.sum1(ca.sum2(ca.fmax(Xi - ca.repmat(ubX, 1, N - 1), 0) + ca.fmax(ca.repmat(lbX, 1, N - 1) - Xi, 0)))
-        defect = F - Xs[:, 1:]
-        return ca.vertcat(J, ca.sum1(ca.sum2(ca.fabs(defect))), box, tv, ca.mmax(ca.fabs(defect)))
-
-    G = [ca.SX(3, n + 1)]
-    S, qaug = [], ca.SX(n + 1, 1)
-    for k in range(N):
-        A_k, B_k = Js[:, 5 * k:5 * k + 3], Js[:, 5 * k + 3:5 * k + 5]
-        E_k = ca.DM(2, n + 1)
-        E_k[:, 2 * k:2 * k + 2] = ca.DM.eye(2)
-        Lt = Lbs[:, 5 * k:5 * k + 5].T
-        S.append(ca.mtimes(Lt[:, :3], G[k]) + ca.mtimes(Lt[:, 3:], E_k) if k else ca.mtimes(Lt[:, 3:], E_k))
-        qaug += ca.mtimes(E_k.T, 2 * ca.mtimes(R, Us[:, k])) + (ca.mtimes(G[k].T, 2 * ca.mtimes(Q, Xs[:, k])) if k else 0)
-        G.append(ca.mtimes(A_k, G[k]) + ca.mtimes(B_k, E_k) + ca.horzcat(ca.SX(3, n), Fs[:, k] - Xs[:, k + 1]))
-    xN = Xs[:, N]
-    gN = 2 * ca.mtimes(P, xN)
-    Gst = ca.vertcat(*G[1:])                                   # 3N x (2N+1)
-    rows = [Gst[:3 * (N - 1), :n]]
-    x_lin = ca.vec(Xs[:, 1:N]) + Gst[:3 * (N - 1), n]
-    lo = [ca.repmat(lbX, N - 1, 1) - x_lin]
-    hi = [ca.repmat(ubX, N - 1, 1) - x_lin]
-    if has_term:
-        S.append(ca.sqrt(1 + mu) * ca.mtimes(LP.T, G[N]))
-        qaug += ca.mtimes(G[N].T, gN)
-        VN = ca.bilin(P, xN, xN)
-        rows.append(ca.mtimes(gN.T, G[N][:, :n]) / alpha)
-        lo.append(ca.SX(-_INF))
-        hi.append((alpha - VN - ca.mtimes(gN.T, G[N][:, n])) / alpha)
-    d = ca.densify
-    condense = ca.Function("condense", [Fs, Js, Lbs, Xs, Us, mu],
-                           [d(Gst), d(ca.vertcat(*rows)), d(ca.vertcat(*lo)), d(ca.vertcat(*hi)), d(ca.vertcat(*S)),
-                            d(qaug), merit_terms(Fs)])
-    Xm, Um, Lm, mum = ca.MX.sym("X", 3, N + 1), ca.MX.sym("U", 2, N), ca.MX.sym("lam", 3, N), ca.MX.sym("mu")
-    F, Jac, Hb, Lb = stage_map(Xm[:, :N], Um, Lm)
-    Gm, Am, lom, him, Sm, qm, mm = condense(F, Jac, Lb, Xm, Um, mum)
-    linearize = ca.Function("drift_nmpc_linearize", [Xm, Um, Lm, mum], [Gm, Am, lom, him, Sm, qm, Jac, Hb, mm],
-                            ["X", "U", "lam", "mu"], ["G", "A", "lo", "hi", "S", "q", "jac", "blocks", "merit"])
-    merit_sx = ca.Function("merit_terms", [Fs, Xs, Us], [merit_terms(Fs)])
-    merit = ca.Function("drift_nmpc_merit", [Xm, Um], [merit_sx(dyn_map(Xm[:, :N], Um), Xm, Um)])
-    # state step and multipliers of the QP solution
-    Gi, dU = ca.SX.sym("G", 3 * N, n + 1), ca.SX.sym("dU", n)
-    nu, mu_t = ca.SX.sym("nu", 3, N - 1), ca.SX.sym("mu_t")
-    HI = ca.SX.sym("blocks", 5, 5 * N)
-    dX = ca.reshape(ca.mtimes(Gi[:, :n], dU) + Gi[:, n], 3, N)
-    dUm = ca.reshape(dU, 2, N)
-    HN = 2 * (1 + mu) * P
-    lam_out = [None] * N
-    lam_out[N - 1] = ca.mtimes(HN, dX[:, N - 1]) + (1 + mu_t) * gN
-    for k in range(N - 1, 0, -1):
-        Hz = ca.mtimes(HI[:, 5 * k:5 * k + 5], ca.vertcat(dX[:, k - 1], dUm[:, k]))
-        lam_out[k - 1] = (Hz[:3] + 2 * ca.mtimes(Q, Xs[:, k]) + ca.mtimes(Js[:, 5 * k:5 * k + 3].T, lam_out[k])
-                          + nu[:, k - 1])
-    recover = ca.Function("drift_nmpc_recover", [Xs, Gi, dU, nu, mu_t, mu, Js, HI],
-                          [d(dX), d(ca.horzcat(*lam_out))])
-    return {"linearize": linearize, "recover": recover, "merit": merit, "step": step}
 
 
 class SQPNMPC:
@@ -200,8 +78,8 @@ class SQPNMPC:
         and of (18f) (relative to alpha) at the returned point.
     hessian_floor : float
         Smallest eigenvalue kept in each stage block (dx_k, dU_k) of the
-        Lagrangian Hessian, units of (m/s, rad/s, kN); the blocks are clipped
-        so that every QP is strictly convex.
+        Lagrangian Hessian, units of (m/s, rad/s, kN); indefinite blocks are
+        made positive definite so that every QP is strictly convex.
     compiled : bool
         Evaluate the iteration's functions as compiled C (:mod:`drift.codegen`);
         False uses CasADi's interpreter (same answers, slower).
@@ -227,7 +105,7 @@ class SQPNMPC:
         self.max_iter, self.step_tol, self.feasibility_tol = int(max_iter), float(step_tol), float(feasibility_tol)
         self.hessian_floor = float(hessian_floor)
         self.N = N = reference.N
-        funcs = _problem_functions(reference, self.hessian_floor)
+        funcs = problem_functions(reference, self.hessian_floor)
         if compiled:
             built = {k: compile_function(fn) for k, fn in funcs.items()}
             self.compiled = all(b.compiled for b in built.values())
@@ -235,7 +113,8 @@ class SQPNMPC:
         else:
             self.compiled = False
             num = {k: NumericFunction(fn) for k, fn in funcs.items()}
-        self._lin, self._recover, self._merit, self._f = (num[k] for k in ("linearize", "recover", "merit", "step"))
+        self._lin, self._recover, self._merit, self._f, self._rollout = (
+            num[k] for k in ("linearize", "recover", "merit", "step", "rollout"))
         self.has_terminal = reference.terminal is not None
         self._alpha = reference.alpha if self.has_terminal else 1.0
         U = reference.input_box
@@ -275,7 +154,7 @@ class SQPNMPC:
         return np.asarray(x), np.asarray(info["lam"]), int(flag)
 
     def _clipped_square_root(self, Gf: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """S with H = S'S from the stage blocks with their eigenvalues clipped to ``hessian_floor``.
+        """S with H = S'S from the stage blocks with their eigenvalues reflected, |w| >= ``hessian_floor``.
 
         Used when a block is not positive definite enough for the compiled
         Cholesky factor; returns S and the clipped blocks (N, 5, 5).
@@ -285,7 +164,7 @@ class SQPNMPC:
         M = self._M
         M[1:, :3, :] = G[:3 * (N - 1)].reshape(N - 1, 3, n + 1)
         w, V = np.linalg.eigh(blocks.reshape(N, 5, 5))
-        L = V * np.sqrt(np.maximum(w, self.hessian_floor))[:, None, :]          # block = L L'
+        L = V * np.sqrt(np.maximum(np.abs(w), self.hessian_floor))[:, None, :]  # block = L L'
         S = np.matmul(L.transpose(0, 2, 1), M).reshape(5 * N, n + 1)
         if self.has_terminal:
             S = np.vstack([S, np.sqrt(1.0 + self._mu) * (self._LP.T @ G[3 * (N - 1):])])
@@ -342,6 +221,16 @@ class SQPNMPC:
                     phit = mt[0] + rho[0] * mt[1] + rho[1] * mt[2] + rho[2] * mt[3]
                     if phit <= phi0 + 1e-4 * step * slope + 1e-12 * abs(phi0):
                         break
+                if step == 1.0:  # second-order correction: the trial inputs simulated from dx_0
+                    Xr, mr = self._rollout(X[0], Ut.ravel())
+                    if np.isfinite(mr.sum()):
+                        phir = mr[0] + rho[1] * mr[2] + rho[2] * mr[3]
+                        if phir <= phi0 + 1e-4 * slope + 1e-12 * abs(phi0):
+                            Xt = Xr.reshape(N + 1, 3).copy()
+                            lin = None
+                            mt = mr
+                            small = False
+                            break
                 step *= 0.5
                 small = False
             else:

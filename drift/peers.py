@@ -177,9 +177,7 @@ class DoMPCPeer:
         self._cold = False
 
     def _fallback(self, dx: np.ndarray) -> tuple[np.ndarray, str]:
-        if self._plan is not None and self._plan_age < len(self._plan):
-            return self._plan[self._plan_age].copy(), "shifted_plan"
-        return self.nmpc.saturate(self.nmpc.K @ dx), "lqr_saturated"
+        return self.nmpc.fallback_input(dx, self._plan, self._plan_age)
 
     def _failure(self, dx: np.ndarray, status: str, solve_time: float, iterations: int,
                  solver_time: float | None) -> ControlResult:
