@@ -13,7 +13,7 @@ Section 3.2 -- Koopman-based MPC
 Section 4 -- simulations
     :mod:`drift.scenarios` (the paper's settings), :mod:`drift.simulation` (closed loop, (47)),
     :mod:`drift.vehicle_motion` (Fig. 8), :mod:`drift.sweep` and :mod:`drift.robustness` (Figs. 9, 10, 16, 17
-    and beyond), :mod:`drift.benchmark` (computation time).
+    and beyond), :mod:`drift.bench` (computation time).
 Record and figures
     :mod:`drift.results`, :mod:`drift.report`, :mod:`drift.plotting`, :mod:`drift.closed_loop_plots`,
     :mod:`drift.section2_plots`.

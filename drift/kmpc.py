@@ -218,6 +218,8 @@ class KoopmanMPC:
             self._build_problem2()
         self._plan: np.ndarray | None = None
         self._plan_index = 0
+        self.last_solver_time: float | None = None
+        """Time (s) the solver reported for its last solve (Clarabel's own, without cvxpy's layer); None if none."""
 
     # ---------------------------------------------------------------- problem 2
     def _build_problem2(self) -> None:
@@ -244,20 +246,27 @@ class KoopmanMPC:
 
     def _solve_problem2(self, dx: np.ndarray) -> tuple[bool, str, int, np.ndarray | None, float]:
         self.x0.value = dx
+        self.last_solver_time = None
         try:
             self.problem.solve(solver=self.solver, warm_start=True, **self.solver_options)
         except cp.error.SolverError as exc:
             return False, f"solver_error: {exc}", 0, None, float("inf")
         status = str(self.problem.status)
-        iters = self.problem.solver_stats.num_iters if self.problem.solver_stats else 0
+        stats = self.problem.solver_stats
+        iters = stats.num_iters if stats else 0
+        self.last_solver_time = float(stats.solve_time) if stats and stats.solve_time is not None else None
         if status != cp.OPTIMAL or self._v.value is None:
             return False, status, int(iters or 0), None, float("inf")
         return True, status, int(iters or 0), self._v.value * INPUT_SCALE, float(self.problem.value)
 
     # ---------------------------------------------------------------- problem 3
     def solve_condensed(self, dx: np.ndarray) -> tuple[bool, str, int, np.ndarray | None, float]:
-        """Solve Problem 3 (35) with Clarabel: (success, status, iterations, U (N, 2) in N, cost (34a))."""
+        """Solve Problem 3 (35) with Clarabel: (success, status, iterations, U (N, 2) in N, cost (34a)).
+
+        Clarabel's own solve time (s) is left in ``last_solver_time``.
+        """
         dx = np.asarray(dx, float).reshape(3)
+        self.last_solver_time = None
         if not self.state_set.contains(dx):
             return False, "infeasible_initial_state", 0, None, float("inf")
         qp, s = self.qp, INPUT_SCALE
@@ -272,6 +281,7 @@ class KoopmanMPC:
             setattr(settings, key, value)
         solver = clarabel.DefaultSolver(Pm, q, Am, -qp.b(dx) / rows, [clarabel.NonnegativeConeT(Am.shape[0])], settings)
         sol = solver.solve()
+        self.last_solver_time = float(sol.solve_time)
         status = str(sol.status)
         if sol.status != clarabel.SolverStatus.Solved:
             return False, status, int(sol.iterations), None, float("inf")
@@ -312,9 +322,11 @@ class KoopmanMPC:
         if ok:
             self._plan, self._plan_index = plan, 0
             return ControlResult(du=plan[0].copy(), success=True, status=status, solve_time=elapsed, iterations=iters,
-                                 dx_pred=self.predict(dx, plan), du_pred=plan, cost=cost)
+                                 dx_pred=self.predict(dx, plan), du_pred=plan, cost=cost,
+                                 solver_time=self.last_solver_time)
         du, how = self.fallback(dx)
-        return ControlResult(du=du, success=False, status=status, solve_time=elapsed, iterations=iters, fallback=how)
+        return ControlResult(du=du, success=False, status=status, solve_time=elapsed, iterations=iters, fallback=how,
+                             solver_time=self.last_solver_time)
 
 
 # ------------------------------------------------------------------- design

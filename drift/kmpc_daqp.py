@@ -32,7 +32,7 @@ carries the documented fallback input of :meth:`KoopmanMPC.fallback` with
 Timing: ``ControlResult.solve_time`` is the wall time of
 :meth:`DaqpKoopmanMPC.solve` up to the construction of its result;
 ``solver_time`` is DAQP's own reported solve time (without the LDP update),
-``None`` when the reference path answered.  ``iterations`` are those of the
+or Clarabel's when the reference path answered.  ``iterations`` are those of the
 solver whose answer is returned.
 
 Obtain one from a design with ``design.controller(formulation="daqp")`` or
@@ -285,10 +285,11 @@ class DaqpKoopmanMPC(KoopmanMPC):
             self._plan, self._plan_index = plan, 0
             return ControlResult(du=plan[0].copy(), success=True, status=status, solve_time=time.perf_counter() - t0,
                                  iterations=iters, dx_pred=self.predict(dx, plan), du_pred=plan, cost=cost,
-                                 reference_fallback=True)
+                                 reference_fallback=True, solver_time=self.last_solver_time)
         du, how = self.fallback(dx)
         return ControlResult(du=du, success=False, status=status, solve_time=time.perf_counter() - t0,
-                             iterations=iters, fallback=how, reference_fallback=True)
+                             iterations=iters, fallback=how, reference_fallback=True,
+                             solver_time=self.last_solver_time)
 
 
 def daqp_controller(design: KoopmanDesign, terminal: bool = True, solver_options: dict | None = None,

@@ -158,7 +158,7 @@ class ClosedLoopResult:
         """JSON-ready summary with the keys used in ``results.json``.
 
         Solve times are left out on purpose: they differ from run to run, and
-        ``results.json`` must not (timings belong to :mod:`drift.benchmark`).
+        ``results.json`` must not (timings belong to :mod:`drift.bench`).
         """
         return {
             "converged": self.converged(**converged_kwargs),

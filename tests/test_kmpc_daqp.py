@@ -157,7 +157,7 @@ def test_daqp_failure_falls_back_to_the_reference_path(design):
     assert run.solver_failures == 0 and run.reference_fallbacks == 300  # every step needs more than one iteration
     assert set(run.status) == {"daqp:iteration_limit -> clarabel:Solved"}
     assert np.max(np.abs(run.du - good.du)) <= 0.05  # Clarabel at its default tolerance (see test_kmpc.py)
-    assert np.all(run.solver_time == run.solve_time)  # Clarabel's time is not reported: the wall time stands in
+    assert np.all(run.solver_time < run.solve_time)  # Clarabel's own time, inside the wall time of the step
 
 
 def test_non_finite_daqp_output_is_never_applied(design, monkeypatch):

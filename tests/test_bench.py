@@ -1,0 +1,238 @@
+"""The solve-time benchmark machinery (drift.bench) on tiny settings.
+
+Only the bookkeeping is checked: keys, finiteness, ratios as quotients,
+interleaving, scenarios, CLI and argument errors.  No timing value is
+asserted anywhere.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drift import bench
+from drift.bench import (CASE_NAMES, MEAN_RATIOS, RATIOS, BenchmarkCase, BenchmarkResult, agreement, build_cases,
+                         format_table, main, run_benchmark)
+from drift.bench_cases import KOOPMAN_CASES, NMPC_CASES, paper_scenarios
+from drift.results import record
+from drift.sweep_cases import PAPER_CASE_LABELS
+
+STEPS = 5
+STAT_KEYS = ("median_ms", "p95_ms", "mean_ms", "max_ms", "solver_median_ms", "solver_p95_ms", "n_solves",
+             "failures", "reference_fallbacks", "paper_ms")
+
+
+@pytest.fixture(scope="module")
+def cases() -> dict[str, BenchmarkCase]:
+    """All six cases on 5-step loops; the Koopman side repeated twice."""
+    built = build_cases("quick", n_steps=STEPS, repeats=1)
+    return {n: replace(c, repeats=2) if n in KOOPMAN_CASES else c for n, c in built.items()}
+
+
+@pytest.fixture(scope="module")
+def run(cases) -> tuple[BenchmarkResult, list[tuple[str, int, str]]]:
+    order: list[tuple[str, int, str]] = []
+    result = run_benchmark(cases, mode="quick", progress=lambda *a: order.append(a))
+    return result, order
+
+
+def _case(d: dict, name: str) -> dict:
+    return d["peers"][name.removeprefix("peers.")] if name.startswith("peers.") else d[name]
+
+
+def _finite_numbers(node, path=""):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _finite_numbers(v, f"{path}.{k}")
+    elif isinstance(node, (list, tuple)):
+        for i, v in enumerate(node):
+            yield from _finite_numbers(v, f"{path}.{i}")
+    elif isinstance(node, (int, float)) and not isinstance(node, bool):
+        yield path, node
+
+
+def test_json_has_the_required_keys_and_finite_numbers(run):
+    result, _ = run
+    d = json.loads(json.dumps(result.as_dict()))
+    for key in ("nmpc", "kmpc", "peers", "ratios", "targets", "agreement", "machine", "mode", "repeats", "steps"):
+        assert key in d, key
+    assert set(d["peers"]) == {"ipopt_reference", "do_mpc", "cvxpy_clarabel", "clarabel_problem3"}
+    for name in CASE_NAMES:
+        entry = _case(d, name)
+        assert all(k in entry for k in STAT_KEYS), (name, set(STAT_KEYS) - set(entry))
+        assert entry["paper_ms"] == (512.0 if name in NMPC_CASES else 4.5)
+        assert entry["p95_ms"] <= entry["max_ms"] and entry["median_ms"] <= entry["max_ms"]
+        assert entry["n_solves"] == STEPS * result.repeats[name]
+        assert 0 <= entry["failures"] <= entry["n_solves"] and 0 <= entry["reference_fallbacks"] <= entry["n_solves"]
+        assert entry["by_scenario"] == {"nominal": {"median_ms": entry["median_ms"], "runs": result.repeats[name],
+                                                    "failures": entry["failures"], "terminated_runs": 0,
+                                                    "reference_fallbacks": entry["reference_fallbacks"]}}
+    assert set(d["ratios"]) >= {*RATIOS, *MEAN_RATIOS, "paper_nmpc_over_kmpc"}
+    assert d["targets"]["nmpc_median_ms"] == 1.0 and d["targets"]["kmpc_median_ms"] == 0.05
+    assert d["mode"] == "quick" and d["steps"] == STEPS
+    assert {"cpu", "cores", "python", "versions"} <= set(d["machine"])
+    assert {"numpy", "casadi", "daqp", "cvxpy", "clarabel", "do-mpc"} <= set(d["machine"]["versions"])
+    numbers = list(_finite_numbers(d))
+    assert numbers and all(math.isfinite(v) for _, v in numbers), [p for p, v in numbers if not math.isfinite(v)]
+    text = json.dumps(d).lower()
+    assert "timestamp" not in text and "date" not in text
+    record("timing.benchmark", d)  # results.json accepts it (finite, serializable)
+
+
+def test_ratios_are_quotients_of_the_medians_and_targets_follow_them(run):
+    result, _ = run
+    d = result.as_dict()
+    for key, (a, b) in RATIOS.items():
+        assert d["ratios"][key] == pytest.approx(_case(d, a)["median_ms"] / _case(d, b)["median_ms"], rel=1e-12)
+    for key, (a, b) in MEAN_RATIOS.items():
+        assert d["ratios"][key] == pytest.approx(_case(d, a)["mean_ms"] / _case(d, b)["mean_ms"], rel=1e-12)
+    assert d["ratios"]["paper_nmpc_over_kmpc"] == pytest.approx(512 / 4.5, rel=1e-12)
+    assert d["targets"]["nmpc_met"] == (d["nmpc"]["median_ms"] <= 1.0)
+    assert d["targets"]["kmpc_met"] == (d["kmpc"]["median_ms"] <= 0.05)
+
+
+def test_runs_are_interleaved_case_by_case(run, cases):
+    result, order = run
+    first = [(n, 0, "nominal") for n in cases]
+    second = [(n, 1, "nominal") for n in cases if n in KOOPMAN_CASES]
+    assert order == first + second
+    assert result.repeats == {n: (2 if n in KOOPMAN_CASES else 1) for n in CASE_NAMES}
+    for n in CASE_NAMES:  # raw per-step times for the plot, all runs concatenated
+        assert result.wall_ms[n].shape == (STEPS * result.repeats[n],)
+        assert np.all(result.wall_ms[n] > 0) and np.all(result.solver_ms[n] >= 0)
+
+
+def test_agreement_compares_the_nominal_loops(run):
+    result, _ = run
+    for key in ("nmpc_vs_ipopt_reference", "kmpc_vs_cvxpy_clarabel"):
+        a = result.agreement[key]
+        assert a["steps"] == STEPS and a["first_steps"] == STEPS  # fewer than 20 steps in this run
+        assert 0 <= a["dx_max_first_steps"] <= a["dx_max"] and a["du_max"] >= 0
+
+
+def test_agreement_of_a_run_with_itself_is_zero_and_sees_a_difference(run, cases):
+    from drift.simulation import simulate
+
+    c = cases["kmpc"]
+    loop = simulate(c.system, c.controller, c.dx0, STEPS)
+    same = agreement({"nmpc": loop, "peers.ipopt_reference": loop, "kmpc": loop, "peers.cvxpy_clarabel": loop})
+    assert all(v["dx_max"] == 0 and v["du_max"] == 0 for v in same.values())
+    shifted = replace(loop, dx=loop.dx + np.array([0.0, 0.0, 0.5]), du=loop.du + 3.0)
+    diff = agreement({"nmpc": loop, "peers.ipopt_reference": shifted, "kmpc": loop, "peers.cvxpy_clarabel": shifted},
+                     first=2)
+    for v in diff.values():
+        assert v["first_steps"] == 2
+        assert v["dx_max_first_steps"] == pytest.approx(0.5) and v["du_max"] == pytest.approx(3.0)
+
+
+def test_table_names_every_case(run):
+    text = format_table(run[0])
+    assert all(name in text for name in CASE_NAMES)
+    assert "paper 512 / 4.5" in text
+
+
+def test_plot_of_the_distributions(run, tmp_path):
+    from drift.bench_plots import plot_solve_times
+    from drift.plotting import save_figure
+
+    fig = plot_solve_times(run[0])
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log" and len(ax.get_yticks()) == len(CASE_NAMES)
+    legend = ax.get_legend_handles_labels()[1]
+    assert "$T_s$ = 10 ms" in legend and any("512 ms" in t and "4.5 ms" in t for t in legend)
+    assert all(p.is_file() for p in save_figure(fig, "fig_timing", tmp_path))
+    empty = replace(run[0], wall_ms={})
+    with pytest.raises(ValueError, match="no per-step times"):
+        plot_solve_times(empty)
+
+
+def test_paper_scenarios_of_full_mode(cases):
+    c = cases["nmpc"]
+    sc = paper_scenarios(c.system, c.dx0, 300)
+    assert [s.label for s in sc] == [*PAPER_CASE_LABELS, "disturbance (47)"]
+    assert sc[0].plant is None and sc[0].disturbance is None
+    mu = c.system.model.params.mu
+    assert [s.plant.model.params.mu - mu for s in sc[1:3]] == pytest.approx([-0.05, 0.05])
+    d = sc[-1].disturbance
+    assert np.allclose(d(60), [0.01, -0.01, 0.01]) and np.allclose(d(0), 0) and np.allclose(d(66), 0)
+
+
+def test_full_mode_scenarios_are_interleaved_and_counted(cases):
+    """All six scenarios per case (from the reference state, so that every step is cheap)."""
+    full = {n: replace(c, dx0=np.zeros(3), n_steps=3, repeats=1, scenarios=paper_scenarios(c.system, np.zeros(3), 3))
+            for n, c in cases.items()}
+    order: list[tuple[str, int, str]] = []
+    result = run_benchmark(full, mode="full", progress=lambda *a: order.append(a))
+    labels = [*PAPER_CASE_LABELS, "disturbance (47)"]
+    assert order == [(n, 0, lab) for lab in labels for n in full]  # scenario by scenario, every case in turn
+    d = result.as_dict()
+    for name in CASE_NAMES:
+        entry = _case(d, name)
+        assert list(entry["by_scenario"]) == labels and entry["n_solves"] == 3 * len(labels)
+        assert sum(v["failures"] for v in entry["by_scenario"].values()) == entry["failures"]
+    assert "failures/fallbacks by scenario" in format_table(result)
+
+
+def test_cli_json_end_to_end(capsys, tmp_path):
+    out = tmp_path / "sub" / "bench.json"
+    assert main(["--json", "--steps", "2", "--output", str(out)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d == json.loads(out.read_text())
+    assert d["steps"] == 2 and d["mode"] == "quick" and d["nmpc"]["n_solves"] == 2
+    assert d["kmpc"]["n_solves"] == 2 * 3  # quick mode: 3 repeats on the Koopman side
+
+
+def test_cli_table_and_full_flag(monkeypatch, capsys, cases):
+    seen = []
+
+    def fake_build(mode, n_steps, repeats):
+        seen.append((mode, n_steps, repeats))
+        return cases
+
+    monkeypatch.setattr(bench, "build_cases", fake_build)
+    assert main(["--full", "--steps", "7", "--repeats", "1"]) == 0
+    assert seen == [("full", 7, 1)]
+    text = capsys.readouterr().out
+    assert text.startswith("drift.bench (full mode") and "peers.do_mpc" in text
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--steps", "0"], "positive integer"),
+    (["--steps", "abc"], "positive integer"),
+    (["--repeats", "-1"], "positive integer"),
+    (["--bogus"], "unrecognized arguments"),
+])
+def test_cli_rejects_bad_arguments(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_rejects_a_directory_as_output(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["--output", str(tmp_path)])
+    assert "is a directory" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"mode": "slow"}, "mode must be one of"),
+    ({"n_steps": 0}, "n_steps must be an integer >= 1, got 0"),
+    ({"repeats": 2.5}, "repeats must be an integer >= 1, got 2.5"),
+])
+def test_build_cases_rejects_bad_settings(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        build_cases(**kwargs)
+
+
+def test_run_benchmark_and_case_reject_bad_input(cases):
+    with pytest.raises(ValueError, match="benchmark cases missing: \\['kmpc'"):
+        run_benchmark({n: c for n, c in cases.items() if n != "kmpc"})
+    with pytest.raises(ValueError, match="repeats must be an integer >= 1, got 0"):
+        replace(cases["kmpc"], repeats=0)
+    with pytest.raises(ValueError, match="scenarios must not be empty"):
+        replace(cases["kmpc"], scenarios=())
