@@ -40,7 +40,7 @@ from .simulation import ClosedLoopResult, ControlResult
 from .terminal import TerminalIngredients, _require_spd, lqr_terminal
 from .transformed import TransformedSystem
 
-__all__ = ["NMPC", "FeasibilityResult", "feasibility_scan", "min_feasible_horizon", "reachable_terminal_value",
+__all__ = ["NMPC", "deviation_vector", "FeasibilityResult", "feasibility_scan", "min_feasible_horizon", "reachable_terminal_value",
            "run_verdict"]
 
 _X_SCALE = np.array([1.0, 0.1, 1.0])   # m/s, rad/s, m/s
@@ -54,6 +54,14 @@ _IPOPT_DEFAULTS: dict[str, Any] = {
     "ipopt.tol": 1e-8,
     "record_time": True,  # IPOPT's own time, ControlResult.solver_time
 }
+
+
+def deviation_vector(dx: Any) -> np.ndarray:
+    """dx as a float 3-vector (m/s, rad/s, m/s); ValueError if it is not a finite 3-vector."""
+    dx = np.asarray(dx, dtype=float)
+    if dx.shape != (3,) or not np.all(np.isfinite(dx)):
+        raise ValueError(f"state deviation dx must be a finite 3-vector, got {dx!r}")
+    return dx
 
 
 class NMPC:
@@ -304,6 +312,14 @@ class NMPC:
     def _fallback(self, dx: np.ndarray) -> tuple[np.ndarray, str]:
         return self.fallback_input(dx, self._plan, self._plan_age)
 
+    def outside_state_set(self, dx: np.ndarray, plan: np.ndarray | None, age: int) -> ControlResult | None:
+        """The failure result for a measured dx outside Delta X (with the fallback of ``plan``), else None."""
+        if bool(self._X.contains(dx)):
+            return None
+        du, fb = self.fallback_input(dx, plan, age)
+        return ControlResult(du=du, success=False, status="initial_state_outside_state_set", solve_time=0.0,
+                             iterations=0, fallback=fb)
+
     def solve(self, dx: np.ndarray) -> ControlResult:
         """Solve Problem 1 for the measured deviation dx(k) (m/s, rad/s, m/s).
 
@@ -320,14 +336,11 @@ class NMPC:
         ValueError
             dx is not a finite 3-vector.
         """
-        dx = np.asarray(dx, dtype=float)
-        if dx.shape != (3,) or not np.all(np.isfinite(dx)):
-            raise ValueError(f"state deviation dx must be a finite 3-vector, got {dx!r}")
+        dx = deviation_vector(dx)
         self._plan_age += 1
-        if not bool(self._X.contains(dx)):
-            du, fb = self._fallback(dx)
-            return ControlResult(du=du, success=False, status="initial_state_outside_state_set", solve_time=0.0,
-                                 iterations=0, fallback=fb)
+        outside = self.outside_state_set(dx, self._plan, self._plan_age)
+        if outside is not None:
+            return outside
         if self.warm_start and self._z is not None:
             z0 = self._shifted_guess(dx) if self._z_shift else self._z
             self._z_shift = True

@@ -50,7 +50,7 @@ import numpy as np
 
 from .codegen import NumericFunction, compile_function
 from .nmpc_sqp_functions import INPUT_UNIT as _KN, problem_functions
-from .nmpc import NMPC
+from .nmpc import NMPC, deviation_vector
 from .simulation import ControlResult
 
 __all__ = ["SQPNMPC"]
@@ -260,9 +260,7 @@ class SQPNMPC:
             dx is not a finite 3-vector.
         """
         t_start = time.perf_counter()
-        dx = np.asarray(dx, dtype=float)
-        if dx.shape != (3,) or not np.all(np.isfinite(dx)):
-            raise ValueError(f"state deviation dx must be a finite 3-vector, got {dx!r}")
+        dx = deviation_vector(dx)
         if not bool(self.reference.state_box.contains(dx)):
             return self._from_reference(dx, "initial_state_outside_state_set", 0, 0.0, t_start)
         if self._X is not None:

@@ -69,7 +69,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from .nmpc import NMPC
+from .nmpc import NMPC, deviation_vector
 from .simulation import ControlResult
 
 __all__ = ["DoMPCPeer"]
@@ -211,14 +211,11 @@ class DoMPCPeer:
         ValueError
             dx is not a finite 3-vector.
         """
-        dx = np.asarray(dx, dtype=float)
-        if dx.shape != (3,) or not np.all(np.isfinite(dx)):
-            raise ValueError(f"state deviation dx must be a finite 3-vector, got {dx!r}")
+        dx = deviation_vector(dx)
         self._plan_age += 1
-        if not bool(self.nmpc.state_box.contains(dx)):
-            du, fb = self._fallback(dx)
-            return ControlResult(du=du, success=False, status="initial_state_outside_state_set", solve_time=0.0,
-                                 iterations=0, fallback=fb)
+        outside = self.nmpc.outside_state_set(dx, self._plan, self._plan_age)
+        if outside is not None:
+            return outside
         if self._cold:
             self._cold_start(dx)
         mpc = self.mpc
