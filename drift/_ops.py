@@ -50,6 +50,7 @@ _CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
 
 def ops_for(*values: object) -> SimpleNamespace:
     """Return :data:`CASADI` if any value is a CasADi object, else :data:`NUMPY`."""
-    if any(isinstance(v, _CASADI_TYPES) for v in values):
-        return CASADI
+    for v in values:
+        if isinstance(v, _CASADI_TYPES):
+            return CASADI
     return NUMPY

@@ -60,6 +60,11 @@ def outside(x: np.ndarray, box: Box, vx_min: float) -> np.ndarray:
     return np.where(bad.any(axis=-1), np.argmax(bad, axis=-1), -1)
 
 
+def leaves(x: np.ndarray, box: Box, vx_min: float) -> np.ndarray:
+    """Whether each point is outside X (v_x < vx_min counts): ``outside(x, box, vx_min) >= 0``, faster."""
+    return ((x < box.lb) | (x > box.ub)).any(axis=-1) | (x[..., 2] < vx_min)
+
+
 def lateral_initial_states(initial_states: np.ndarray, vx: float) -> np.ndarray:
     z = np.asarray(initial_states, dtype=float)
     if z.ndim == 1:

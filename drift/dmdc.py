@@ -24,6 +24,7 @@ __all__ = [
     "DMDcModel",
     "ValidationResult",
     "generate_snapshots",
+    "fit_dmdc_ranks",
     "fit_dmdc",
     "rmse_percent",
     "validate",
@@ -221,6 +222,19 @@ def fit_dmdc(
         Mismatched shapes, non-finite data, ``rank`` outside 1..min(n+m, M),
         or data whose numerical rank is below ``rank`` (rank-deficient Psi_D).
     """
+    return fit_dmdc_ranks(X, Xp, U, (rank,), rtol, normalize)[rank]
+
+
+def fit_dmdc_ranks(
+    X: np.ndarray, Xp: np.ndarray, U: np.ndarray, ranks: Sequence[int | None], rtol: float = 1e-10,
+    normalize: bool = False,
+) -> dict[int | None, DMDcModel]:
+    """:func:`fit_dmdc` for several truncations p~ of the same data, from one SVD (29).
+
+    Returns ``{rank: DMDcModel}`` for each entry of ``ranks`` (None: no
+    truncation); each model equals ``fit_dmdc(X, Xp, U, rank, rtol, normalize)``.
+    Raises :class:`ValueError` as :func:`fit_dmdc`.
+    """
     X, Xp, U = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (X, Xp, U))
     n, M = X.shape
     if Xp.shape != X.shape:
@@ -236,20 +250,26 @@ def fit_dmdc(
     if np.any(scale == 0):
         raise ValueError(f"snapshot data are rank-deficient: rows {np.flatnonzero(scale == 0).tolist()} of Psi_D are zero")
     psi = psi / scale[:, None]
-    rank = n + m if rank is None else int(rank)
-    if not 1 <= rank <= min(n + m, M):
-        raise ValueError(f"rank p~ = {rank} is not in 1..min(n+m, M) = 1..{min(n + m, M)} for Psi_D of shape {psi.shape}")
+    truncations = {}
+    for rank in ranks:
+        p = n + m if rank is None else int(rank)
+        if not 1 <= p <= min(n + m, M):
+            raise ValueError(f"rank p~ = {p} is not in 1..min(n+m, M) = 1..{min(n + m, M)} for Psi_D of shape {psi.shape}")
+        truncations[rank] = p
     Uu, s, Vt = np.linalg.svd(psi, full_matrices=False)
     numerical_rank = int(np.sum(s > rtol * s[0])) if s[0] > 0 else 0
-    if numerical_rank < rank:
-        raise ValueError(
-            f"snapshot data are rank-deficient: Psi_D has numerical rank {numerical_rank} < p~ = {rank} "
-            f"(singular values {np.array2string(s, precision=3)}); excite all states and inputs"
-        )
-    # (30): G_D = X' V~ Sigma~^-1 U~^T; (31)-(32) split U~ = [U~1; U~2]
-    G = Xp / scale[:n, None] @ Vt[:rank].T @ np.diag(1.0 / s[:rank]) @ Uu[:, :rank].T
-    G = scale[:n, None] * G / scale[None, :]  # undo the scaling: Xp = diag(s_x) G~ diag(1/s) Psi
-    return DMDcModel(A_D=G[:, :n], B_D=G[:, n:], rank=rank, singular_values=s)
+    out = {}
+    for rank, p in truncations.items():
+        if numerical_rank < p:
+            raise ValueError(
+                f"snapshot data are rank-deficient: Psi_D has numerical rank {numerical_rank} < p~ = {p} "
+                f"(singular values {np.array2string(s, precision=3)}); excite all states and inputs"
+            )
+        # (30): G_D = X' V~ Sigma~^-1 U~^T; (31)-(32) split U~ = [U~1; U~2]
+        G = Xp / scale[:n, None] @ Vt[:p].T @ np.diag(1.0 / s[:p]) @ Uu[:, :p].T
+        G = scale[:n, None] * G / scale[None, :]  # undo the scaling: Xp = diag(s_x) G~ diag(1/s) Psi
+        out[rank] = DMDcModel(A_D=G[:, :n], B_D=G[:, n:], rank=p, singular_values=s)
+    return out
 
 
 def rmse_percent(x_pred: np.ndarray, x_true: np.ndarray) -> float:
@@ -281,13 +301,23 @@ def validate(
     du : sequence of 2 floats
         Constant input deviation (N); zero in the paper.
     """
+    return _validate_against(_true_trajectory(system, dx0, n_steps, du), model, du)
+
+
+def _true_trajectory(system: TransformedSystem, dx0: Sequence[float], n_steps: int, du: Sequence[float]) -> np.ndarray:
+    """States (n_steps + 1, 3) of (15) from dx0 under the constant input du."""
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
     du = np.asarray(du, float).reshape(2)
     xt = [np.asarray(dx0, float).reshape(3)]
     for _ in range(n_steps):
         xt.append(system.step(xt[-1], du))
-    x_true = np.array(xt)
+    return np.array(xt)
+
+
+def _validate_against(x_true: np.ndarray, model: DMDcModel, du: Sequence[float]) -> ValidationResult:
+    du = np.asarray(du, float).reshape(2)
+    n_steps = len(x_true) - 1
     x_dmdc = model.predict(x_true[0], np.tile(du, (n_steps, 1)))
     return ValidationResult(x_true, x_dmdc, rmse_percent(x_dmdc[1:], x_true[1:]))
 
@@ -301,13 +331,19 @@ def seed_study(
 ) -> dict[str, dict[int, np.ndarray]]:
     """Validation RMSE (42) (%) of the paper's data recipe over several seeds.
 
-    Returns ``{input_mode: {rank: array of RMSE per seed}}``.
+    Returns ``{input_mode: {rank: array of RMSE per seed}}``.  The validation
+    trajectory of (15) is computed once and the ranks of one data set share
+    its SVD (:func:`fit_dmdc_ranks`); the values equal those of
+    :func:`validate` and :func:`fit_dmdc` called one by one.
     """
+    du = (0.0, 0.0)
+    x_true = _true_trajectory(system, (1.0, 0.1, -1.0), 15, du)
     out: dict[str, dict[int, np.ndarray]] = {}
     for mode in input_modes:
         out[mode] = {r: np.empty(len(seeds)) for r in ranks}
         for i, seed in enumerate(seeds):
             data = generate_snapshots(system, seed=int(seed), input_mode=mode)
+            models = fit_dmdc_ranks(data.X, data.Xp, data.U, ranks, normalize=normalize)
             for r in ranks:
-                out[mode][r][i] = validate(system, fit_dmdc(data.X, data.Xp, data.U, rank=r, normalize=normalize)).rmse_percent
+                out[mode][r][i] = _validate_against(x_true, models[r], du).rmse_percent
     return out

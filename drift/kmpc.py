@@ -28,7 +28,6 @@ import time
 from dataclasses import dataclass
 
 import clarabel
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
@@ -223,6 +222,8 @@ class KoopmanMPC:
 
     # ---------------------------------------------------------------- problem 2
     def _build_problem2(self) -> None:
+        import cvxpy as cp  # here, not at module level: the other formulations do not need it (import ~1 s)
+
         N, s = self.horizon, INPUT_SCALE
         x = cp.Variable((N + 1, 3), name="dx")
         v = cp.Variable((N, 2), name="du_kN")
@@ -245,6 +246,8 @@ class KoopmanMPC:
         self._x, self._v = x, v
 
     def _solve_problem2(self, dx: np.ndarray) -> tuple[bool, str, int, np.ndarray | None, float]:
+        import cvxpy as cp
+
         self.x0.value = dx
         self.last_solver_time = None
         try:

@@ -58,19 +58,22 @@ def _check_state(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.shape[-1:] != (3,):
         raise ValueError(f"state must have last dimension 3 [v_y, gamma, v_x], got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        bad = x[~np.all(np.isfinite(x), axis=-1)][0]
+    finite = np.isfinite(x)
+    if not finite.all():
+        bad = x[~finite.all(axis=-1)][0]
         raise DomainError(f"state is not finite: {bad}")
-    if np.any(x[..., 2] <= 0):
-        bad = x[..., 2][x[..., 2] <= 0].flat[0]
+    vx = x[..., 2]
+    if (vx <= 0).any():
+        bad = vx[vx <= 0].flat[0]
         raise DomainError(f"longitudinal velocity v_x = {bad:.6g} m/s is not > 0; the model (3) needs v_x > 0")
     return x
 
 
 def _check_finite(name: str, value: np.ndarray) -> np.ndarray:
     value = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(value)):
-        raise DomainError(f"{name} is not finite: {value[~np.isfinite(value)].flat[0]}")
+    finite = np.isfinite(value)
+    if not finite.all():
+        raise DomainError(f"{name} is not finite: {value[~finite].flat[0]}")
     return value
 
 

@@ -409,15 +409,28 @@ class FeasibilityResult:
 
 def feasibility_scan(system: TransformedSystem, Q: np.ndarray, R: np.ndarray, terminal: TerminalIngredients,
                      alpha: float, dx0: np.ndarray, horizons: Sequence[int],
-                     solver_options: Mapping[str, Any] | None = None) -> tuple[FeasibilityResult, ...]:
-    """Solve Problem 1 once from ``dx0`` for each horizon N (cold start), with Omega of level alpha."""
-    out = []
-    for N in horizons:
-        ctrl = NMPC(system, Q, R, int(N), terminal, alpha, solver_options=solver_options)
-        res = ctrl.solve(np.asarray(dx0, dtype=float))
-        tv = float(terminal.V(res.dx_pred[-1])) if res.dx_pred is not None else float("inf")
-        out.append(FeasibilityResult(int(N), bool(res.success), res.status, int(res.iterations), tv))
-    return tuple(out)
+                     solver_options: Mapping[str, Any] | None = None, n_jobs: int = 1) -> tuple[FeasibilityResult, ...]:
+    """Solve Problem 1 once from ``dx0`` for each horizon N (cold start), with Omega of level alpha.
+
+    The solves are independent; ``n_jobs > 1`` runs them in that many joblib
+    processes (same results, in the order of ``horizons``).
+    """
+    if isinstance(n_jobs, bool) or int(n_jobs) != n_jobs or n_jobs < 1:
+        raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}")
+    args = (system, Q, R, terminal, alpha, np.asarray(dx0, dtype=float), solver_options)
+    if n_jobs == 1 or len(horizons) < 2:
+        return tuple(_feasibility_point(int(N), *args) for N in horizons)
+    import joblib
+
+    return tuple(joblib.Parallel(n_jobs=int(n_jobs))(joblib.delayed(_feasibility_point)(int(N), *args) for N in horizons))
+
+
+def _feasibility_point(N: int, system: TransformedSystem, Q: np.ndarray, R: np.ndarray, terminal: TerminalIngredients,
+                       alpha: float, dx0: np.ndarray, solver_options: Mapping[str, Any] | None) -> FeasibilityResult:
+    ctrl = NMPC(system, Q, R, N, terminal, alpha, solver_options=solver_options)
+    res = ctrl.solve(dx0)
+    tv = float(terminal.V(res.dx_pred[-1])) if res.dx_pred is not None else float("inf")
+    return FeasibilityResult(N, bool(res.success), res.status, int(res.iterations), tv)
 
 
 def min_feasible_horizon(scan: Sequence[FeasibilityResult]) -> int | None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from functools import cached_property
 
 __all__ = ["VehicleParams", "PAPER_PARAMS"]
 
@@ -72,42 +73,42 @@ class VehicleParams:
                 # falls (Pacejka); the inverse tire (5a) needs C > 1 to have a peak.
                 raise ValueError(f"VehicleParams.{name} must lie in (1, 2) for a peaked tire curve, got {value!r}")
 
-    @property
+    @cached_property
     def wheelbase(self) -> float:
         """Wheelbase l_f + l_r (m)."""
         return self.lf + self.lr
 
-    @property
+    @cached_property
     def F_zf(self) -> float:
         """Static vertical load on the front axle, m g l_r / (l_f + l_r) (N)."""
         return self.m * self.g * self.lr / self.wheelbase
 
-    @property
+    @cached_property
     def F_zr(self) -> float:
         """Static vertical load on the rear axle, m g l_f / (l_f + l_r) (N)."""
         return self.m * self.g * self.lf / self.wheelbase
 
-    @property
+    @cached_property
     def D_sf(self) -> float:
         """Front Magic Formula peak factor D_sf = -mu F_zf (N), eq. (2a)."""
         return -self.mu * self.F_zf
 
-    @property
+    @cached_property
     def D_sr(self) -> float:
         """Rear Magic Formula peak factor D_sr = -mu F_zr (N), eq. (2b)."""
         return -self.mu * self.F_zr
 
-    @property
+    @cached_property
     def Fyf_max(self) -> float:
         """Front lateral force limit mu F_zf (N), eq. (4a)."""
         return self.mu * self.F_zf
 
-    @property
+    @cached_property
     def Fxr_max(self) -> float:
         """Rear longitudinal force limit mu F_zr (N), eq. (4b)."""
         return self.mu * self.F_zr
 
-    @property
+    @cached_property
     def air_factor(self) -> float:
         """A_air rho / 2 (kg/m); the air force along an axis is C * air_factor * v^2."""
         return self.A_air * self.rho / 2.0

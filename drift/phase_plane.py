@@ -39,7 +39,7 @@ import scipy.optimize as so
 from .constraints import Box, state_box
 from .equilibria import Equilibrium, classify, find_equilibria
 from .model import VehicleModel
-from ._plane_integration import LONGITUDINAL, VX_MIN, check_common, check_positive, lateral_initial_states, outside
+from ._plane_integration import LONGITUDINAL, VX_MIN, check_common, check_positive, lateral_initial_states, leaves, outside
 from ._plane_integration import rk4_held as _rk4
 
 __all__ = [
@@ -389,24 +389,28 @@ def stability_region(
     x = np.column_stack([VY.ravel(), R.ravel(), np.full(n, vx)])
     status = np.zeros(n, dtype=np.int8)  # 0 running, 1 converged, 2 left X
 
-    def classify_points(idx: np.ndarray, z: np.ndarray) -> None:
-        out = outside(z, X, vx_min) >= 0
+    def classify_points(idx: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Mark converged (1) and exited (2) points; return the mask of those still running."""
+        out = leaves(z, X, vx_min)
         if eq is None:
             near = np.zeros(len(idx), dtype=bool)
         else:
             near = (np.abs(z[:, 0] - target[0]) <= tol[0]) & (np.abs(z[:, 1] - target[1]) <= tol[1])
         status[idx[near]] = 1
         status[idx[out & ~near]] = 2
+        return ~(near | out)
 
-    classify_points(np.arange(n), x)
+    running = classify_points(np.arange(n), x)
+    idx, z = np.flatnonzero(running), x[running]  # the running points, integrated as one compact array
     frozen = longitudinal == "frozen"
     n_steps = int(round(t_final / dt))
     for _ in range(n_steps):
-        idx = np.flatnonzero(status == 0)
         if idx.size == 0:
             break
-        x[idx] = _rk4(model, x[idx], float(delta), float(Fxr), dt, frozen)
-        classify_points(idx, x[idx])
+        z = _rk4(model, z, float(delta), float(Fxr), dt, frozen)
+        running = classify_points(idx, z)
+        if not running.all():
+            idx, z = idx[running], z[running]
     mask = (status == 1).reshape(VY.shape)
     method = (f"RK4, dt = {dt:g} s, t_final = {t_final:g} s, F_xr = {Fxr:.1f} N held ({source}).")
     if eq is None:

@@ -3,7 +3,8 @@
 Study-level helpers for notebook 08 built on :mod:`drift.sweep`:
 
 * :class:`SweepSizes` / :func:`sweep_sizes`: the grid sizes of ``make figures``
-  (``"quick"``, about a minute of sweeping on 2 cores) and of the full study
+  (``"quick"``, about 20 s of sweeping on 2 cores with the real-time solvers of
+  :mod:`drift.sweep_controllers`) and of the full study
   (``"full"``), chosen by the environment variable ``DRIFT_SWEEP``;
 * :func:`case_summaries` and :func:`claim_holds`: the rows of the uncertainty
   cases (Figs. 9, 10, 16, 17) and the paper's "stabilized near the reference";
@@ -65,8 +66,9 @@ def sweep_sizes(mode: str | None = None) -> SweepSizes:
     ``mode=None`` reads the environment variable ``DRIFT_SWEEP`` (unset means
     ``"quick"``).  Quick: 6 values of mu in [0.5, 1.0] and 5 of Delta C in
     [-0.3, 0.3] with two seeded initial states each (22 runs of 1.5 s per
-    controller; about 30-60 s on 2 cores), and a 5 x 5 map of 1.5 s runs.  Full: 11 and 13 values with 6 initial states
-    each (144 runs of 3 s per controller) and a 15 x 15 map of 3 s runs.
+    controller), and a 5 x 5 map of 1.5 s runs: with the uncertainty cases,
+    about 20 s on 2 cores in all.  Full: 11 and 13 values with 6 initial
+    states each (144 runs of 3 s per controller) and a 15 x 15 map of 3 s runs.
     """
     mode = os.environ.get("DRIFT_SWEEP", "quick") if mode is None else mode
     if mode == "quick":

@@ -5,7 +5,11 @@ controller for the nominal transformed system (15) inside a worker process;
 a :class:`~drift.sweep.ControllerSpec` names it by its dotted path.  The
 specifications of the paper's three controllers: :data:`NMPC_SPEC` (Section
 4.1, v_x = 20 m/s), :data:`KMPC_SPEC` (Section 4.2, v_x = 30 m/s) and
-:data:`LQR_SPEC` (the unconstrained LQR (40), v_x = 20 m/s).
+:data:`LQR_SPEC` (the unconstrained LQR (40), v_x = 20 m/s).  The NMPC and the
+Koopman-MPC run on their real-time paths by default (:mod:`drift.nmpc_sqp`
+with IPOPT as fallback, :mod:`drift.kmpc_daqp` with Clarabel as fallback);
+``NMPC_SPEC.with_options(fast=False)`` and
+``KMPC_SPEC.with_options(formulation="problem2")`` are the reference solvers.
 """
 
 from __future__ import annotations
@@ -57,19 +61,31 @@ def zero_controller(system: TransformedSystem) -> ZeroController:
 
 
 def nmpc_controller(system: TransformedSystem, horizon: int = scenarios.PAPER_HORIZON, kappa: float = scenarios.PAPER_KAPPA,
-                    alpha: float = scenarios.PAPER_ALPHA, terminal: bool = True):
+                    alpha: float = scenarios.PAPER_ALPHA, terminal: bool = True, fast: bool = True):
     """Factory: the NMPC of Problem 1 with the paper's settings, :func:`drift.scenarios.paper_nmpc`.
 
     ``alpha`` is the level of Omega (24); the default is the paper's 13 433
     (Section 4.1), used as an input.  ``terminal=False`` gives the NMPC
-    without guaranteed stability (no (18f), no (19c)).
+    without guaranteed stability (no (18f), no (19c)).  ``fast=True`` (the
+    default) solves Problem 1 on the real-time path
+    :class:`drift.nmpc_sqp.SQPNMPC`, which falls back to the IPOPT NMPC
+    (:class:`drift.nmpc.NMPC`) on every step it cannot certify;
+    ``fast=False`` uses IPOPT on every step.
     """
-    return scenarios.paper_nmpc(system, terminal=bool(terminal), alpha=float(alpha), horizon=int(horizon), kappa=float(kappa))
+    return scenarios.paper_nmpc(system, terminal=bool(terminal), alpha=float(alpha), horizon=int(horizon), kappa=float(kappa),
+                                fast=bool(fast))
 
 
-def kmpc_controller(system: TransformedSystem, seed: int = 0, terminal: bool = True, formulation: str = "problem2"):
-    """Factory: the Koopman-MPC of Problem 2 designed from seeded DMDc data
-    (:func:`drift.kmpc.design_koopman_mpc`, paper settings), at ``system``'s reference."""
+def kmpc_controller(system: TransformedSystem, seed: int = 0, terminal: bool = True, formulation: str = "daqp"):
+    """Factory: the Koopman-MPC designed from seeded DMDc data
+    (:func:`drift.kmpc.design_koopman_mpc`, paper settings), at ``system``'s reference.
+
+    ``formulation`` is that of :meth:`drift.kmpc.KoopmanDesign.controller`:
+    ``"daqp"`` (the default) solves the condensed Problem 3 (35) with DAQP and
+    Clarabel as its fallback (:mod:`drift.kmpc_daqp`); ``"problem2"`` solves
+    Problem 2 with cvxpy and Clarabel on every step, ``"problem3"`` Problem 3
+    with Clarabel.  They have the same solution, to solver tolerance.
+    """
     from .kmpc import design_koopman_mpc
 
     return design_koopman_mpc(system, seed=int(seed)).controller(terminal=bool(terminal), formulation=formulation)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import minimize
@@ -151,6 +150,8 @@ def lqr_terminal(A_hat: np.ndarray, B_hat: np.ndarray, Q: np.ndarray, R: np.ndar
     controllable = bool(np.linalg.matrix_rank(ctrb) == 3)
     if not controllable:
         raise ValueError(f"(A_hat, B_hat) is not controllable: rank [B AB A^2B] = {np.linalg.matrix_rank(ctrb)} < 3")
+    import control  # here, not at module level: importing python-control takes ~1 s
+
     K_ctrl, S, _ = control.dlqr(A, B, Q, R)
     K = -np.asarray(K_ctrl, dtype=float)
     S = np.asarray(S, dtype=float)
@@ -231,6 +232,16 @@ def decrease_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.n
     return out.reshape(dx.shape[:-1])
 
 
+def _rowwise_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.ndarray) -> np.ndarray:
+    """:func:`decrease_margin` of a stack of points (k, 3), each row bitwise equal to its own evaluation."""
+    q = np.einsum("...i,ij,...j->...", dx, ti.Q_star, dx)
+    du = np.array([ti.feedback(row) for row in dx])
+    try:
+        return ti.V(system.step(dx, du)) - ti.V(dx) + q
+    except DomainError:
+        return np.array([decrease_margin(system, ti, row) for row in dx])
+
+
 def sample_ellipsoid(P: np.ndarray, alpha: float, n: int, rng: np.random.Generator,
                      surface_fraction: float = 0.5) -> np.ndarray:
     """Random points of {dx'P dx <= alpha}: a fraction on the surface, the rest at uniform levels.
@@ -294,12 +305,23 @@ def worst_decrease(system: TransformedSystem, ti: TerminalIngredients, alpha: fl
     L = np.linalg.cholesky(ti.P)
     T = np.sqrt(alpha) * np.linalg.inv(L.T)   # dx = T y, |y| <= 1
 
-    def relative(dx: np.ndarray) -> np.ndarray:
+    def relative(dx: np.ndarray, margin=decrease_margin) -> np.ndarray:
         # m / (dx'Q*dx): bounded near the origin (-> -(kappa - 1)), unlike m itself (-> 0).
         q = np.einsum("...i,ij,...j->...", dx, ti.Q_star, dx)
         tiny = q <= 1e-12 * alpha
-        out = decrease_margin(system, ti, dx) / np.where(tiny, 1.0, q)
+        out = margin(system, ti, dx) / np.where(tiny, 1.0, q)
         return np.where(tiny, -(ti.kappa - 1.0), out)  # the linear limit at the origin
+
+    def objective(y: np.ndarray) -> float:
+        return -float(np.nan_to_num(relative(T @ y), posinf=1e6))
+
+    def objective_map(_, ys) -> list[np.ndarray]:
+        # SLSQP's finite-difference points, evaluated in one vectorized call; the
+        # products T y and K dx are taken row by row, so each value is bitwise
+        # objective(y) (a matrix product of a stack rounds differently).
+        dxs = np.array([T @ y for y in ys])
+        vals = np.nan_to_num(relative(dxs, _rowwise_margin), posinf=1e6)
+        return [np.atleast_1d(-float(v)) for v in vals]
 
     rel = relative(pts)
     i_best = int(np.argmax(rel))
@@ -307,9 +329,8 @@ def worst_decrease(system: TransformedSystem, ti: TerminalIngredients, alpha: fl
     if np.isfinite(best_rel):
         for i in np.argsort(rel)[::-1][:n_starts]:
             y0 = np.linalg.solve(T, pts[i])
-            res = minimize(lambda y: -float(np.nan_to_num(relative(T @ y), posinf=1e6)), y0, method="SLSQP",
-                           constraints=[{"type": "ineq", "fun": lambda y: 1.0 - y @ y}],
-                           options={"maxiter": 60, "ftol": 1e-12})
+            res = minimize(objective, y0, method="SLSQP", constraints=[{"type": "ineq", "fun": lambda y: 1.0 - y @ y}],
+                           options={"maxiter": 60, "ftol": 1e-12, "workers": objective_map})
             y = res.x / max(1.0, np.linalg.norm(res.x))  # keep the point inside the ellipsoid
             if np.linalg.norm(y) < 1e-6:
                 continue  # the relative margin is undefined at the origin

@@ -8,7 +8,8 @@ the maximal (output) admissible set is
 
 where {dx : H_Y dx <= b_Y} stacks both constraint sets.  Gilbert & Tan's
 Algorithm 3.2 adds the rows of step t+1 until each of them is redundant for
-the set built so far (checked by linear programs, here HiGHS through
+the set built so far (checked on the vertices of that set, which is bounded;
+the final removal of redundant rows uses linear programs, HiGHS through
 :func:`scipy.optimize.linprog`); for an asymptotically stable A_K and a
 bounded constraint set with the origin in its interior it stops after finitely
 many steps t*, and O_inf = O_{t*}.
@@ -74,11 +75,16 @@ class Polytope:
             raise ValueError(f"support LP failed: {res.message}")
         return float(-res.fun)
 
-    def remove_redundant(self, tol: float = 1e-9) -> "Polytope":
-        """Equivalent polytope without redundant rows (one LP per row)."""
+    def remove_redundant(self, tol: float = 1e-9, candidates: np.ndarray | None = None) -> "Polytope":
+        """Equivalent polytope without redundant rows (one LP per row).
+
+        ``candidates`` (bool per row, optional) marks the rows to test; the
+        others must be known to be strictly redundant (they are dropped
+        without an LP, which leaves the decisions on the other rows unchanged).
+        """
         H, b = _normalize(self.H, self.b)
-        keep = np.ones(len(b), dtype=bool)
-        for i in range(len(b)):
+        keep = np.ones(len(b), dtype=bool) if candidates is None else np.array(candidates, dtype=bool)
+        for i in np.flatnonzero(keep):
             keep[i] = False
             res = linprog(-H[i], A_ub=np.vstack([H[keep], H[i]]), b_ub=np.append(b[keep], b[i] + 1.0),
                           bounds=[(None, None)] * self.dim, method="highs")
@@ -143,7 +149,8 @@ def maximal_admissible_set(
 ) -> Polytope:
     """Maximal admissible set of dx+ = A_K dx under dx in ``state_set``, K dx in ``input_set``.
 
-    Gilbert & Tan (1991), Algorithm 3.2, with LPs solved by HiGHS.
+    Gilbert & Tan (1991), Algorithm 3.2: redundancy of each new step on the vertices of the set so
+    far (Qhull), then the irredundant rows by LPs (HiGHS).
 
     Parameters
     ----------
@@ -183,18 +190,28 @@ def maximal_admissible_set(
     for t in range(max_steps):
         power = power @ A_K  # A_K^(t+1)
         rows = H_Y @ power
-        redundant = True
-        for h, bi in zip(rows, b_Y):
-            res = linprog(-h, A_ub=H, b_ub=b, bounds=[(None, None)] * n, method="highs")
-            if res.status != 0:
-                raise RuntimeError(f"Algorithm 3.2: LP at t = {t + 1} failed ({res.message})")
-            if -res.fun > bi + tol:
-                redundant = False
-                break
-        if redundant:
-            return Polytope(H, b).remove_redundant(tol)
+        # O_t is bounded (it lies in the state box) with the origin inside: max_{O_t} h'x is
+        # attained at a vertex, so all rows of step t+1 are checked at once on the vertices
+        V = _vertices(H, b)
+        if np.all(np.max(rows @ V.T, axis=1) <= b_Y + tol):
+            Hn, bn = _normalize(H, b)
+            # rows clearly inside the set (by more than the vertices' rounding) need no LP
+            clear = np.max(Hn @ V.T, axis=1) < bn - _CLEAR_MARGIN * (1.0 + np.abs(bn))
+            return Polytope(H, b).remove_redundant(tol, candidates=~clear)
         H, b = np.vstack([H, rows]), np.concatenate([b, b_Y])
     raise RuntimeError(f"Algorithm 3.2 did not terminate within {max_steps} steps")
+
+
+_CLEAR_MARGIN = 1e-6
+"""Relative margin below which a row's largest value on the vertices counts as clearly redundant."""
+
+
+def _vertices(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Vertices of the bounded polytope {H x <= b} with the origin in its interior (b > 0), by Qhull."""
+    pts = HalfspaceIntersection(np.hstack([H, -b[:, None]]), np.zeros(H.shape[1])).intersections
+    if not np.all(np.isfinite(pts)):
+        raise RuntimeError("Algorithm 3.2: the constraint set is unbounded")
+    return pts
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,6 @@ from typing import Mapping
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.patches import Polygon
 
 from .params import PAPER_PARAMS, VehicleParams
@@ -170,9 +169,13 @@ def animate_drift(poses: Mapping[str, Pose], path: str | Path, colors: Mapping[s
     dpi, figsize
         Size of the frames (keeps the file small).
 
-    The frames are rendered by Agg without timestamps, so the file is the
-    same on every run with the same data.
+    The axes, grid and labels are rendered by Agg once; each frame restores
+    them and draws only the moving artists (car outline, trail, clock).  All
+    frames share one palette, computed from the last frame (which holds the
+    longest trails), so the file is the same on every run with the same data.
     """
+    from PIL import Image
+
     if not poses:
         raise ValueError("poses is empty: nothing to animate")
     if fps < 1 or not speedup > 0:
@@ -184,7 +187,7 @@ def animate_drift(poses: Mapping[str, Pose], path: str | Path, colors: Mapping[s
     stride = max(int(round(speedup / (fps * dt))), 1)
     n_frames = max(len(p.t) for p in poses.values())
     frames = list(range(0, n_frames, stride))
-    fig, axes = plt.subplots(1, len(labels), figsize=figsize, squeeze=False)
+    fig, axes = plt.subplots(1, len(labels), figsize=figsize, squeeze=False, dpi=dpi)
     patches, trails, texts = [], [], []
     for ax, lab in zip(axes[0], labels):
         p = poses[lab]
@@ -197,27 +200,34 @@ def animate_drift(poses: Mapping[str, Pose], path: str | Path, colors: Mapping[s
         ax.add_patch(Polygon(car_outline(p.X[0], p.Y[0], p.psi[0], params), closed=True, facecolor=COLORS["region"],
                              edgecolor="none", zorder=0))
         poly = Polygon(car_outline(p.X[0], p.Y[0], p.psi[0], params), closed=True, facecolor="none",
-                       edgecolor=colors[lab], linewidth=1.5, zorder=3)
+                       edgecolor=colors[lab], linewidth=1.5, zorder=3, animated=True)
         ax.add_patch(poly)
-        (trail,) = ax.plot([], [], color=colors[lab], linewidth=0.8, alpha=0.7)
-        texts.append(ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", fontsize=8))
+        (trail,) = ax.plot([], [], color=colors[lab], linewidth=0.8, alpha=0.7, animated=True)
+        texts.append(ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", fontsize=8, animated=True))
         patches.append(poly)
         trails.append(trail)
     axes[0][0].set_ylabel("Y (m)")
     fig.tight_layout()
+    canvas = fig.canvas
+    canvas.draw()  # the static part; animated artists are skipped
+    background = canvas.copy_from_bbox(fig.bbox)
 
-    def draw(i: int):
+    def render(i: int) -> Image.Image:
+        canvas.restore_region(background)
         for lab, poly, trail, txt in zip(labels, patches, trails, texts):
             p = poses[lab]
             j = min(i, len(p.t) - 1)
             poly.set_xy(car_outline(p.X[j], p.Y[j], p.psi[j], params))
             trail.set_data(p.X[:j + 1], p.Y[:j + 1])
             txt.set_text(f"t = {p.t[j]:.1f} s, side-slip {np.degrees(p.beta[j]):.0f} deg")
-        return patches + trails + texts
+            for artist in (trail, poly, txt):
+                artist.axes.draw_artist(artist)
+        return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
 
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    palette = render(frames[-1]).quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    images = [render(i).quantize(palette=palette, dither=Image.Dither.NONE) for i in frames]
+    plt.close(fig)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
-    plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0)
     return path

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydmd import DMDc
 
-from drift.dmdc import fit_dmdc, generate_snapshots, rmse_percent, validate
+from drift.dmdc import fit_dmdc, fit_dmdc_ranks, generate_snapshots, rmse_percent, seed_study, validate
 from drift.kmpc import koopman_reference_system
 
 
@@ -99,3 +99,23 @@ def test_rmse_definition():
     assert rmse_percent(x * 1.1, x) == pytest.approx(10.0)
     with pytest.raises(ValueError, match="undefined"):
         rmse_percent(x, 0 * x)
+
+
+def test_ranks_share_one_svd_and_equal_single_fits(rng):
+    _, _, X, U = _linear_data(rng, noise=1e-3)
+    models = fit_dmdc_ranks(X[:, :-1], X[:, 1:], U, (3, None, 5), normalize=True)
+    for rank in (3, None, 5):
+        single = fit_dmdc(X[:, :-1], X[:, 1:], U, rank=rank, normalize=True)
+        assert np.array_equal(models[rank].A_D, single.A_D) and np.array_equal(models[rank].B_D, single.B_D)
+        assert models[rank].rank == single.rank
+    with pytest.raises(ValueError, match="rank"):
+        fit_dmdc_ranks(X[:, :-1], X[:, 1:], U, (3, 7))
+
+
+def test_seed_study_equals_the_fits_one_by_one(system):
+    study = seed_study(system, seeds=[0, 3], ranks=(3, 5), input_modes=("per_trajectory",))
+    for i, seed in enumerate((0, 3)):
+        data = generate_snapshots(system, seed=seed, input_mode="per_trajectory")
+        for rank in (3, 5):
+            expected = validate(system, fit_dmdc(data.X, data.Xp, data.U, rank=rank)).rmse_percent
+            assert study["per_trajectory"][rank][i] == expected

@@ -85,3 +85,13 @@ def test_smooth_clip_of_the_predictions_stays_close_to_the_clip(params, rng):
     # Far from the corners each of the two roundings changes the force by at most w^2 / (4 gap), and the gap to
     # either corner is >= limit / 2 here: the total is <= w^2 / limit (a few N, against forces of ~1e3 N).
     assert np.all(np.abs(smooth - exact)[free] <= SMOOTH_CLIP_WIDTH**2 / limit[free])
+
+
+def test_feasibility_scan_in_workers_equals_serial(nmpc_system, nmpc_terminal):
+    from drift.nmpc import feasibility_scan
+
+    args = (nmpc_system, Q, R, nmpc_terminal, ALPHA_PAPER, DX0, [5, 15])
+    opts = {"ipopt.max_iter": 50}
+    assert feasibility_scan(*args, solver_options=opts, n_jobs=2) == feasibility_scan(*args, solver_options=opts)
+    with pytest.raises(ValueError, match="n_jobs"):
+        feasibility_scan(*args, n_jobs=0)

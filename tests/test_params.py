@@ -93,3 +93,11 @@ def test_perturbed_changes_mu_and_both_air_coefficients(params):
 def test_perturbed_rejects_a_non_physical_result(params):
     with pytest.raises(ValueError, match=r"VehicleParams\.mu"):
         params.perturbed(d_mu=-0.75)
+
+
+def test_derived_values_follow_a_replaced_field():
+    # the derived loads and limits are cached per instance; a variant computes its own
+    assert PAPER_PARAMS.Fyf_max == PAPER_PARAMS.mu * PAPER_PARAMS.F_zf
+    low = dataclasses.replace(PAPER_PARAMS, mu=0.5)
+    assert low.Fyf_max == 0.5 * low.F_zf and low.D_sr == -0.5 * low.F_zr
+    assert low.Fyf_max < PAPER_PARAMS.Fyf_max and low == dataclasses.replace(PAPER_PARAMS, mu=0.5)

@@ -12,6 +12,7 @@ from drift.simulation import ClosedLoopResult, ControlResult
 from drift.sweep import (
     ControllerSpec,
     SuccessCriterion,
+    build_controller,
     evaluate,
     perturbed_plant,
     reference_system,
@@ -323,3 +324,16 @@ def test_sweep_summary_counts_and_rates():
     # success is stabilized without solver failures, so its rate cannot be larger
     assert s["success_rate"]["lqr"] <= s["stabilized_rate"]["lqr"]
     assert not any("time" in k for k in s)   # no solve times: results.json must not change between reruns
+
+
+def test_paper_specs_build_the_real_time_solvers():
+    from drift.kmpc_daqp import DaqpKoopmanMPC
+    from drift.nmpc import NMPC
+    from drift.nmpc_sqp import SQPNMPC
+    from drift.sweep_controllers import KMPC_SPEC, NMPC_SPEC
+
+    assert isinstance(build_controller(NMPC_SPEC)[1], SQPNMPC)
+    reference = build_controller(NMPC_SPEC.with_options(fast=False))[1]
+    assert isinstance(reference, NMPC) and not isinstance(reference, SQPNMPC)
+    assert isinstance(build_controller(KMPC_SPEC)[1], DaqpKoopmanMPC)
+    assert type(build_controller(KMPC_SPEC.with_options(formulation="problem2"))[1]).__name__ == "KoopmanMPC"

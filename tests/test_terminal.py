@@ -97,3 +97,36 @@ def test_car_outline_nose_points_along_heading():
     poly = car_outline(1.0, 2.0, np.pi / 2)
     nose = poly[2]
     assert nose[1] == pytest.approx(poly[:, 1].max()) and nose[0] == pytest.approx(1.0)
+
+
+def test_rowwise_margins_equal_single_evaluations(nmpc_system, nmpc_terminal):
+    # worst_decrease evaluates SLSQP's finite-difference points as one stack; each value must be the
+    # bitwise value of a single evaluation (a stacked matrix product would round differently)
+    from drift.terminal import _rowwise_margin, decrease_margin, sample_ellipsoid
+
+    pts = sample_ellipsoid(nmpc_terminal.P, 5e4, 40, np.random.default_rng(11))
+    pts[5] = [0.0, 0.0, -25.0]  # successor with v_x <= 0: outside the model's domain
+    for k in (1, 3, 4):
+        for i in range(0, len(pts) - k, 7):
+            stack = pts[i:i + k]
+            single = np.array([decrease_margin(nmpc_system, nmpc_terminal, p) for p in stack])
+            np.testing.assert_array_equal(_rowwise_margin(nmpc_system, nmpc_terminal, stack), single)
+    assert np.isinf(decrease_margin(nmpc_system, nmpc_terminal, pts[5]))
+
+
+def test_animation_frames_and_determinism(tmp_path):
+    from PIL import Image
+
+    from drift.vehicle_motion import animate_drift
+
+    poses = {"a": integrate_pose(np.tile([-5.0, 0.3, 20.0], (101, 1)), Ts=0.01),
+             "b": integrate_pose(np.tile([-4.0, 0.25, 20.0], (101, 1)), Ts=0.01)}
+    first = animate_drift(poses, tmp_path / "a.gif", fps=10)
+    second = animate_drift(poses, tmp_path / "b.gif", fps=10)
+    assert first.read_bytes() == second.read_bytes()
+    with Image.open(first) as im:
+        assert im.n_frames == 11 and im.info["duration"] == 100  # 1 s of data, one frame per 0.1 s
+    with pytest.raises(ValueError, match="poses is empty"):
+        animate_drift({}, tmp_path / "c.gif")
+    with pytest.raises(ValueError, match="fps"):
+        animate_drift(poses, tmp_path / "c.gif", fps=0)

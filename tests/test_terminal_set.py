@@ -84,3 +84,41 @@ def test_dense_sample_of_paper_terminal_set_is_invariant(design):
     assert np.all(X_f.contains(pts @ A_K.T, tol=1e-9))  # (C5); 1e-9 absorbs round-off of H x
     assert np.all(design.input_set.contains(pts @ K.T))  # (C4)
     assert np.all(design.state_set.contains(pts))  # (C3)
+
+
+def _lp_reference(A_K, K, xs, us, tol=1e-9):
+    """Algorithm 3.2 with one LP per row at every step (the textbook form), as an oracle."""
+    from scipy.optimize import linprog
+
+    Y = box_polytope(xs)
+    H_Y = np.vstack([Y.H, box_polytope(us).H @ K])
+    b_Y = np.concatenate([Y.b, box_polytope(us).b])
+    n = np.linalg.norm(H_Y, axis=1)
+    H_Y, b_Y = H_Y / n[:, None], b_Y / n
+    H, b, power = H_Y.copy(), b_Y.copy(), np.eye(A_K.shape[0])
+    while True:
+        power = power @ A_K
+        rows = H_Y @ power
+        if all(-linprog(-h, A_ub=H, b_ub=b, bounds=[(None, None)] * len(h), method="highs").fun <= bi + tol
+               for h, bi in zip(rows, b_Y)):
+            return Polytope(H, b).remove_redundant(tol)
+        H, b = np.vstack([H, rows]), np.concatenate([b, b_Y])
+
+
+def test_vertex_checks_give_the_lp_algorithms_set(design):
+    th = 0.3
+    rot = 0.95 * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    cases = [(rot, np.array([[2.0, 0.0]]), Box([-1, -1], [1, 1], "ab"), Box([-1], [1], "u")),
+             (design.terminal.A_k, design.terminal.K, design.state_set, design.input_set)]
+    for A_K, K, xs, us in cases:
+        fast, ref = maximal_admissible_set(A_K, K, xs, us), _lp_reference(A_K, K, xs, us)
+        np.testing.assert_array_equal(fast.H, ref.H)
+        np.testing.assert_array_equal(fast.b, ref.b)
+
+
+def test_remove_redundant_tests_only_the_candidates():
+    box = box_polytope(Box([-1, -2], [1, 2], "ab"))
+    P = Polytope(np.vstack([box.H, [[1.0, 1.0]]]), np.concatenate([box.b, [10.0]]))
+    R = P.remove_redundant(candidates=np.array([True, True, True, True, False]))
+    assert len(R.b) == 4
+    np.testing.assert_array_equal(R.H, P.remove_redundant().H)
