@@ -119,8 +119,6 @@ class SQPNMPC:
         self._alpha = reference.alpha if self.has_terminal else 1.0
         U = reference.input_box
         self._lbU, self._ubU = np.tile(U.lb / _KN, N), np.tile(U.ub / _KN, N)
-        X = reference.state_box
-        self._lbX, self._ubX = X.lb, X.ub
         self._n_state_rows = 3 * (N - 1)
         self._M = np.zeros((N, 5, 2 * N + 1))          # rows (dx_k, du_k) = M_k [dU; 1]
         for k in range(N):
