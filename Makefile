@@ -14,14 +14,17 @@ PIP_COMPILE_FLAGS := --generate-hashes --allow-unsafe --all-extras --all-build-d
 	--strip-extras --no-emit-index-url --no-emit-trusted-host --no-emit-find-links
 
 .DEFAULT_GOAL := help
-.PHONY: help venv figures report test lock clean distclean
+.PHONY: help venv figures report test lint format bench lock clean distclean
 
 help: ## List the targets.
 	@echo "drift — reproduction of 'Nonlinear model predictive control for autonomous vehicle drifting'"
 	@echo
 	@echo "  make figures    execute every notebook (notebooks/NN_*.ipynb, in order), then write paper/REPRODUCTION.md"
-	@echo "  make test       run the library tests and the notebook output checks (pytest, nbval-lax)"
+	@echo "  make test       lint (ruff check), then the library tests and the notebook output checks (pytest, nbval-lax)"
 	@echo "  make report     write paper/REPRODUCTION.md from paper/claims.json and figures/results.json"
+	@echo "  make lint       ruff check and ruff format --check over drift/ and tests/"
+	@echo "  make format     ruff format and ruff check --fix over drift/ and tests/"
+	@echo "  make bench      python -m drift.bench (the solve-time benchmark against peers)"
 	@echo "  make venv       create $(VENV) from $(LOCK) (with PYTHON=$(PYTHON)) and install drift in editable mode"
 	@echo "  make lock       re-resolve $(LOCK) from pyproject.toml (pinned, with hashes)"
 	@echo "  make clean      remove generated figures, the report and caches (keeps notebooks and $(VENV))"
@@ -38,7 +41,9 @@ $(STAMP): $(LOCK) pyproject.toml
 figures: $(STAMP) ## Execute all notebooks in order, normalize them, write the report.
 	@set -e; cd notebooks; for nb in $(notdir $(NOTEBOOKS)); do \
 		echo "== executing notebooks/$$nb"; \
-		../$(BIN)/jupyter nbconvert $(NBCONVERT_FLAGS) $$nb; \
+		start=$$(date +%s); \
+		MPLBACKEND=Agg ../$(BIN)/jupyter nbconvert $(NBCONVERT_FLAGS) $$nb; \
+		echo "   notebooks/$$nb: $$(( $$(date +%s) - start )) s"; \
 	done
 	$(if $(NOTEBOOKS),$(BIN)/python tools/normalize_notebooks.py $(NOTEBOOKS))
 	$(BIN)/python -m drift.report
@@ -46,8 +51,20 @@ figures: $(STAMP) ## Execute all notebooks in order, normalize them, write the r
 report: $(STAMP) ## Only write paper/REPRODUCTION.md.
 	$(BIN)/python -m drift.report
 
-test: $(STAMP) ## Library tests and notebook checks.
-	$(BIN)/python -m pytest tests $(if $(NOTEBOOKS),--nbval-lax $(NOTEBOOKS))
+test: $(STAMP) ## Lint, library tests and notebook checks.
+	$(BIN)/ruff check drift tests
+	MPLBACKEND=Agg $(BIN)/python -m pytest tests $(if $(NOTEBOOKS),--nbval-lax $(NOTEBOOKS))
+
+lint: $(STAMP) ## ruff check and format check.
+	$(BIN)/ruff check drift tests
+	$(BIN)/ruff format --check drift tests
+
+format: $(STAMP) ## ruff format, then ruff check --fix.
+	$(BIN)/ruff format drift tests
+	$(BIN)/ruff check --fix drift tests
+
+bench: $(STAMP) ## The solve-time benchmark (quick mode; BENCH_FLAGS=--full for the paper's scenarios).
+	$(BIN)/python -m drift.bench $(BENCH_FLAGS)
 
 lock: ## Re-resolve environment.lock (keeps existing pins; bootstraps pip-tools if needed).
 	@set -e; \

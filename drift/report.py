@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -58,9 +59,9 @@ turned into a mismatch by binary floating point."""
 class _Missing:
     """Sentinel for a result key absent from results.json."""
 
-    _instance: "_Missing | None" = None
+    _instance: _Missing | None = None
 
-    def __new__(cls) -> "_Missing":
+    def __new__(cls) -> _Missing:
         if cls._instance is None:
             cls._instance = super().__new__(cls)
         return cls._instance
@@ -102,6 +103,16 @@ class Claim:
         Known reason shown when the reproduced value differs.
     hardware_dependent : bool
         The reproduced value depends on the machine it runs on (timings).
+
+    Raises
+    ------
+    ValueError
+        ``id`` is empty; ``kind`` is not in :data:`KINDS`; ``result`` is not a
+        non-empty string; ``paper`` does not fit ``kind`` (a bool for ``bool``;
+        otherwise a finite number or rectangular nested list of finite numbers,
+        a scalar for ``number`` and a nested list for ``matrix``); or, except
+        for ``bool``, ``decimals`` are not non-negative integers or, as an
+        array, their shape differs from the shape of ``paper``.
     """
 
     id: str
@@ -141,8 +152,25 @@ class Claim:
             )
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Claim":
-        """Build a claim from its JSON object, rejecting unknown fields."""
+    def from_dict(cls, data: dict) -> Claim:
+        """Build a claim from its JSON object, rejecting unknown fields.
+
+        Parameters
+        ----------
+        data : dict
+            One entry of ``"claims"`` in ``paper/claims.json``: the fields of
+            :class:`Claim` by name (``if_differs`` and ``hardware_dependent`` may be omitted).
+
+        Returns
+        -------
+        Claim
+
+        Raises
+        ------
+        ValueError
+            ``data`` has an unknown field, lacks a required field, or fails the
+            checks of :class:`Claim`.
+        """
         known = {f for f in cls.__dataclass_fields__}
         unknown = set(data) - known
         if unknown:
@@ -199,6 +227,22 @@ def load_claims(path: Path | str | None = None) -> list[Claim]:
     """Read ``paper/claims.json`` (or ``path``) into a list of :class:`Claim`.
 
     Raises :class:`ValueError` for a malformed claim or a duplicated id.
+
+    Parameters
+    ----------
+    path : Path or str, optional
+        The claims file; ``<root>/paper/claims.json`` (:func:`drift.results.project_root`) by default.
+
+    Returns
+    -------
+    list of Claim
+        In the order of the file.
+
+    Raises
+    ------
+    ValueError
+        The file is not a JSON object with a ``"claims"`` list, a claim is
+        malformed (:meth:`Claim.from_dict`), or two claims share an id.
     """
     path = project_root() / "paper" / "claims.json" if path is None else Path(path)
     data = json.loads(Path(path).read_text())
@@ -214,7 +258,21 @@ def load_claims(path: Path | str | None = None) -> list[Claim]:
 
 
 def lookup(results: dict, key: str) -> Any:
-    """Value at dotted ``key`` of ``results``, or :data:`MISSING` (also for JSON null)."""
+    """Value at dotted ``key`` of ``results``, or :data:`MISSING` (also for JSON null).
+
+    Parameters
+    ----------
+    results : dict
+        The results file, as :func:`drift.results.load_results` returns it.
+    key : str
+        Dotted key (see :func:`drift.results.get`).
+
+    Returns
+    -------
+    object
+        The value, or :data:`MISSING` if :func:`drift.results.get` finds no
+        entry (KeyError, IndexError or ValueError) or the entry is None.
+    """
     try:
         value = get(results, key)
     except (KeyError, IndexError, ValueError):
@@ -247,6 +305,28 @@ def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
 
     Raises :class:`ValueError` if ``value`` does not fit the claim's kind
     (e.g. a number for a bool claim, a non-finite number).
+
+    Parameters
+    ----------
+    claim : Claim
+        The paper's claim.
+    value : bool, float, nested list of float or MISSING
+        The reproduced value, in the claim's ``unit`` (:func:`lookup`);
+        :data:`MISSING` by default.
+
+    Returns
+    -------
+    Verdict
+        ``missing`` for :data:`MISSING`; ``input`` for an input claim;
+        otherwise ``matches`` if the value equals the paper's truth value
+        (``bool``) or lies within half a unit of the last printed decimal of
+        every element, else ``differs`` (also for a shape other than the paper's).
+
+    Raises
+    ------
+    ValueError
+        ``value`` is not a bool for a ``bool`` claim, or not a finite number or
+        rectangular nested list of finite numbers (bools excluded) for the other kinds.
     """
     if value is MISSING:
         return Verdict("missing", f"not reproduced yet (no result {claim.result})", "—", None)
@@ -266,7 +346,9 @@ def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
     if repro.shape != paper.shape:
         shown = np.array2string(repro, precision=4, separator=", ")
         if claim.kind == "input":
-            return Verdict("input", f"input — the code uses a value of shape {repro.shape}, the paper {paper.shape}", shown, None)
+            return Verdict(
+                "input", f"input — the code uses a value of shape {repro.shape}, the paper {paper.shape}", shown, None
+            )
         return Verdict("differs", f"differs — reproduced shape {repro.shape}, paper shape {paper.shape}", shown, None)
     rel = _relative_error(repro, paper)
     tol = 0.5 * 10.0 ** (-decimals.astype(float))
@@ -331,7 +413,26 @@ the result key. Rows marked *(hardware-dependent)* are timings.
 
 
 def render(claims: Sequence[Claim], results: dict) -> str:
-    """The Markdown text of ``paper/REPRODUCTION.md`` (deterministic: no dates)."""
+    """The Markdown text of ``paper/REPRODUCTION.md`` (deterministic: no dates).
+
+    Parameters
+    ----------
+    claims : sequence of Claim
+        The claims, as :func:`load_claims` returns them; one table row each,
+        grouped by ``section`` in order of first appearance.
+    results : dict
+        The results file, as :func:`drift.results.load_results` returns it.
+
+    Returns
+    -------
+    str
+        The header, the summary of the verdict counts and one Markdown table per section.
+
+    Raises
+    ------
+    ValueError
+        A recorded result does not fit its claim's kind (:func:`verdict`).
+    """
     rows: dict[str, list[str]] = {}
     counts = {"matches": 0, "differs": 0, "input": 0, "missing": 0}
     for claim in claims:
@@ -342,7 +443,14 @@ def render(claims: Sequence[Claim], results: dict) -> str:
             label += f" ({claim.unit})"
         if claim.hardware_dependent:
             label += " *(hardware-dependent)*"
-        row = f"| {_cell(label)} | {_cell(_paper_text(claim))} | {_cell(v.reproduced)} | {_rel_text(v.relative_error)} | {_cell(v.text)} |"
+        cells = (
+            _cell(label),
+            _cell(_paper_text(claim)),
+            _cell(v.reproduced),
+            _rel_text(v.relative_error),
+            _cell(v.text),
+        )
+        row = "| " + " | ".join(cells) + " |"
         rows.setdefault(claim.section, []).append(row)
     lines = [_HEADER]
     lines.append(
@@ -351,16 +459,34 @@ def render(claims: Sequence[Claim], results: dict) -> str:
     )
     lines.append("")
     for section, body in rows.items():
-        lines += [f"## {section}", "", "| claim | paper | reproduced | relative error | verdict |", "|---|---|---|---|---|"]
+        lines += [
+            f"## {section}",
+            "",
+            "| claim | paper | reproduced | relative error | verdict |",
+            "|---|---|---|---|---|",
+        ]
         lines += body
         lines.append("")
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: write ``paper/REPRODUCTION.md`` from the claims and the results."""
+def main(argv: Sequence[str] | None = None, prog: str = "python -m drift.report") -> int:
+    """Command line: write ``paper/REPRODUCTION.md`` from the claims and the results.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Options ``--claims``, ``--results``, ``--output``; ``sys.argv[1:]`` by default.
+    prog : str
+        Program name shown in the usage text.
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     root = project_root()
-    parser = argparse.ArgumentParser(prog="python -m drift.report", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--claims", type=Path, default=root / "paper" / "claims.json")
     parser.add_argument("--results", type=Path, default=root / "figures" / "results.json")
     parser.add_argument("--output", type=Path, default=root / "paper" / "REPRODUCTION.md")

@@ -21,7 +21,13 @@ __all__ = ["project_root", "figures_dir", "results_path", "record", "load_result
 
 def project_root() -> Path:
     """The repository root: ``$DRIFT_ROOT`` if set, else the nearest parent of the
-    working directory holding ``pyproject.toml``, else the working directory."""
+    working directory holding ``pyproject.toml``, else the working directory.
+
+    Returns
+    -------
+    Path
+        Absolute path; a parent qualifies if it holds both ``pyproject.toml`` and a ``drift`` directory.
+    """
     env = os.environ.get("DRIFT_ROOT")
     if env:
         return Path(env).resolve()
@@ -33,14 +39,26 @@ def project_root() -> Path:
 
 
 def figures_dir() -> Path:
-    """Directory of generated figures, ``<root>/figures`` (created if missing)."""
+    """Directory of generated figures, ``<root>/figures`` (created if missing).
+
+    Returns
+    -------
+    Path
+        ``project_root() / "figures"``.
+    """
     path = project_root() / "figures"
     path.mkdir(parents=True, exist_ok=True)
     return path
 
 
 def results_path() -> Path:
-    """Path of ``figures/results.json``."""
+    """Path of ``figures/results.json``.
+
+    Returns
+    -------
+    Path
+        ``figures_dir() / "results.json"`` (the directory is created if missing, the file is not).
+    """
     return figures_dir() / "results.json"
 
 
@@ -66,7 +84,18 @@ def _jsonable(value: Any) -> Any:
 
 
 def load_results(path: Path | None = None) -> dict:
-    """The whole results file as a dict ({} if it does not exist yet)."""
+    """The whole results file as a dict ({} if it does not exist yet).
+
+    Parameters
+    ----------
+    path : Path, optional
+        The results file; :func:`results_path` by default.
+
+    Returns
+    -------
+    dict
+        The parsed JSON content, or ``{}`` if ``path`` is not a file.
+    """
     path = results_path() if path is None else Path(path)
     if not path.is_file():
         return {}
@@ -79,6 +108,27 @@ def get(results: dict, key: str) -> Any:
     A dict key that itself contains dots (``"cases.mu-0.05.success"``) is
     found by trying the longest run of parts that names an existing key.
     Raises :class:`KeyError` naming the missing part.
+
+    Parameters
+    ----------
+    results : dict
+        The results, as :func:`load_results` returns them.
+    key : str
+        Dotted path into ``results``.
+
+    Returns
+    -------
+    object
+        The value stored there (a nested dict or list for an inner key).
+
+    Raises
+    ------
+    KeyError
+        A part names no entry of a dict, or a part is left after reaching a value that is neither dict nor list.
+    ValueError
+        A part that indexes a list is not an integer.
+    IndexError
+        A list index is out of range.
     """
     node: Any = results
     parts = key.split(".")
@@ -103,6 +153,30 @@ def record(key: str, value: Any, path: Path | None = None) -> Any:
     """Store ``value`` at dotted ``key`` in ``figures/results.json`` and return it.
 
     Existing entries under other keys are kept; the entry at ``key`` is replaced.
+
+    Parameters
+    ----------
+    key : str
+        Dotted path (``"equilibrium.vx20"``); missing intermediate dicts are created.
+    value : object
+        A JSON-serializable value: dict, list, tuple, NumPy array, bool, int,
+        float, str or None, nested; NumPy arrays and scalars are converted and
+        floats are stored with 12 significant digits.
+    path : Path, optional
+        The results file; :func:`results_path` by default.
+
+    Returns
+    -------
+    object
+        ``value`` itself (unconverted).
+
+    Raises
+    ------
+    ValueError
+        A part of ``key`` before the last already holds a non-dict value, or
+        ``value`` holds a non-finite number.
+    TypeError
+        ``value`` holds an object of another type.
     """
     path = results_path() if path is None else Path(path)
     data = load_results(path)

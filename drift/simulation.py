@@ -1,102 +1,68 @@
-"""Closed-loop simulation of a controller on the nonlinear plant (11) or (47).
+"""Closed-loop simulation of a controller on the nonlinear plant (11), with the disturbance (47).
 
-Every controller in :mod:`drift` works in the deviation coordinates of the
-transformed system (13)-(15) and implements :class:`Controller`: ``solve(dx)``
-returns a :class:`ControlResult` with the input dU to apply, the solver status
-and timing.  A failed solve is never applied silently: the controller puts its
-documented fallback input in the result and marks ``success=False``;
-:func:`simulate` records it and counts it.
+:func:`simulate` runs a :class:`~drift.control.base.Controller` (deviation
+coordinates of the transformed system (13)-(15)) against a plant: the nominal
+system, or a :class:`Plant` with other parameters (:func:`perturbed_plant`,
+the setting of Figs. 9, 10, 16, 17), optionally with an additive state
+disturbance d(k) (:class:`DisturbanceSpec`, eq. (47)).  Every step's solver
+status, fallback and reference fallback is recorded in the
+:class:`ClosedLoopResult`; no NaN is recorded.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
-from typing import Callable, Protocol, Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .model import DomainError
-from .transformed import TransformedSystem
+from .control.base import Controller
+from .control.validation import finite_tuple
+from .errors import DomainError
+from .vehicle.model import SAMPLE_TIME, VehicleModel
+from .vehicle.pose import Pose, integrate_pose
+from .vehicle.transformed import TransformedSystem
 
-__all__ = ["ControlResult", "Controller", "ClosedLoopResult", "simulate", "step_disturbance"]
-
-
-@dataclass(frozen=True)
-class ControlResult:
-    """Outcome of one controller call.
-
-    Attributes
-    ----------
-    du : ndarray (2,)
-        Input deviation dU = u - u_ref (N) to apply: the optimal one, or the
-        fallback input when ``success`` is False.
-    success : bool
-        Whether the solver returned a solution it certifies.
-    status : str
-        Solver status text (e.g. ``"Solve_Succeeded"``, ``"optimal"``, ``"infeasible"``).
-    solve_time : float
-        Wall-clock time of the solve (s).
-    iterations : int
-        Solver iterations (0 for a static feedback).
-    fallback : str
-        What was applied instead of a solution (``""`` on success).
-    dx_pred, du_pred : ndarray or None
-        Predicted state (N+1, 3) and input (N, 2) trajectories, if any.
-    cost : float
-        Optimal cost, NaN-free (``inf`` if unknown).
-    solver_time : float or None
-        Time spent inside the numerical solver (s), as the solver reports it
-        (IPOPT's ``t_wall_total``, DAQP's or Clarabel's ``solve_time``);
-        ``None`` if the solver reports none.  ``solve_time`` is the wall time
-        of the whole call, modelling layer included.
-    reference_fallback : bool
-        True if a fast solver path failed and this result came from the
-        controller's reference path instead (see :mod:`drift.nmpc_sqp` and
-        :mod:`drift.kmpc_daqp`); counted by :func:`simulate`.
-    """
-
-    du: np.ndarray
-    success: bool
-    status: str
-    solve_time: float
-    iterations: int = 0
-    fallback: str = ""
-    dx_pred: np.ndarray | None = None
-    du_pred: np.ndarray | None = None
-    cost: float = float("inf")
-    solver_time: float | None = None
-    reference_fallback: bool = False
-
-
-class Controller(Protocol):
-    """What :func:`simulate` needs of a controller (deviation coordinates)."""
-
-    def solve(self, dx: np.ndarray) -> ControlResult:
-        """Input for the measured state deviation dx (3,)."""
-        ...
-
-    def reset(self) -> None:
-        """Forget warm starts and stored plans before a new run."""
-        ...
+__all__ = ["ClosedLoopResult", "simulate", "step_disturbance", "DisturbanceSpec", "Plant", "perturbed_plant"]
 
 
 @dataclass
 class ClosedLoopResult:
     """Record of a closed-loop run in deviation coordinates.
 
-    ``dx`` has one row more than ``du``.  ``terminated`` is ``""`` if all
-    steps ran, or the reason the plant left its domain.  ``solve_time`` is
-    the wall time of each controller call (s); ``solver_time`` the time the
-    solver reports for itself (s), equal to ``solve_time`` where it reports
-    none; ``reference_fallback`` marks the steps where a fast path failed and
-    the reference path answered.
+    Attributes
+    ----------
+    Ts : float
+        Sampling time (s).
+    dx : ndarray (n + 1, 3)
+        State deviations x - x_ref (m/s, rad/s, m/s), from dx(0).
+    du : ndarray (n, 2)
+        Applied input deviations u - u_ref (N).
+    step_success : ndarray (n,) of bool
+        Whether each step's solve succeeded (False: the fallback input was applied).
+    status : list of str
+        Each step's solver status.
+    fallback : list of str
+        Each step's fallback (``""`` where the solve succeeded).
+    solve_time : ndarray (n,)
+        Wall time of each controller call (s).
+    iterations : ndarray (n,) of int
+        Solver iterations of each step.
+    terminated : str
+        ``""`` if all steps ran, else the reason the plant left its domain.
+    system : TransformedSystem or None
+        The nominal system (reference and sets).
+    solver_time : ndarray (n,), optional
+        Time the solver reports for itself (s); equal to ``solve_time`` where
+        it reports none.
+    reference_fallback : ndarray (n,) of bool, optional
+        The steps where a fast path failed and the reference path answered.
     """
 
     Ts: float
     dx: np.ndarray
     du: np.ndarray
-    success: np.ndarray
+    step_success: np.ndarray
     status: list[str]
     fallback: list[str]
     solve_time: np.ndarray
@@ -136,20 +102,45 @@ class ClosedLoopResult:
     @property
     def solver_failures(self) -> int:
         """Number of steps whose solve failed and used the fallback."""
-        return int(np.sum(~self.success))
+        return int(np.sum(~self.step_success))
+
+    def pose(self, X0: float = 0.0, Y0: float = 0.0, psi0: float = 0.0) -> Pose:
+        """Position and heading of the car along the run (Fig. 8), :func:`drift.vehicle.pose.integrate_pose`.
+
+        Parameters
+        ----------
+        X0, Y0 : float
+            Initial position (m).
+        psi0 : float
+            Initial heading (rad).
+
+        Returns
+        -------
+        Pose
+        """
+        return integrate_pose(self.x, self.Ts, X0, Y0, psi0)
 
     def converged(self, tol: Sequence[float] = (0.05, 0.005, 0.05), window: int = 50) -> bool:
         """True if the run completed and |dx| <= tol over the last ``window`` samples.
 
-        Default ``tol`` (0.05 m/s, 0.005 rad/s, 0.05 m/s) is about 1 % of the
-        reference drift state; see the notebooks for the choice.
+        Parameters
+        ----------
+        tol : sequence of 3 floats
+            Tolerance on |dx| (m/s, rad/s, m/s); the default is about 1 % of
+            the reference drift state (see the notebooks for the choice).
+        window : int
+            Number of final samples checked.
+
+        Returns
+        -------
+        bool
         """
         if self.terminated or len(self.dx) <= window:
             return False
         return bool(np.all(np.abs(self.dx[-window:]) <= np.asarray(tol)))
 
     def max_constraint_violation(self) -> float:
-        """Largest violation of Delta X (17b) by the states or Delta U (17a) by the inputs."""
+        """Largest violation of Delta X (17b) by the states or Delta U (17a) by the inputs (SI units)."""
         sx = self.system.state_set.violation(self.dx)
         su = self.system.input_set.violation(self.du) if len(self.du) else np.zeros(1)
         return float(max(np.max(sx), np.max(su)))
@@ -159,6 +150,17 @@ class ClosedLoopResult:
 
         Solve times are left out on purpose: they differ from run to run, and
         ``results.json`` must not (timings belong to :mod:`drift.bench`).
+
+        Parameters
+        ----------
+        **converged_kwargs
+            Passed to :meth:`converged` (``tol``, ``window``).
+
+        Returns
+        -------
+        dict
+            ``converged``, ``final_error``, ``max_constraint_violation``,
+            ``solver_failures``, ``steps``, ``terminated``.
         """
         return {
             "converged": self.converged(**converged_kwargs),
@@ -171,9 +173,119 @@ class ClosedLoopResult:
 
 
 def step_disturbance(value: Sequence[float], k_start: int, k_end: int) -> Callable[[int], np.ndarray]:
-    """Disturbance d(k) = value for k_start <= k <= k_end, else 0, as in eq. (47)."""
+    """Disturbance d(k) = value for k_start <= k <= k_end, else 0, as in eq. (47).
+
+    Parameters
+    ----------
+    value : sequence of 3 floats
+        d during the pulse (m/s, rad/s, m/s per step).
+    k_start, k_end : int
+        First and last step of the pulse.
+
+    Returns
+    -------
+    callable k -> ndarray (3,)
+    """
     v = np.asarray(value, dtype=float)
     return lambda k: v if k_start <= k <= k_end else np.zeros_like(v)
+
+
+@dataclass(frozen=True)
+class DisturbanceSpec:
+    """Additive state disturbance d(k) of eq. (47), described by numbers (picklable, hashable).
+
+    ``value`` for k_start <= k <= k_end, plus optional white noise of standard
+    deviation ``noise_std`` drawn from the run's seed.
+
+    Parameters
+    ----------
+    value : 3 floats
+        Pulse (m/s, rad/s, m/s per step).
+    k_start, k_end : int
+        First and last step of the pulse (``k_end < k_start``: no pulse).
+    noise_std : 3 floats
+        Standard deviation of the noise (m/s, rad/s, m/s per step), >= 0.
+
+    Raises
+    ------
+    ValueError
+        Non-finite values or a negative ``noise_std``.
+    """
+
+    value: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    k_start: int = 0
+    k_end: int = -1
+    noise_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", finite_tuple(self.value, 3, "disturbance value"))
+        object.__setattr__(self, "noise_std", finite_tuple(self.noise_std, 3, "disturbance noise_std"))
+        if min(self.noise_std) < 0:
+            raise ValueError(f"disturbance noise_std must be >= 0, got {self.noise_std}")
+
+    def function(self, seed: int, n_steps: int) -> Callable[[int], np.ndarray]:
+        """The callable k -> d(k) used by :func:`simulate`.
+
+        Parameters
+        ----------
+        seed : int
+            Seed of the noise (unused without noise).
+        n_steps : int
+            Steps of the run (length of the noise sequence).
+
+        Returns
+        -------
+        callable k -> ndarray (3,)
+        """
+        pulse = step_disturbance(self.value, self.k_start, self.k_end)
+        if not any(self.noise_std):
+            return pulse
+        noise = np.random.default_rng(seed).normal(size=(n_steps, 3)) * np.asarray(self.noise_std)
+        return lambda k: pulse(k) + noise[k]
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The simulated plant: a vehicle model and T_s.
+
+    Unlike a :class:`~drift.vehicle.transformed.TransformedSystem` it need not
+    have the controller's reference as an equilibrium (:func:`simulate` only
+    uses ``model.step`` and ``Ts``).
+
+    Parameters
+    ----------
+    model : VehicleModel
+        The plant's model (any object with ``step(x, u, Ts)``).
+    Ts : float
+        Sampling time (s).
+    """
+
+    model: VehicleModel
+    Ts: float = SAMPLE_TIME
+
+
+def perturbed_plant(system: TransformedSystem, d_mu: float = 0.0, d_Cx: float = 0.0, d_Cy: float = 0.0) -> Plant:
+    """Plant with mu + d_mu, C_x + d_Cx, C_y + d_Cy and the nominal reading of (4c) (Section 4).
+
+    Parameters
+    ----------
+    system : TransformedSystem
+        The nominal system whose model is perturbed.
+    d_mu, d_Cx, d_Cy : float
+        Parameter deviations (-).
+
+    Returns
+    -------
+    Plant
+
+    Raises
+    ------
+    ValueError
+        The perturbed parameters are not physical (e.g. mu + d_mu <= 0).
+    """
+    p = system.model.params
+    params = replace(p, mu=p.mu + d_mu, C_x=p.C_x + d_Cx, C_y=p.C_y + d_Cy)
+    return Plant(VehicleModel(params, rear_limit=system.model.rear_limit), system.Ts)
 
 
 def simulate(
@@ -181,10 +293,13 @@ def simulate(
     controller: Controller,
     dx0: Sequence[float],
     n_steps: int,
-    plant: TransformedSystem | None = None,
+    plant: TransformedSystem | Plant | None = None,
     disturbance: Callable[[int], np.ndarray] | None = None,
 ) -> ClosedLoopResult:
     """Run ``controller`` in closed loop for ``n_steps`` samples.
+
+    The run stops early, with ``terminated`` set, if the plant leaves its
+    domain (v_x <= 0 or a non-finite state); no NaN is recorded.
 
     Parameters
     ----------
@@ -195,16 +310,24 @@ def simulate(
     dx0 : sequence of 3 floats
         Initial deviation dx(0) (m/s, rad/s, m/s); must lie in Delta X.
     n_steps : int
-        Number of control steps (each T_s long).
-    plant : TransformedSystem, optional
+        Number of control steps (each T_s long), >= 1.
+    plant : TransformedSystem or Plant, optional
         The plant actually simulated, e.g. with perturbed parameters.  It is
         stepped in absolute coordinates from the same state; the controller
         keeps the nominal reference.  Defaults to ``system``.
     disturbance : callable k -> ndarray (3,), optional
         Additive state disturbance d(k) of eq. (47).
 
-    The run stops early, with ``terminated`` set, if the plant leaves its
-    domain (v_x <= 0 or a non-finite state); no NaN is recorded.
+    Returns
+    -------
+    ClosedLoopResult
+
+    Raises
+    ------
+    ValueError
+        ``n_steps`` < 1 or ``dx0`` outside Delta X.
+    RuntimeError
+        The controller returned a non-finite input.
     """
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
@@ -245,7 +368,7 @@ def simulate(
         Ts=system.Ts,
         dx=np.array(dxs),
         du=np.array(dus).reshape(-1, 2),
-        success=np.array(ok, dtype=bool),
+        step_success=np.array(ok, dtype=bool),
         status=status,
         fallback=fallback,
         solve_time=np.array(times),
@@ -255,27 +378,3 @@ def simulate(
         solver_time=np.array(inner, dtype=float),
         reference_fallback=np.array(ref_fb, dtype=bool),
     )
-
-
-class LinearFeedback:
-    """Unconstrained linear state feedback dU = K dx (the LQR of Fig. 18).
-
-    Never fails; ``solve_time`` is measured like any other controller's.
-    """
-
-    def __init__(self, K: np.ndarray) -> None:
-        self.K = np.asarray(K, dtype=float)
-        if self.K.shape != (2, 3):
-            raise ValueError(f"feedback gain K must be 2x3, got shape {self.K.shape}")
-
-    def reset(self) -> None:
-        """Nothing to reset."""
-
-    def solve(self, dx: np.ndarray) -> ControlResult:
-        """dU = K dx."""
-        t0 = time.perf_counter()
-        du = self.K @ np.asarray(dx, dtype=float)
-        return ControlResult(du=du, success=True, status="feedback", solve_time=time.perf_counter() - t0)
-
-
-__all__.append("LinearFeedback")

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
-from drift.model import VehicleModel
-from drift.params import PAPER_PARAMS
+from drift.control.terminal import TerminalIngredients, lqr_terminal
 from drift.scenarios import NMPC_REFERENCE, PAPER_KAPPA, PAPER_Q, PAPER_R, reference_system
-from drift.terminal import TerminalIngredients, lqr_terminal
-from drift.transformed import TransformedSystem
+from drift.vehicle.model import VehicleModel
+from drift.vehicle.params import PAPER_PARAMS
+from drift.vehicle.transformed import TransformedSystem
 
 SEED = 20240601
 """Seed of every NumPy random generator in the tests."""
@@ -34,7 +34,7 @@ def _isolated_results(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pyt
     """Point ``drift.results.project_root`` at a temporary directory.
 
     A library test that calls :func:`drift.results.record` or
-    :func:`drift.plotting.save_figure` without a path must never write into
+    :func:`drift.plots.style.save_figure` without a path must never write into
     the repository's ``figures/``; the notebooks own that directory.
     """
     root = tmp_path_factory.mktemp("drift_root")

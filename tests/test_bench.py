@@ -14,16 +14,36 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drift import bench
-from drift.bench import (CASE_NAMES, MEAN_RATIOS, RATIOS, BenchmarkCase, BenchmarkResult, agreement, build_cases,
-                         format_table, main, run_benchmark)
-from drift.bench_cases import KOOPMAN_CASES, NMPC_CASES, paper_scenarios
+from drift.bench import (
+    CASE_NAMES,
+    MEAN_RATIOS,
+    RATIOS,
+    BenchmarkCase,
+    BenchmarkResult,
+    agreement,
+    build_cases,
+    cli,
+    format_table,
+    main,
+    run_benchmark,
+)
+from drift.bench.cases import KOOPMAN_CASES, NMPC_CASES, paper_scenarios
 from drift.results import record
-from drift.sweep_cases import PAPER_CASE_LABELS
+from drift.scenarios import PAPER_CASE_LABELS
 
 STEPS = 5
-STAT_KEYS = ("median_ms", "p95_ms", "mean_ms", "max_ms", "solver_median_ms", "solver_p95_ms", "n_solves",
-             "failures", "reference_fallbacks", "paper_ms")
+STAT_KEYS = (
+    "median_ms",
+    "p95_ms",
+    "mean_ms",
+    "max_ms",
+    "solver_median_ms",
+    "solver_p95_ms",
+    "n_solves",
+    "failures",
+    "reference_fallbacks",
+    "paper_ms",
+)
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +88,15 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
         assert entry["p95_ms"] <= entry["max_ms"] and entry["median_ms"] <= entry["max_ms"]
         assert entry["n_solves"] == STEPS * result.repeats[name]
         assert 0 <= entry["failures"] <= entry["n_solves"] and 0 <= entry["reference_fallbacks"] <= entry["n_solves"]
-        assert entry["by_scenario"] == {"nominal": {"median_ms": entry["median_ms"], "runs": result.repeats[name],
-                                                    "failures": entry["failures"], "terminated_runs": 0,
-                                                    "reference_fallbacks": entry["reference_fallbacks"]}}
+        assert entry["by_scenario"] == {
+            "nominal": {
+                "median_ms": entry["median_ms"],
+                "runs": result.repeats[name],
+                "failures": entry["failures"],
+                "terminated_runs": 0,
+                "reference_fallbacks": entry["reference_fallbacks"],
+            }
+        }
     assert set(d["ratios"]) >= {*RATIOS, *MEAN_RATIOS, "paper_nmpc_over_kmpc"}
     assert d["targets"]["nmpc_median_ms"] == 1.0 and d["targets"]["kmpc_median_ms"] == 0.05
     assert d["mode"] == "quick" and d["steps"] == STEPS
@@ -122,8 +148,9 @@ def test_agreement_of_a_run_with_itself_is_zero_and_sees_a_difference(run, cases
     same = agreement({"nmpc": loop, "peers.ipopt_reference": loop, "kmpc": loop, "peers.cvxpy_clarabel": loop})
     assert all(v["dx_max"] == 0 and v["du_max"] == 0 for v in same.values())
     shifted = replace(loop, dx=loop.dx + np.array([0.0, 0.0, 0.5]), du=loop.du + 3.0)
-    diff = agreement({"nmpc": loop, "peers.ipopt_reference": shifted, "kmpc": loop, "peers.cvxpy_clarabel": shifted},
-                     first=2)
+    diff = agreement(
+        {"nmpc": loop, "peers.ipopt_reference": shifted, "kmpc": loop, "peers.cvxpy_clarabel": shifted}, first=2
+    )
     for v in diff.values():
         assert v["first_steps"] == 2
         assert v["dx_max_first_steps"] == pytest.approx(0.5) and v["du_max"] == pytest.approx(3.0)
@@ -136,11 +163,11 @@ def test_table_names_every_case(run):
 
 
 def test_plot_of_the_distributions(run, tmp_path):
-    from drift.bench_plots import plot_solve_times
-    from drift.plotting import save_figure
+    from drift.plots.bench import plot_solve_times
+    from drift.plots.style import save_figure
 
-    fig = plot_solve_times(run[0])
-    ax = fig.axes[0]
+    ax = plot_solve_times(run[0])
+    fig = ax.figure
     assert ax.get_xscale() == "log" and len(ax.get_yticks()) == len(CASE_NAMES)
     legend = ax.get_legend_handles_labels()[1]
     assert "$T_s$ = 10 ms" in legend and any("512 ms" in t and "4.5 ms" in t for t in legend)
@@ -152,7 +179,7 @@ def test_plot_of_the_distributions(run, tmp_path):
 
 def test_paper_scenarios_of_full_mode(cases):
     c = cases["nmpc"]
-    sc = paper_scenarios(c.system, c.dx0, 300)
+    sc = paper_scenarios(c.system, 300)
     assert [s.label for s in sc] == [*PAPER_CASE_LABELS, "disturbance (47)"]
     assert sc[0].plant is None and sc[0].disturbance is None
     mu = c.system.model.params.mu
@@ -163,8 +190,10 @@ def test_paper_scenarios_of_full_mode(cases):
 
 def test_full_mode_scenarios_are_interleaved_and_counted(cases):
     """All six scenarios per case (from the reference state, so that every step is cheap)."""
-    full = {n: replace(c, dx0=np.zeros(3), n_steps=3, repeats=1, scenarios=paper_scenarios(c.system, np.zeros(3), 3))
-            for n, c in cases.items()}
+    full = {
+        n: replace(c, dx0=np.zeros(3), n_steps=3, repeats=1, scenarios=paper_scenarios(c.system, 3))
+        for n, c in cases.items()
+    }
     order: list[tuple[str, int, str]] = []
     result = run_benchmark(full, mode="full", progress=lambda *a: order.append(a))
     labels = [*PAPER_CASE_LABELS, "disturbance (47)"]
@@ -193,19 +222,22 @@ def test_cli_table_and_full_flag(monkeypatch, capsys, cases):
         seen.append((mode, n_steps, repeats))
         return cases
 
-    monkeypatch.setattr(bench, "build_cases", fake_build)
+    monkeypatch.setattr(cli, "build_cases", fake_build)
     assert main(["--full", "--steps", "7", "--repeats", "1"]) == 0
     assert seen == [("full", 7, 1)]
     text = capsys.readouterr().out
     assert text.startswith("drift.bench (full mode") and "peers.do_mpc" in text
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--steps", "0"], "positive integer"),
-    (["--steps", "abc"], "positive integer"),
-    (["--repeats", "-1"], "positive integer"),
-    (["--bogus"], "unrecognized arguments"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--steps", "0"], "positive integer"),
+        (["--steps", "abc"], "positive integer"),
+        (["--repeats", "-1"], "positive integer"),
+        (["--bogus"], "unrecognized arguments"),
+    ],
+)
 def test_cli_rejects_bad_arguments(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
@@ -219,11 +251,14 @@ def test_cli_rejects_a_directory_as_output(tmp_path, capsys):
     assert "is a directory" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"mode": "slow"}, "mode must be one of"),
-    ({"n_steps": 0}, "n_steps must be an integer >= 1, got 0"),
-    ({"repeats": 2.5}, "repeats must be an integer >= 1, got 2.5"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"mode": "slow"}, "mode must be one of"),
+        ({"n_steps": 0}, "n_steps must be an integer >= 1, got 0"),
+        ({"repeats": 2.5}, "repeats must be an integer >= 1, got 2.5"),
+    ],
+)
 def test_build_cases_rejects_bad_settings(kwargs, message):
     with pytest.raises(ValueError, match=message):
         build_cases(**kwargs)
@@ -236,3 +271,14 @@ def test_run_benchmark_and_case_reject_bad_input(cases):
         replace(cases["kmpc"], repeats=0)
     with pytest.raises(ValueError, match="scenarios must not be empty"):
         replace(cases["kmpc"], scenarios=())
+
+
+def test_module_and_subcommand_entry_points(capsys):
+    from drift.__main__ import main as drift_main
+
+    assert drift_main([]) == 2 and "bench" in capsys.readouterr().out
+    assert drift_main(["--help"]) == 0 and "report" in capsys.readouterr().out
+    assert drift_main(["bogus"]) == 2 and "unknown command 'bogus'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        drift_main(["bench", "--steps", "0"])
+    assert exc.value.code == 2 and "python -m drift bench" in capsys.readouterr().err

@@ -4,8 +4,20 @@ import numpy as np
 import pytest
 from pydmd import DMDc
 
-from drift.dmdc import fit_dmdc, fit_dmdc_ranks, generate_snapshots, rmse_percent, seed_study, validate
-from drift.kmpc import koopman_reference_system
+from drift.koopman.dmdc import fit_dmdc, fit_dmdc_ranks, generate_snapshots, rmse_percent, validate
+from drift.scenarios import (
+    DMDC_INPUT_BOX,
+    DMDC_STATE_BOX,
+    DMDC_VALIDATION_DX0,
+    DMDC_VALIDATION_STEPS,
+    KOOPMAN_REFERENCE,
+    paper_koopman_data,
+    reference_system,
+)
+from drift.studies.dmdc_seeds import seed_study
+
+BOXES = {"state_box": DMDC_STATE_BOX, "input_box": DMDC_INPUT_BOX}
+VALIDATION = {"dx0": DMDC_VALIDATION_DX0, "n_steps": DMDC_VALIDATION_STEPS}
 
 
 def _linear_data(rng, M=60, noise=0.0):
@@ -21,7 +33,7 @@ def _linear_data(rng, M=60, noise=0.0):
 
 @pytest.fixture(scope="module")
 def system():
-    return koopman_reference_system()
+    return reference_system(KOOPMAN_REFERENCE)
 
 
 def test_recovers_known_linear_system_exactly():
@@ -70,23 +82,25 @@ def test_rank_too_large_and_bad_shapes_raise():
 
 
 def test_snapshots_are_seeded_and_shaped(system):
-    a = generate_snapshots(system, n_trajectories=5, n_snapshots=7, seed=11)
-    b = generate_snapshots(system, n_trajectories=5, n_snapshots=7, seed=11)
+    a = generate_snapshots(system, n_trajectories=5, n_snapshots=7, seed=11, **BOXES)
+    b = generate_snapshots(system, n_trajectories=5, n_snapshots=7, seed=11, **BOXES)
     assert a.X.shape == (3, 35) and a.U.shape == (2, 35) and a.seed == 11
     np.testing.assert_array_equal(a.X, b.X)
     # column j+1 of a trajectory continues column j
     np.testing.assert_array_equal(a.X[:, 1:7], a.Xp[:, 0:6])
     assert np.all(np.abs(a.U) <= 200.0)
-    held = generate_snapshots(system, n_trajectories=5, n_snapshots=7, seed=11, input_mode="per_trajectory")
+    held = generate_snapshots(system, n_trajectories=5, n_snapshots=7, seed=11, input_mode="per_trajectory", **BOXES)
     assert np.all(held.U[:, :7] == held.U[:, :1])
     with pytest.raises(ValueError, match="input_mode"):
-        generate_snapshots(system, input_mode="sometimes")
+        generate_snapshots(system, 5, 7, input_mode="sometimes", **BOXES)
+    with pytest.raises(ValueError, match="state_box: lower bound"):
+        generate_snapshots(system, 5, 7, state_box=((1.0, 0.0, 0.0), (0.0, 0.0, 0.0)), input_box=DMDC_INPUT_BOX)
 
 
 def test_paper_data_full_rank_beats_rank_three(system):
-    data = generate_snapshots(system, seed=0)
-    full = validate(system, fit_dmdc(data.X, data.Xp, data.U))
-    trunc = validate(system, fit_dmdc(data.X, data.Xp, data.U, rank=3))
+    data = paper_koopman_data(system, seed=0)
+    full = validate(system, fit_dmdc(data.X, data.Xp, data.U), **VALIDATION)
+    trunc = validate(system, fit_dmdc(data.X, data.Xp, data.U, rank=3), **VALIDATION)
     # Fig. 11 reports 0.95 %; over seeds 0-4 the full-rank fit gives 1-2 %, so 5 % is a loose bound
     assert full.rmse_percent < 5.0
     # rank 3 drops the state directions (the inputs dominate Psi_D): the prediction is useless
@@ -115,7 +129,7 @@ def test_ranks_share_one_svd_and_equal_single_fits(rng):
 def test_seed_study_equals_the_fits_one_by_one(system):
     study = seed_study(system, seeds=[0, 3], ranks=(3, 5), input_modes=("per_trajectory",))
     for i, seed in enumerate((0, 3)):
-        data = generate_snapshots(system, seed=seed, input_mode="per_trajectory")
+        data = paper_koopman_data(system, seed=seed, input_mode="per_trajectory")
         for rank in (3, 5):
-            expected = validate(system, fit_dmdc(data.X, data.Xp, data.U, rank=rank)).rmse_percent
+            expected = validate(system, fit_dmdc(data.X, data.Xp, data.U, rank=rank), **VALIDATION).rmse_percent
             assert study["per_trajectory"][rank][i] == expected

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drift.constraints import Box
-from drift.equilibria import classify, equilibrium_sweep, find_equilibria, find_equilibrium, jacobians
-from drift.model import VehicleModel
-from drift.params import PAPER_PARAMS
-from drift.transformed import TransformedSystem
+from drift.vehicle.constraints import Box
+from drift.vehicle.equilibria import classify, equilibrium_sweep, find_equilibria, find_equilibrium, jacobians
+from drift.vehicle.model import VehicleModel
+from drift.vehicle.params import PAPER_PARAMS
+from drift.vehicle.transformed import TransformedSystem
 
 DEG = np.pi / 180
 RESIDUAL_TOL = 1e-8  # m/s^2, rad/s^2; the search accepts roots at 1e-9 (scaled residual), Newton-polished

@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from drift.model import SAMPLE_TIME, DomainError, VehicleModel, rk4_step
-from drift.params import PAPER_PARAMS
-
 from conftest import random_inputs, random_states
+from drift.vehicle.model import SAMPLE_TIME, DomainError, VehicleModel, rk4_step
+from drift.vehicle.params import PAPER_PARAMS
 
 N_RANDOM = 200
 PAPER_READINGS = ("none", "scale", "clip")
@@ -65,8 +64,9 @@ def test_mirror_symmetry_without_lateral_air_resistance(rear_limit, rng):
     x, u = random_states(rng, N_RANDOM), random_inputs(rng, N_RANDOM)
     delta = rng.uniform(-0.3, 0.3, N_RANDOM)
     # F(-v_y, -gamma, v_x; -delta, F_xr) = (-, -, +) F(v_y, gamma, v_x; delta, F_xr); exact up to rounding
-    np.testing.assert_allclose(m.car_rates(_mirror(x), -delta, u[:, 1]), _mirror(m.car_rates(x, delta, u[:, 1])),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        m.car_rates(_mirror(x), -delta, u[:, 1]), _mirror(m.car_rates(x, delta, u[:, 1])), rtol=1e-12, atol=1e-12
+    )
     mirrored_u = u * np.array([-1.0, 1.0])
     np.testing.assert_allclose(m.rates(_mirror(x), mirrored_u), _mirror(m.rates(x, u)), rtol=1e-12, atol=1e-12)
 
@@ -88,8 +88,9 @@ def test_rk4_matches_an_accurate_ode_solution(model, Ts, n_steps):
         x = model.step(x, u, Ts)
         xc = model.car_step(xc, -0.1, 1500.0, Ts)
     ref = solve_ivp(lambda t, z: model.rates(z, u), (0, Ts * n_steps), x0, method="DOP853", rtol=1e-12, atol=1e-12)
-    refc = solve_ivp(lambda t, z: model.car_rates(z, -0.1, 1500.0), (0, Ts * n_steps), x0, method="DOP853",
-                     rtol=1e-12, atol=1e-12)
+    refc = solve_ivp(
+        lambda t, z: model.car_rates(z, -0.1, 1500.0), (0, Ts * n_steps), x0, method="DOP853", rtol=1e-12, atol=1e-12
+    )
     # RK4 is 4th order: measured error 4e-10 after 50 steps of 10 ms; 1e-7 leaves margin on other
     # platforms, while a wrong stage weight (order <= 2) gives errors of order Ts^2 |x''| ~ 1e-4
     assert np.max(np.abs(x - ref.y[:, -1])) < 1e-7

@@ -5,11 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drift.nmpc import NMPC, run_verdict
+from drift.control.nmpc import NMPC, IpoptSettings
+from drift.scenarios import NMPC_DX0 as DX0
+from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER
+from drift.scenarios import PAPER_Q as Q
+from drift.scenarios import PAPER_R as R
 from drift.simulation import simulate
-from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER, PAPER_Q as Q, PAPER_R as R, NMPC_DX0 as DX0
-from drift.transformed import TransformedSystem
-
+from drift.studies.verdicts import run_verdict
+from drift.vehicle.transformed import TransformedSystem
 
 
 def test_terminal_nmpc_converges_toward_the_reference(nmpc_system, nmpc_terminal):
@@ -22,23 +25,25 @@ def test_terminal_nmpc_converges_toward_the_reference(nmpc_system, nmpc_terminal
     # slowest: its weight is 30 against 250, and the slowest eigenvalue of A_k is 0.99 per step).
     assert abs(run.dx[-1, 0]) < 0.05 * abs(DX0[0]) and abs(run.dx[-1, 1]) < 0.05 * abs(DX0[1])
     assert abs(run.dx[-1, 2]) < 0.5 * abs(DX0[2])
-    verdict = run_verdict(run, nmpc_terminal, ALPHA_PAPER)
+    verdict = run_verdict(run, Q, nmpc_terminal, ALPHA_PAPER)
     assert not verdict["diverged"] and verdict["stays_in_terminal_region"]
     # the controller reported every step; failures, if any, used the documented fallback
-    assert all((ok and fb == "") or (not ok and fb in ("shifted_plan", "lqr_saturated"))
-               for ok, fb in zip(run.success, run.fallback))
+    assert all(
+        (ok and fb == "") or (not ok and fb in ("shifted_plan", "lqr_saturated"))
+        for ok, fb in zip(run.step_success, run.fallback)
+    )
 
 
 def test_nmpc_without_terminal_ingredients_diverges(nmpc_system):
     # The behaviour notebook 05 reports (and the paper claims): the car is lost without (18f), (19c).
     run = simulate(nmpc_system, NMPC(nmpc_system, Q, R, 15), DX0, 150)
-    verdict = run_verdict(run)
+    verdict = run_verdict(run, Q)
     assert verdict["diverged"]
     assert run.dx[-1, 0] < 2 * DX0[0]  # v_y deviation more than doubled, drifting away from the reference
 
 
 def test_failed_solve_is_reported_and_counted(nmpc_system, nmpc_terminal):
-    ctrl = NMPC(nmpc_system, Q, R, 15, terminal=nmpc_terminal, alpha=ALPHA_PAPER, solver_options={"ipopt.max_iter": 1})
+    ctrl = NMPC(nmpc_system, Q, R, 15, terminal=nmpc_terminal, alpha=ALPHA_PAPER, ipopt=IpoptSettings(max_iter=1))
     res = ctrl.solve(DX0)
     assert not res.success and res.status == "Maximum_Iterations_Exceeded"
     assert res.fallback == "lqr_saturated"
@@ -68,12 +73,38 @@ def test_bad_input(nmpc_system, nmpc_terminal, model):
         simulate(nmpc_system, NMPC(nmpc_system, Q, R, 5), [0.0, 0.9, 0.0], 3)
     with pytest.raises(ValueError, match="dx must be a finite 3-vector"):
         NMPC(nmpc_system, Q, R, 5).solve(np.array([np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="horizon must be an integer"):
+        NMPC(nmpc_system, Q, R, 5.0)
+    with pytest.raises(ValueError, match="ipopt must be IpoptSettings"):
+        NMPC(nmpc_system, Q, R, 5, ipopt={"ipopt.max_iter": 3})
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("max_iter", 0),
+        ("max_iter", 2.5),
+        ("tol", 0.0),
+        ("tol", float("nan")),
+        ("print_level", 13),
+        ("options", (("ipopt.tol",),)),
+    ],
+)
+def test_ipopt_settings_are_validated(field, value):
+    with pytest.raises(ValueError, match=f"IpoptSettings.{field}"):
+        IpoptSettings(**{field: value})
+
+
+def test_ipopt_settings_become_casadi_options():
+    opts = IpoptSettings(max_iter=7, tol=1e-6, options=(("ipopt.mu_strategy", "adaptive"),)).casadi_options()
+    assert opts["ipopt.max_iter"] == 7 and opts["ipopt.tol"] == 1e-6 and opts["ipopt.print_level"] == 0
+    assert opts["ipopt.mu_strategy"] == "adaptive" and opts["record_time"] is True
 
 
 def test_smooth_clip_of_the_predictions_stays_close_to_the_clip(params, rng):
     # The NMPC predicts with the "smooth_clip" reading of (4c); it must stay within w/2 of the exact clip
-    # (the bound of the rounding, drift.tire docstring) and match it far from the corners.
-    from drift.tire import SMOOTH_CLIP_WIDTH, rear_lateral_force
+    # (the bound of the rounding, drift.vehicle.tire docstring) and match it far from the corners.
+    from drift.vehicle.tire import SMOOTH_CLIP_WIDTH, rear_lateral_force
 
     alpha_r = rng.uniform(-0.6, 0.6, 4000)
     Fxr = rng.uniform(-0.99, 0.99, 4000) * params.Fxr_max
@@ -88,10 +119,10 @@ def test_smooth_clip_of_the_predictions_stays_close_to_the_clip(params, rng):
 
 
 def test_feasibility_scan_in_workers_equals_serial(nmpc_system, nmpc_terminal):
-    from drift.nmpc import feasibility_scan
+    from drift.studies.feasibility import feasibility_scan
 
     args = (nmpc_system, Q, R, nmpc_terminal, ALPHA_PAPER, DX0, [5, 15])
-    opts = {"ipopt.max_iter": 50}
-    assert feasibility_scan(*args, solver_options=opts, n_jobs=2) == feasibility_scan(*args, solver_options=opts)
+    opts = IpoptSettings(max_iter=50)
+    assert feasibility_scan(*args, ipopt=opts, n_jobs=2) == feasibility_scan(*args, ipopt=opts)
     with pytest.raises(ValueError, match="n_jobs"):
         feasibility_scan(*args, n_jobs=0)

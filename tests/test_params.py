@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from drift.params import PAPER_PARAMS, VehicleParams
+from drift.vehicle.params import PAPER_PARAMS, VehicleParams
 
 
 def test_peak_factors_are_minus_mu_times_axle_load(params):
@@ -31,8 +31,22 @@ def test_peak_factors_match_table1_to_printed_precision(params, name, printed):
 
 
 def test_table1_values_are_the_printed_ones(params):
-    printed = dict(m=1833, Iz=3065, lf=1.4, lr=1.65, mu=0.75, g=9.81, B_sf=11.16, B_sr=11.37, C_sf=1.68,
-                   C_sr=1.75, A_air=1.8, rho=1.206, C_y=-0.35, C_x=0.37)
+    printed = dict(
+        m=1833,
+        Iz=3065,
+        lf=1.4,
+        lr=1.65,
+        mu=0.75,
+        g=9.81,
+        B_sf=11.16,
+        B_sr=11.37,
+        C_sf=1.68,
+        C_sr=1.75,
+        A_air=1.8,
+        rho=1.206,
+        C_y=-0.35,
+        C_x=0.37,
+    )
     assert {k: getattr(params, k) for k in printed} == printed
 
 

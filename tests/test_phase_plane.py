@@ -1,13 +1,13 @@
-"""Tests of drift.phase_plane (Section 2.2, Fig. 3)."""
+"""Tests of drift.vehicle.phase_plane (Section 2.2, Fig. 3)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from drift.equilibria import find_equilibria
-from drift.model import VehicleModel
-from drift.phase_plane import (
+from drift.vehicle.equilibria import find_equilibria
+from drift.vehicle.model import VehicleModel
+from drift.vehicle.phase_plane import (
     frozen_fixed_point,
     phase_trajectories,
     plane_eigenvalues,
@@ -46,7 +46,7 @@ def test_far_point_is_not_in_region():
 
 
 def _box(vy_lo, vy_hi, r_lo, r_hi):
-    from drift.constraints import Box
+    from drift.vehicle.constraints import Box
 
     return Box([vy_lo, r_lo], [vy_hi, r_hi], ["v_y", "gamma"])
 
@@ -55,8 +55,9 @@ def _box(vy_lo, vy_hi, r_lo, r_hi):
 @pytest.mark.parametrize("delta", [D0, D2, DM10])
 def test_equilibria_are_fixed_points(delta, longitudinal):
     for eq in find_equilibria(MODEL, delta, VX):
-        tr = phase_trajectories(MODEL, delta, VX, eq.x[None, :2], t_final=1.0, dt=0.01, Fxr=eq.u[1],
-                                longitudinal=longitudinal)
+        tr = phase_trajectories(
+            MODEL, delta, VX, eq.x[None, :2], t_final=1.0, dt=0.01, Fxr=eq.u[1], longitudinal=longitudinal
+        )
         # The root is polished to a residual < 1e-9; even the saddles (eigenvalue <= 4.2 1/s)
         # amplify it by at most e^4.2 ~ 70 over 1 s, far below 1e-6.
         assert not tr.left[0]
@@ -147,7 +148,7 @@ def test_phase_trajectories_bad_input(kwargs, word):
 
 
 def test_fig3_markers_follow_the_branches():
-    from drift.section2_plots import marker_group
+    from drift.plots.section2 import marker_group
 
     eqs = find_equilibria(MODEL, D0, VX)
     keys = [marker_group(e)[0] for e in eqs]
@@ -161,14 +162,20 @@ def test_fig3_markers_follow_the_branches():
 def test_phase_plane_panel_draws(tmp_path):
     import matplotlib.pyplot as plt
 
-    from drift.section2_plots import plot_phase_plane
+    from drift.plots.section2 import figure_phase_portraits, plot_phase_portrait
 
     tr = phase_trajectories(MODEL, D2, VX, np.array([[0.5, 0.0], [9.0, -0.9]]), t_final=0.5)
     reg = stability_region(MODEL, D2, VX, grid=(5, 5), t_final=0.5)
+    eqs = find_equilibria(MODEL, D2, VX)
     fig, ax = plt.subplots()
-    plot_phase_plane(ax, tr, find_equilibria(MODEL, D2, VX), reg, window=(-10, 10, -1, 1))
+    assert plot_phase_portrait(tr, eqs, ax=ax, region=reg, window=(-10, 10, -1, 1)) is ax
     assert len(ax.lines) >= 2 + 1 + 3  # two trajectories, the initial dots, three equilibria
     plt.close(fig)
+    fig = figure_phase_portraits([tr, tr], [eqs, eqs], [reg, None])
+    assert len(fig.axes) == 2 and all(len(a.lines) >= 6 for a in fig.axes)
+    plt.close(fig)
+    with pytest.raises(ValueError, match="per panel"):
+        figure_phase_portraits([tr], [eqs, eqs], [reg])
 
 
 def test_region_with_a_given_drive_force_targets_the_planes_fixed_point():

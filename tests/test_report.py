@@ -9,15 +9,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drift.params import PAPER_PARAMS
 from drift.report import MISSING, Claim, load_claims, lookup, main, render, verdict
+from drift.vehicle.params import PAPER_PARAMS
 
 CLAIMS_FILE = Path(__file__).resolve().parents[1] / "paper" / "claims.json"
 
 
 def claim(**kw) -> Claim:
-    base = dict(id="c", section="S", source="eq. (1)", description="d", kind="number", paper=-5.1, decimals=1,
-                unit="m/s", result="a.b", if_differs="known reason")
+    base = dict(
+        id="c",
+        section="S",
+        source="eq. (1)",
+        description="d",
+        kind="number",
+        paper=-5.1,
+        decimals=1,
+        unit="m/s",
+        result="a.b",
+        if_differs="known reason",
+    )
     base.update(kw)
     return Claim(**base)
 
@@ -132,7 +142,7 @@ def test_render_counts_groups_and_is_deterministic(tmp_path):
     assert text == render(claims, json.loads(json.dumps(results)))
     assert "**Summary:** 5 claims — 2 match, 1 differ, 1 inputs, 1 not reproduced yet." in text
     assert text.index("## First") < text.index("## Second")
-    first = text[text.index("## First"):text.index("## Second")]
+    first = text[text.index("## First") : text.index("## Second")]
     assert first.count("\n| eq. (1)") == 3  # a, c and e, in file order
     assert "a \\| b" in text  # table cells are escaped
     assert "*(hardware-dependent)*" in text
@@ -142,9 +152,26 @@ def test_render_counts_groups_and_is_deterministic(tmp_path):
 
 def test_main_writes_the_report(tmp_path, capsys):
     claims_path, results_path, out = tmp_path / "claims.json", tmp_path / "results.json", tmp_path / "R.md"
-    claims_path.write_text(json.dumps({"claims": [dict(id="a", section="S", source="Table 1", description="D_sf",
-                                                       kind="number", paper=-7295.9, decimals=1, unit="N",
-                                                       result="params.D_sf", if_differs="")]}))
+    claims_path.write_text(
+        json.dumps(
+            {
+                "claims": [
+                    dict(
+                        id="a",
+                        section="S",
+                        source="Table 1",
+                        description="D_sf",
+                        kind="number",
+                        paper=-7295.9,
+                        decimals=1,
+                        unit="N",
+                        result="params.D_sf",
+                        if_differs="",
+                    )
+                ]
+            }
+        )
+    )
     results_path.write_text(json.dumps({"params": {"D_sf": PAPER_PARAMS.D_sf}}))
     assert main(["--claims", str(claims_path), "--results", str(results_path), "--output", str(out)]) == 0
     assert "1 match" in out.read_text()
@@ -152,8 +179,9 @@ def test_main_writes_the_report(tmp_path, capsys):
 
 
 def test_load_claims_rejects_duplicates_and_unknown_fields(tmp_path):
-    c = dict(id="a", section="S", source="s", description="d", kind="bool", paper=True, decimals=None, unit="",
-             result="r")
+    c = dict(
+        id="a", section="S", source="s", description="d", kind="bool", paper=True, decimals=None, unit="", result="r"
+    )
     path = tmp_path / "claims.json"
     path.write_text(json.dumps({"claims": [c, c]}))
     with pytest.raises(ValueError, match="duplicated claim id 'a'"):
@@ -189,8 +217,8 @@ def test_reason_for_eq40_holds(model):
     # reference: LQR on the linearization at the paper's printed (36) is no closer to (40).
     import casadi as ca
 
-    from drift.equilibria import find_equilibrium
-    from drift.terminal import lqr_terminal
+    from drift.control.terminal import lqr_terminal
+    from drift.vehicle.equilibria import find_equilibrium
 
     f = model.casadi_step(0.01)
     x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)

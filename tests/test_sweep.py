@@ -1,4 +1,4 @@
-"""Tests of the sweep machinery (drift.sweep, drift.sweep_cases, drift.cache) with cheap controllers."""
+"""Tests of the sweep machinery (drift.studies.sweep: cases, runs, parallel runs, cache) with cheap controllers."""
 
 from __future__ import annotations
 
@@ -7,31 +7,27 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drift.cache import RunCache, code_version, input_key
-from drift.simulation import ClosedLoopResult, ControlResult
-from drift.sweep import (
+from drift.control.base import ControlResult
+from drift.scenarios import NMPC_REFERENCE, PAPER_CASE_LABELS, PAPER_DISTURBANCE, reference_system
+from drift.simulation import ClosedLoopResult, perturbed_plant
+from drift.studies.sweep import (
     ControllerSpec,
+    RunCase,
     SuccessCriterion,
     build_controller,
     evaluate,
-    perturbed_plant,
-    reference_system,
-    run_case,
-    run_sweep,
-)
-from drift.sweep_cases import (
-    PAPER_CASE_LABELS,
-    PAPER_DISTURBANCE,
-    RunCase,
+    nominal_system,
     paper_cases,
     random_cases,
     random_initial_states,
     roa_cases,
+    run_case,
+    run_sweep,
 )
+from drift.studies.sweep.cache import RunCache, code_version, input_key
 
-LQR = ControllerSpec("lqr", "drift.sweep_controllers:lqr_controller")
-ZERO = ControllerSpec("zero", "drift.sweep_controllers:zero_controller")
-DELTA = float(np.deg2rad(-10.0))
+LQR = ControllerSpec("lqr", "drift.studies.sweep.factories:lqr_controller")
+ZERO = ControllerSpec("zero", "drift.studies.sweep.factories:zero_controller")
 # Small initial deviation, well inside the LQR's basin: converges in far less than 2 s.
 SMALL = (0.2, 0.02, 0.3)
 
@@ -52,10 +48,12 @@ def nan_controller(system):
 
 def quick_cases() -> list[RunCase]:
     # 200 steps keep the runs cheap; the small deviations settle within ~1 s under LQR.
-    return [RunCase(SMALL, n_steps=200, label="a"),
-            RunCase((-0.2, -0.02, -0.3), n_steps=200, label="b"),
-            RunCase(SMALL, d_mu=0.02, n_steps=200, label="c"),
-            RunCase(SMALL, d_Cx=0.05, d_Cy=0.05, n_steps=200, label="d")]
+    return [
+        RunCase(SMALL, n_steps=200, label="a"),
+        RunCase((-0.2, -0.02, -0.3), n_steps=200, label="b"),
+        RunCase(SMALL, d_mu=0.02, n_steps=200, label="c"),
+        RunCase(SMALL, d_Cx=0.05, d_Cy=0.05, n_steps=200, label="d"),
+    ]
 
 
 # ----------------------------------------------------------------- criterion
@@ -63,7 +61,7 @@ def test_lqr_from_small_deviation_succeeds():
     r = run_case(LQR, RunCase(SMALL, n_steps=200))
     assert r.success and r.converged and r.constraints_ok
     assert r.solver_failures == 0 and r.terminated == "" and r.reason == ""
-    tol = SuccessCriterion().tolerance(reference_system(20.0, DELTA).x_ref)
+    tol = SuccessCriterion().tolerance(reference_system(NMPC_REFERENCE).x_ref)
     assert np.all(np.asarray(r.steady_state_error) <= tol)
 
 
@@ -76,29 +74,53 @@ def test_open_loop_at_unstable_equilibrium_fails():
 
 
 def test_terminated_run_fails_and_says_why():
-    system = reference_system(20.0, DELTA)
+    system = reference_system(NMPC_REFERENCE)
     n = 80
-    res = ClosedLoopResult(Ts=0.01, dx=np.zeros((n + 1, 3)), du=np.zeros((n, 2)), success=np.ones(n, bool),
-                           status=[""] * n, fallback=[""] * n, solve_time=np.zeros(n), iterations=np.zeros(n, int),
-                           terminated="plant left its domain at step 80", system=system)
+    res = ClosedLoopResult(
+        Ts=0.01,
+        dx=np.zeros((n + 1, 3)),
+        du=np.zeros((n, 2)),
+        step_success=np.ones(n, bool),
+        status=[""] * n,
+        fallback=[""] * n,
+        solve_time=np.zeros(n),
+        iterations=np.zeros(n, int),
+        terminated="plant left its domain at step 80",
+        system=system,
+    )
     r = evaluate(res, RunCase(SMALL, n_steps=100), "x", SuccessCriterion())
     assert not r.success and not r.converged and "left its domain" in r.reason
 
 
 def test_solver_failure_and_constraint_violation_fail():
-    system = reference_system(20.0, DELTA)
+    system = reference_system(NMPC_REFERENCE)
     n = 100
     ok = np.ones(n, bool)
     ok[10] = False
-    base = dict(Ts=0.01, dx=np.zeros((n + 1, 3)), status=[""] * n, fallback=[""] * n, solve_time=np.zeros(n),
-                iterations=np.zeros(n, int), system=system)
-    r = evaluate(ClosedLoopResult(du=np.zeros((n, 2)), success=ok, **base), RunCase(SMALL, n_steps=n), "x",
-                 SuccessCriterion())
+    base = dict(
+        Ts=0.01,
+        dx=np.zeros((n + 1, 3)),
+        status=[""] * n,
+        fallback=[""] * n,
+        solve_time=np.zeros(n),
+        iterations=np.zeros(n, int),
+        system=system,
+    )
+    r = evaluate(
+        ClosedLoopResult(du=np.zeros((n, 2)), step_success=ok, **base),
+        RunCase(SMALL, n_steps=n),
+        "x",
+        SuccessCriterion(),
+    )
     assert r.converged and not r.success and r.solver_failures == 1
     du = np.zeros((n, 2))
     du[3, 0] = system.input_set.ub[0] + 10.0  # 10 N above Delta U
-    r = evaluate(ClosedLoopResult(du=du, success=np.ones(n, bool), **base), RunCase(SMALL, n_steps=n), "x",
-                 SuccessCriterion())
+    r = evaluate(
+        ClosedLoopResult(du=du, step_success=np.ones(n, bool), **base),
+        RunCase(SMALL, n_steps=n),
+        "x",
+        SuccessCriterion(),
+    )
     assert r.converged and not r.constraints_ok and not r.success
     assert r.max_constraint_violation == pytest.approx(10.0, rel=1e-9)  # exact arithmetic up to rounding
 
@@ -110,7 +132,7 @@ def test_nonfinite_controller_input_is_a_recorded_failure():
 
 
 def test_perturbed_plant_changes_only_the_plant():
-    system = reference_system(20.0, DELTA)
+    system = reference_system(NMPC_REFERENCE)
     plant = perturbed_plant(system, d_mu=-0.05, d_Cx=0.1, d_Cy=0.1)
     p = plant.model.params
     assert p.mu == pytest.approx(0.70) and p.C_x == pytest.approx(0.47) and p.C_y == pytest.approx(-0.25)
@@ -140,7 +162,7 @@ def test_random_draws_are_prefix_stable_and_seeded():
 
 
 def test_roa_cases_order():
-    x_ref = reference_system(20.0, DELTA).x_ref
+    x_ref = reference_system(NMPC_REFERENCE).x_ref
     cases = roa_cases(x_ref, [-6.0, -5.0], [0.2, 0.3, 0.4], n_steps=10)
     assert len(cases) == 6
     np.testing.assert_allclose(cases[1].dx0, [-6.0 - x_ref[0], 0.3 - x_ref[1], 0.0])
@@ -184,12 +206,24 @@ def test_cache_hit_and_invalidation(tmp_path):
     third = run_sweep(LQR, changed, n_jobs=1, cache_dir=tmp_path, progress=False)
     assert (third.n_computed, third.n_cached) == (1, 3)
     # controller options, criterion and initial state each enter the key
-    assert run_sweep(LQR.with_options(Q=(250.0, 250.0, 60.0)), cases[:1], n_jobs=1, cache_dir=tmp_path,
-                     progress=False).n_computed == 1
-    assert run_sweep(LQR, cases[:1], SuccessCriterion(rel_tol=0.1), n_jobs=1, cache_dir=tmp_path,
-                     progress=False).n_computed == 1
-    assert run_sweep(LQR, [replace(cases[0], dx0=(0.2, 0.02, 0.31))], n_jobs=1, cache_dir=tmp_path,
-                     progress=False).n_computed == 1
+    assert (
+        run_sweep(
+            LQR.with_options(q_diag=(250.0, 250.0, 60.0)), cases[:1], n_jobs=1, cache_dir=tmp_path, progress=False
+        ).n_computed
+        == 1
+    )
+    assert (
+        run_sweep(
+            LQR, cases[:1], SuccessCriterion(rel_tol=0.1), n_jobs=1, cache_dir=tmp_path, progress=False
+        ).n_computed
+        == 1
+    )
+    assert (
+        run_sweep(
+            LQR, [replace(cases[0], dx0=(0.2, 0.02, 0.31))], n_jobs=1, cache_dir=tmp_path, progress=False
+        ).n_computed
+        == 1
+    )
 
 
 def test_code_version_enters_the_key():
@@ -203,8 +237,10 @@ def test_dask_backend_on_a_local_cluster():
     distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
     cases = quick_cases()[:2]
     serial = run_sweep(LQR, cases, n_jobs=1, cache_dir=False, progress=False)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster):
+    with (
+        distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster,
+        distributed.Client(cluster),
+    ):
         on_dask = run_sweep(LQR, cases, backend="dask", n_jobs=-1, cache_dir=False, progress=False)
     assert on_dask.runs == serial.runs
     assert all(a.same_trajectory(b) for a, b in zip(serial.runs, on_dask.runs))
@@ -238,8 +274,8 @@ class FailingController:
 
 
 def anti_lqr_controller(system):
-    from drift.simulation import LinearFeedback
-    from drift.sweep_controllers import lqr_gain
+    from drift.control.base import LinearFeedback
+    from drift.studies.sweep.factories import lqr_gain
 
     return LinearFeedback(-lqr_gain(system))
 
@@ -257,24 +293,26 @@ def test_offset_run_settles_without_converging():
 
 
 def test_code_version_follows_imports_only(tmp_path):
-    from drift.cache import _code_version_of
+    from drift.studies.sweep.cache import _code_version_of
 
     (tmp_path / "a.py").write_text("def f():\n    from .b import g\n    return g\n")
     (tmp_path / "b.py").write_text("g = 1\n")
     (tmp_path / "c.py").write_text("h = 1\n")
-    v = lambda: _code_version_of(str(tmp_path), ("drift.a",), (len(list(tmp_path.iterdir())),  # noqa: E731
-                                                               (tmp_path / "b.py").read_text(),
-                                                               (tmp_path / "c.py").read_text()))
+
+    def v():
+        stamp = (len(list(tmp_path.iterdir())), (tmp_path / "b.py").read_text(), (tmp_path / "c.py").read_text())
+        return _code_version_of(str(tmp_path), ("drift.a",), stamp)
+
     v0 = v()
-    (tmp_path / "c.py").write_text("h = 2\n")   # not imported by a: same version
+    (tmp_path / "c.py").write_text("h = 2\n")  # not imported by a: same version
     assert v() == v0
-    (tmp_path / "b.py").write_text("g = 2\n")   # imported lazily by a: new version
+    (tmp_path / "b.py").write_text("g = 2\n")  # imported lazily by a: new version
     assert v() != v0
 
 
 # ------------------------------------------------------------ study helpers
 def test_sweep_sizes_and_env(monkeypatch):
-    from drift.robustness import sweep_sizes
+    from drift.studies.robustness import sweep_sizes
 
     monkeypatch.delenv("DRIFT_SWEEP", raising=False)
     assert sweep_sizes().mode == "quick"
@@ -287,7 +325,15 @@ def test_sweep_sizes_and_env(monkeypatch):
 
 
 def test_rates_roa_codes_and_claims():
-    from drift.robustness import ROA_CONVERGED, ROA_FAILED, ROA_SUCCESS, case_summaries, claim_holds, rates_on_grid, roa_codes
+    from drift.studies.robustness import (
+        ROA_CONVERGED,
+        ROA_FAILED,
+        ROA_SUCCESS,
+        case_summaries,
+        claim_holds,
+        rates_on_grid,
+        roa_codes,
+    )
 
     cases = [RunCase(SMALL, n_steps=200, label="ok"), RunCase(SMALL, d_mu=-0.05, n_steps=200, label="offset")]
     res = run_sweep(LQR, cases, n_jobs=1, cache_dir=False, progress=False)
@@ -298,7 +344,7 @@ def test_rates_roa_codes_and_claims():
         rates_on_grid(res, "d_mu", [0.9], offset=0.75)
     codes = roa_codes(res, (1, 2))
     assert codes[0, 0] == ROA_SUCCESS and codes[0, 1] in (ROA_CONVERGED, ROA_FAILED)
-    rows = case_summaries(res, reference_system(20.0, DELTA).x_ref)
+    rows = case_summaries(res, reference_system(NMPC_REFERENCE).x_ref)
     assert claim_holds(rows, ["ok"]) and not claim_holds(rows, ["ok", "offset"])
     assert rows["offset"]["steady_state_error_percent"][1] > 5.0  # the 5 % tolerance is what fails it
 
@@ -309,13 +355,12 @@ def test_progress_bar_path_runs(capsys):
 
 
 def test_sweep_summary_counts_and_rates():
-    from drift.robustness import SweepSizes, sweep_summary, uncertainty_sweep_cases
-    from drift.sweep import SuccessCriterion
+    from drift.studies.robustness import SweepSizes, sweep_summary, uncertainty_sweep_cases
 
     sizes = SweepSizes("quick", (0.7, 0.75), (0.0, 0.1), 1, (0.2, 0.02, 0.2), 60, (2, 2), (1.0, 0.1), 60)
     cases = uncertainty_sweep_cases(sizes, seed=3)
     sweeps = {"lqr": {k: run_sweep(LQR, v, n_jobs=1, cache_dir=False, progress=False) for k, v in cases.items()}}
-    x_ref = reference_system(LQR.vx_ref, LQR.delta_ref).x_ref
+    x_ref = nominal_system(LQR).x_ref
     s = sweep_summary(sweeps, sizes, 3, SuccessCriterion(), {"20mps": x_ref})
     assert s["n_runs"] == 4 and s["runs_per_controller"] == 4
     assert len(s["success_by_mu"]["lqr"]) == 2 and len(s["settled_by_dC"]["lqr"]) == 2
@@ -323,17 +368,67 @@ def test_sweep_summary_counts_and_rates():
         assert 0.0 <= s[f"{outcome}_rate"]["lqr"] <= 1.0
     # success is stabilized without solver failures, so its rate cannot be larger
     assert s["success_rate"]["lqr"] <= s["stabilized_rate"]["lqr"]
-    assert not any("time" in k for k in s)   # no solve times: results.json must not change between reruns
+    assert not any("time" in k for k in s)  # no solve times: results.json must not change between reruns
 
 
 def test_paper_specs_build_the_real_time_solvers():
-    from drift.kmpc_daqp import DaqpKoopmanMPC
-    from drift.nmpc import NMPC
-    from drift.nmpc_sqp import SQPNMPC
-    from drift.sweep_controllers import KMPC_SPEC, NMPC_SPEC
+    from drift.control.nmpc import NMPC
+    from drift.control.sqp import SQPNMPC
+    from drift.koopman.daqp_mpc import DaqpKoopmanMPC
+    from drift.studies.sweep.factories import KMPC_SPEC, NMPC_SPEC
 
     assert isinstance(build_controller(NMPC_SPEC)[1], SQPNMPC)
-    reference = build_controller(NMPC_SPEC.with_options(fast=False))[1]
+    reference = build_controller(NMPC_SPEC.with_options(solver="ipopt"))[1]
     assert isinstance(reference, NMPC) and not isinstance(reference, SQPNMPC)
     assert isinstance(build_controller(KMPC_SPEC)[1], DaqpKoopmanMPC)
-    assert type(build_controller(KMPC_SPEC.with_options(formulation="problem2"))[1]).__name__ == "KoopmanMPC"
+    assert type(build_controller(KMPC_SPEC.with_options(solver="cvxpy"))[1]).__name__ == "KoopmanMPC"
+
+
+def test_code_version_follows_dotted_and_relative_imports(tmp_path):
+    from drift.studies.sweep.cache import _closure, _code_version_of
+
+    pkg = tmp_path
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub").mkdir()
+    (pkg / "sub" / "__init__.py").write_text("from .a import f\n")
+    (pkg / "sub" / "a.py").write_text("def f():\n    from ..core import model\n    return model\n")
+    (pkg / "core").mkdir()
+    (pkg / "core" / "__init__.py").write_text("")
+    (pkg / "core" / "model.py").write_text("x = 1\n")
+    (pkg / "plots").mkdir()
+    (pkg / "plots" / "__init__.py").write_text("")
+    (pkg / "plots" / "fig.py").write_text("y = 1\n")
+    (pkg / "other.py").write_text("z = 1\n")
+    (pkg / "sub" / "b.py").write_text("from drift.plots import fig\nfrom drift import other\n")
+    names = set(_closure(pkg, ("drift.sub.a",)))
+    # "from ..core import model" is the module drift.core.model; importing it runs drift.core and drift
+    assert names == {"drift", "drift.sub", "drift.sub.a", "drift.core", "drift.core.model"}
+    with_b = set(_closure(pkg, ("drift.sub.b",)))
+    assert "drift.other" in with_b and "drift.plots.fig" not in with_b  # figures never enter the version
+
+    def v(i):
+        return _code_version_of(str(pkg), ("drift.sub.a",), (i,))
+
+    v0 = v(0)
+    (pkg / "other.py").write_text("z = 2\n")  # not imported by drift.sub.a: same version
+    assert v(1) == v0
+    (pkg / "core" / "model.py").write_text("x = 2\n")  # imported lazily, two levels up: new version
+    assert v(2) != v0
+
+
+def test_code_modules_of_a_sweep_cover_the_numerics():
+    from drift.studies.sweep.cache import code_modules
+
+    names = code_modules(("drift.studies.sweep.parallel", "drift.studies.sweep.factories"))
+    for needed in (
+        "drift.vehicle.tire",
+        "drift.vehicle.model",
+        "drift.control.sqp",
+        "drift.control.sqp_functions",
+        "drift.control.codegen",
+        "drift.koopman.daqp_mpc",
+        "drift.scenarios",
+        "drift.simulation",
+    ):
+        assert needed in names
+    assert not any(n.startswith(("drift.plots", "drift.results", "drift.report")) for n in names)

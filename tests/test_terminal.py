@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from drift.closed_loop_plots import ellipse_projection
-from drift.terminal import (alpha_input_set, alpha_state_set, certify_alpha, check_alpha, lqr_terminal,
-                            worst_decrease)
-from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER, PAPER_Q as Q, PAPER_R as R
-from drift.vehicle_motion import car_outline, integrate_pose
-
+from drift.control.terminal import alpha_input_set, alpha_state_set, lqr_terminal
+from drift.control.terminal_region import certify_alpha, check_alpha, worst_decrease
+from drift.plots.closed_loop import ellipse_projection
+from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER
+from drift.scenarios import PAPER_Q as Q
+from drift.scenarios import PAPER_R as R
+from drift.vehicle.pose import car_outline, integrate_pose
 
 
 def test_gain_solves_the_riccati_equation(nmpc_terminal):
@@ -26,7 +27,11 @@ def test_gain_solves_the_riccati_equation(nmpc_terminal):
 
 
 def test_penalty_solves_lyapunov_23(nmpc_terminal):
-    lhs = nmpc_terminal.A_k.T @ nmpc_terminal.P @ nmpc_terminal.A_k - nmpc_terminal.P + nmpc_terminal.kappa * (Q + nmpc_terminal.K.T @ R @ nmpc_terminal.K)
+    lhs = (
+        nmpc_terminal.A_k.T @ nmpc_terminal.P @ nmpc_terminal.A_k
+        - nmpc_terminal.P
+        + nmpc_terminal.kappa * (Q + nmpc_terminal.K.T @ R @ nmpc_terminal.K)
+    )
     # 1e-9 relative to |P| (~1e5): far below any entry of P printed in (41)
     assert np.linalg.norm(lhs) < 1e-9 * np.linalg.norm(nmpc_terminal.P)
     assert np.all(np.linalg.eigvalsh(nmpc_terminal.P) > 0)
@@ -63,7 +68,7 @@ def test_bad_terminal_input(nmpc_terminal):
         lqr_terminal(nmpc_terminal.A_hat, nmpc_terminal.B_hat, Q, R, kappa=1.0)
     with pytest.raises(ValueError, match="Q must be positive definite"):
         lqr_terminal(nmpc_terminal.A_hat, nmpc_terminal.B_hat, np.diag([1.0, -1.0, 1.0]), R)
-    with pytest.raises(ValueError, match="R must be 2x2"):
+    with pytest.raises(ValueError, match=r"R must have shape \(2, 2\)"):
         lqr_terminal(nmpc_terminal.A_hat, nmpc_terminal.B_hat, Q, np.eye(3))
 
 
@@ -102,13 +107,13 @@ def test_car_outline_nose_points_along_heading():
 def test_rowwise_margins_equal_single_evaluations(nmpc_system, nmpc_terminal):
     # worst_decrease evaluates SLSQP's finite-difference points as one stack; each value must be the
     # bitwise value of a single evaluation (a stacked matrix product would round differently)
-    from drift.terminal import _rowwise_margin, decrease_margin, sample_ellipsoid
+    from drift.control.terminal_region import _rowwise_margin, decrease_margin, sample_ellipsoid
 
     pts = sample_ellipsoid(nmpc_terminal.P, 5e4, 40, np.random.default_rng(11))
     pts[5] = [0.0, 0.0, -25.0]  # successor with v_x <= 0: outside the model's domain
     for k in (1, 3, 4):
         for i in range(0, len(pts) - k, 7):
-            stack = pts[i:i + k]
+            stack = pts[i : i + k]
             single = np.array([decrease_margin(nmpc_system, nmpc_terminal, p) for p in stack])
             np.testing.assert_array_equal(_rowwise_margin(nmpc_system, nmpc_terminal, stack), single)
     assert np.isinf(decrease_margin(nmpc_system, nmpc_terminal, pts[5]))
@@ -117,10 +122,12 @@ def test_rowwise_margins_equal_single_evaluations(nmpc_system, nmpc_terminal):
 def test_animation_frames_and_determinism(tmp_path):
     from PIL import Image
 
-    from drift.vehicle_motion import animate_drift
+    from drift.plots.vehicle_motion import animate_drift
 
-    poses = {"a": integrate_pose(np.tile([-5.0, 0.3, 20.0], (101, 1)), Ts=0.01),
-             "b": integrate_pose(np.tile([-4.0, 0.25, 20.0], (101, 1)), Ts=0.01)}
+    poses = {
+        "a": integrate_pose(np.tile([-5.0, 0.3, 20.0], (101, 1)), Ts=0.01),
+        "b": integrate_pose(np.tile([-4.0, 0.25, 20.0], (101, 1)), Ts=0.01),
+    }
     first = animate_drift(poses, tmp_path / "a.gif", fps=10)
     second = animate_drift(poses, tmp_path / "b.gif", fps=10)
     assert first.read_bytes() == second.read_bytes()

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from drift.constraints import Box
-from drift.kmpc import design_koopman_mpc
-from drift.terminal_set import Polytope, box_polytope, check_terminal_set, maximal_admissible_set
+from drift.koopman.terminal_set import Polytope, box_polytope, check_terminal_set, maximal_admissible_set
+from drift.scenarios import paper_koopman_design
+from drift.vehicle.constraints import Box
 
 
 @pytest.fixture(scope="module")
 def design():
-    return design_koopman_mpc(seed=0)
+    return paper_koopman_design(seed=0)
 
 
 def test_known_two_dimensional_set():
@@ -54,7 +54,9 @@ def test_check_detects_a_non_invariant_set():
     th = 0.3
     A_K = 0.95 * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
     not_invariant = box_polytope(Box([-0.5, -1], [0.5, 1], "ab"))
-    chk = check_terminal_set(not_invariant, A_K, np.array([[2.0, 0.0]]), Box([-1, -1], [1, 1], "ab"), Box([-1], [1], "u"))
+    chk = check_terminal_set(
+        not_invariant, A_K, np.array([[2.0, 0.0]]), Box([-1, -1], [1, 1], "ab"), Box([-1], [1], "u")
+    )
     assert chk.C3 and chk.C4 and not chk.C5
 
 
@@ -99,8 +101,10 @@ def _lp_reference(A_K, K, xs, us, tol=1e-9):
     while True:
         power = power @ A_K
         rows = H_Y @ power
-        if all(-linprog(-h, A_ub=H, b_ub=b, bounds=[(None, None)] * len(h), method="highs").fun <= bi + tol
-               for h, bi in zip(rows, b_Y)):
+        if all(
+            -linprog(-h, A_ub=H, b_ub=b, bounds=[(None, None)] * len(h), method="highs").fun <= bi + tol
+            for h, bi in zip(rows, b_Y)
+        ):
             return Polytope(H, b).remove_redundant(tol)
         H, b = np.vstack([H, rows]), np.concatenate([b, b_Y])
 
@@ -108,8 +112,10 @@ def _lp_reference(A_K, K, xs, us, tol=1e-9):
 def test_vertex_checks_give_the_lp_algorithms_set(design):
     th = 0.3
     rot = 0.95 * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-    cases = [(rot, np.array([[2.0, 0.0]]), Box([-1, -1], [1, 1], "ab"), Box([-1], [1], "u")),
-             (design.terminal.A_k, design.terminal.K, design.state_set, design.input_set)]
+    cases = [
+        (rot, np.array([[2.0, 0.0]]), Box([-1, -1], [1, 1], "ab"), Box([-1], [1], "u")),
+        (design.terminal.A_k, design.terminal.K, design.state_set, design.input_set),
+    ]
     for A_K, K, xs, us in cases:
         fast, ref = maximal_admissible_set(A_K, K, xs, us), _lp_reference(A_K, K, xs, us)
         np.testing.assert_array_equal(fast.H, ref.H)

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drift.params import PAPER_PARAMS as P
-from drift.tire import (
+from drift.vehicle.params import PAPER_PARAMS as P
+from drift.vehicle.tire import (
     front_lateral_force,
     front_slip_from_force,
     magic_formula,
@@ -68,14 +68,20 @@ def test_saturation_at_and_past_the_limit_is_the_peak_slip_angle(F):
 
 def test_saturation_is_continuous():
     at_limit = float(front_slip_from_force(np.array(P.Fyf_max), P))
-    gaps = [abs(float(front_slip_from_force(np.array(P.Fyf_max * (1 - eps)), P)) - at_limit)
-            for eps in 10.0 ** -np.arange(2, 12, 2)]
+    gaps = [
+        abs(float(front_slip_from_force(np.array(P.Fyf_max * (1 - eps)), P)) - at_limit)
+        for eps in 10.0 ** -np.arange(2, 12, 2)
+    ]
     assert all(b < a for a, b in zip(gaps, gaps[1:]))  # shrinks as F_yf -> mu F_zf ...
     assert gaps[-1] < 1e-5  # ... to nothing (the gap ~ sqrt(eps), about 2e-6 rad at eps = 1e-10)
 
 
-@given(st.floats(-9.0, 9.0, **finite), st.floats(-1.0, 1.0, **finite), st.floats(5.0, 40.0, **finite),
-       st.floats(-1.0, 1.0, **finite))
+@given(
+    st.floats(-9.0, 9.0, **finite),
+    st.floats(-1.0, 1.0, **finite),
+    st.floats(5.0, 40.0, **finite),
+    st.floats(-1.0, 1.0, **finite),
+)
 def test_steering_realizes_the_requested_front_force(vy, r, vx, fraction):
     F = fraction * P.Fyf_max * 0.999
     delta = steering_from_front_force(np.array(vy), np.array(r), np.array(vx), np.array(F), P)

@@ -1,0 +1,291 @@
+"""A do-mpc peer of the reference NMPC (Problem 1, eqs. (18)-(19)), for the benchmark.
+
+:class:`DoMPCPeer` poses the nonlinear program of :class:`drift.control.nmpc.NMPC`
+with **do-mpc** (``do_mpc.controller.MPC``, which wraps CasADi and IPOPT),
+built from an existing ``NMPC`` instance so that the problem is the same by
+construction:
+
+* model: a do-mpc ``"discrete"`` model whose next state is the NMPC's own
+  prediction map f~ of (15) (:meth:`NMPC.prediction_step`: RK4, smoothed
+  rear clip, f~(0, 0) = 0), state dx (3,) (m/s, rad/s, m/s), input dU (2,) (N);
+* horizon N, sampling time T_s, multiple shooting with dx(0..N) and
+  dU(0..N-1) as decision variables (do-mpc's discrete transcription), in the
+  same order as the NMPC's;
+* cost (19): ``lterm`` = dx'Q dx + dU'R dU on stages 0..N-1 and ``mterm`` =
+  dx(N)'P dx(N) (19c); do-mpc's ``rterm`` (a penalty on dU(k) - dU(k-1)) is
+  zero, since (19b) penalizes dU itself;
+* bounds: dU in the tightened Delta U (17a) of the NMPC (``input_margin``)
+  on every stage; dx in Delta X (17b) on stages 1..N-1 (do-mpc leaves stage
+  0 free; it is fixed to the measured dx(k) by the initial condition (18c),
+  and :meth:`DoMPCPeer.solve` checks that dx(k) lies in Delta X as the NMPC
+  does); no box on dx(N) (``use_terminal_bounds=False``), as in Problem 1,
+  which bounds dx for tau = k..k+N-1 only;
+* terminal constraint (18f) dx(N)'P dx(N) <= alpha: do-mpc's ``set_nl_cons``
+  is imposed on stages 0..N-1 only (its MPC loop evaluates it at dx(k),
+  dU(k) for k < N, never at dx(N)), and its ``terminal_bounds`` are a box.
+  The constraint is therefore appended, in the NMPC's scaled form
+  dx(N)'P dx(N) / alpha <= 1 on do-mpc's own dx(N) variable, with do-mpc's
+  documented low-level route (``prepare_nlp``, then ``nlp_cons``,
+  ``nlp_cons_lb``, ``nlp_cons_ub``, then ``create_nlp``): it holds at stage
+  N only, exactly;
+* scaling: do-mpc's ``scaling`` with the NMPC's factors (1, 0.1, 1) for dx
+  and 1e3 N for dU; the initial condition and the dynamics are scaled by the
+  state factors as in the NMPC;
+* IPOPT options: the NMPC's (``nmpc.ipopt``, :class:`~drift.control.nmpc.IpoptSettings`: tol 1e-8,
+  max_iter 200, no printing), with CasADi's ``record_time`` so that IPOPT's own wall time
+  ``t_wall_total`` is reported (``solver_time``); it does not change the
+  iterates.
+
+Where the two differ (the optimal solutions agree to IPOPT's tolerance when
+both find the same local solution; the iterates, iteration counts and times
+differ):
+
+* warm start: do-mpc starts each solve from the previous solution as it is
+  (not shifted) and passes the previous multipliers, which IPOPT ignores
+  without ``warm_start_init_point``; the NMPC shifts its plan by one step;
+* cold start (the first solve after :meth:`DoMPCPeer.reset` and after a
+  failure): do-mpc's constant guess, dx(k) on every stage and the saturated
+  LQR input K dx(k) on every stage (``x0``, ``u0``, ``set_initial_guess``);
+  the NMPC simulates the saturated LQR feedback over the horizon;
+* stage-0 state bound: see above (the feasible sets are equal).
+
+Failure policy (as the NMPC's, never silent): if IPOPT does not report
+success, raises, or the measured state lies outside Delta X, ``solve``
+returns ``success=False`` with the status and applies the fallback: the next
+input of the last successful plan, shifted by the number of steps since that
+plan (``"shifted_plan"``), then the LQR input K dx saturated to Delta U
+(``"lqr_saturated"``); the next solve starts cold.
+
+do-mpc is imported when a peer is built, so the rest of :mod:`drift` does not
+need it.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..control.base import ControlResult
+from ..control.nmpc import NMPC, IpoptSettings
+from ..control.validation import deviation_vector
+
+__all__ = ["DoMPCPeer"]
+
+
+def _import_do_mpc() -> Any:
+    """Import do-mpc without its notices about optional features (ONNX, OPC UA, PyTorch)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        try:
+            import do_mpc
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("DoMPCPeer needs do-mpc: pip install do-mpc==5.1.2") from exc
+    return do_mpc
+
+
+class DoMPCPeer:
+    """Problem 1 of an :class:`~drift.control.nmpc.NMPC`, solved with do-mpc (see the module docstring).
+
+    Parameters
+    ----------
+    nmpc : NMPC
+        The reference controller whose problem is posed: its prediction map,
+        N, Q, R, terminal ingredients P, K and alpha, Delta X, tightened
+        Delta U and IPOPT options.
+    ipopt : IpoptSettings, optional
+        IPOPT's options; by default the reference's (``nmpc.ipopt``), so that
+        both solve with the same tolerances.
+
+    Raises
+    ------
+    ValueError
+        ``nmpc`` is not an NMPC, or ``ipopt`` is not IpoptSettings.
+    ImportError
+        do-mpc is not installed.
+    """
+
+    def __init__(self, nmpc: NMPC, ipopt: IpoptSettings | None = None) -> None:
+        if not isinstance(nmpc, NMPC):
+            raise ValueError(f"nmpc must be a drift.control.nmpc.NMPC, got {type(nmpc).__name__}")
+        if ipopt is not None and not isinstance(ipopt, IpoptSettings):
+            raise ValueError(f"ipopt must be IpoptSettings, got {type(ipopt).__name__}")
+        self.nmpc = nmpc
+        self.N = nmpc.N
+        self.options: dict[str, Any] = (nmpc.ipopt if ipopt is None else ipopt).casadi_options()
+        self._build(_import_do_mpc())
+        self.reset()
+
+    @classmethod
+    def from_nmpc(cls, nmpc: NMPC, ipopt: IpoptSettings | None = None) -> DoMPCPeer:
+        """The do-mpc peer of ``nmpc`` (same as ``DoMPCPeer(nmpc, ipopt)``).
+
+        Parameters
+        ----------
+        nmpc : NMPC
+            The reference controller whose Problem 1 is posed.
+        ipopt : IpoptSettings, optional
+            IPOPT's options; by default the reference's.
+
+        Returns
+        -------
+        DoMPCPeer
+            The peer, reset (its first solve starts cold).
+
+        Raises
+        ------
+        ValueError
+            ``nmpc`` is not an NMPC, or ``ipopt`` is not IpoptSettings.
+        ImportError
+            do-mpc is not installed.
+        """
+        return cls(nmpc, ipopt)
+
+    # ----------------------------------------------------------------- NLP
+    def _build(self, do_mpc: Any) -> None:
+        nmpc, N = self.nmpc, self.N
+        f = nmpc.prediction_step()
+        model = do_mpc.model.Model("discrete", "SX")
+        dx = model.set_variable("_x", "dx", shape=(3, 1))
+        du = model.set_variable("_u", "du", shape=(2, 1))
+        model.set_rhs("dx", f(dx, du))  # (18b): next state f~(dx, dU)
+        model.setup()
+        mpc = do_mpc.controller.MPC(model)
+        settings = mpc.settings  # do-mpc's MPCSettings (set_param is deprecated)
+        settings.n_horizon = N
+        settings.t_step = nmpc.system.Ts
+        settings.state_discretization = "discrete"
+        settings.store_full_solution = False
+        settings.store_lagr_multiplier = False
+        settings.use_terminal_bounds = False
+        settings.nlpsol_opts = dict(self.options)
+        lterm = ca.bilin(ca.DM(nmpc.Q), dx, dx) + ca.bilin(ca.DM(nmpc.R), du, du)  # (19b)
+        P = None if nmpc.terminal is None else ca.DM(nmpc.terminal.P)
+        mterm = ca.DM(0.0) if P is None else ca.bilin(P, dx, dx)  # (19c)
+        mpc.set_objective(lterm=lterm, mterm=mterm)
+        mpc.set_rterm(du=0.0)  # (19b) penalizes dU itself, not its increments
+        mpc.bounds["lower", "_x", "dx"] = nmpc.state_box.lb  # (18e), stages 1..N-1
+        mpc.bounds["upper", "_x", "dx"] = nmpc.state_box.ub
+        mpc.bounds["lower", "_u", "du"] = nmpc.input_box.lb  # (18d)
+        mpc.bounds["upper", "_u", "du"] = nmpc.input_box.ub
+        x_scale, u_scale = nmpc.variable_scaling
+        mpc.scaling["_x", "dx"] = x_scale
+        mpc.scaling["_u", "du"] = u_scale
+        with warnings.catch_warnings():
+            # do-mpc 5.1.2 applies np.any to a CasADi DM in its bound check (a casadi FutureWarning).
+            warnings.simplefilter("ignore", FutureWarning)
+            mpc.prepare_nlp()
+            if P is not None:  # (18f) at stage N only
+                xN = mpc.opt_x_unscaled["_x", N, 0, -1]
+                mpc.nlp_cons.append(ca.bilin(P, xN, xN) / nmpc.alpha)
+                mpc.nlp_cons_lb.append(np.array([-np.inf]))
+                mpc.nlp_cons_ub.append(np.array([1.0]))
+            mpc.create_nlp()
+        self.model, self.mpc = model, mpc
+        # flat positions of dx(0..N) and dU(0..N-1) in do-mpc's vector of decision variables
+        self._ix = np.asarray(mpc.opt_x.f["_x", :, 0, -1], dtype=int).reshape(N + 1, 3)
+        self._iu = np.asarray(mpc.opt_x.f["_u", :, 0], dtype=int).reshape(N, 2)
+
+    # ------------------------------------------------------------ interface
+    def reset(self) -> None:
+        """Forget do-mpc's history and warm start and the last successful plan (next solve starts cold)."""
+        self.mpc.reset_history()
+        self._cold = True
+        self._plan: np.ndarray | None = None
+        self._plan_age = 0
+
+    def _cold_start(self, dx: np.ndarray) -> None:
+        """do-mpc's constant initial guess: dx on every stage, saturated K dx on every input."""
+        self.mpc.x0 = dx
+        self.mpc.u0 = self.nmpc.saturate(self.nmpc.K @ dx)
+        self.mpc.set_initial_guess()
+        self._cold = False
+
+    def _fallback(self, dx: np.ndarray) -> tuple[np.ndarray, str]:
+        return self.nmpc.fallback_input(dx, self._plan, self._plan_age)
+
+    def _failure(
+        self, dx: np.ndarray, status: str, solve_time: float, iterations: int, solver_time: float | None
+    ) -> ControlResult:
+        du, fb = self._fallback(dx)
+        self._cold = True  # do not warm-start from a failed iterate
+        return ControlResult.failed(du, fb, status, solve_time, iterations, solver_time)
+
+    def _cost(self, dxs: np.ndarray, dus: np.ndarray) -> float:
+        """Cost (19) of a predicted trajectory."""
+        nmpc = self.nmpc
+        J = float(np.einsum("ki,ij,kj->", dxs[:-1], nmpc.Q, dxs[:-1]) + np.einsum("ki,ij,kj->", dus, nmpc.R, dus))
+        if nmpc.terminal is not None:
+            J += float(nmpc.terminal.V(dxs[-1]))
+        return J
+
+    def solve(self, dx: np.ndarray) -> ControlResult:
+        """Solve Problem 1 with do-mpc for the measured deviation dx(k) (m/s, rad/s, m/s).
+
+        Parameters
+        ----------
+        dx : array_like (3,)
+            Measured state deviation dx(k) = x(k) - x_ref (m/s, rad/s, m/s), the
+            initial condition (18c).
+
+        Returns
+        -------
+        ControlResult
+            The first optimal input dU*(k) (N) with the predicted trajectories,
+            IPOPT status and iteration count, the wall time of ``make_step``
+            (``solve_time``, s), IPOPT's own wall time (``solver_time``, s)
+            and the cost (19); on failure ``success=False`` and the fallback
+            input of the module docstring (also, with ``solve_time`` 0 and
+            status ``"initial_state_outside_state_set"``, when dx(k) lies
+            outside Delta X).
+
+        Raises
+        ------
+        ValueError
+            dx is not a finite 3-vector.
+        """
+        dx = deviation_vector(dx)
+        self._plan_age += 1
+        outside = self.nmpc.outside_state_set(dx, self._plan, self._plan_age)
+        if outside is not None:
+            return outside
+        if self._cold:
+            self._cold_start(dx)
+        mpc = self.mpc
+        t0 = time.perf_counter()
+        try:
+            mpc.make_step(dx.reshape(3, 1))
+            error = ""
+        except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN in the model)
+            error = str(exc)
+        solve_time = time.perf_counter() - t0
+        if error:
+            return self._failure(dx, error, solve_time, 0, None)
+        stats = mpc.solver_stats
+        status = str(stats.get("return_status", "unknown"))
+        iters = int(stats.get("iter_count", 0))
+        solver_time = float(stats["t_wall_total"]) if "t_wall_total" in stats else None
+        z = np.asarray(mpc.opt_x_num_unscaled.master.full()).ravel()  # physical units
+        dxs, dus = z[self._ix], z[self._iu]
+        if not (bool(stats.get("success", False)) and np.all(np.isfinite(dxs)) and np.all(np.isfinite(dus))):
+            return self._failure(dx, status, solve_time, iters, solver_time)
+        self._plan, self._plan_age = dus, 0
+        return ControlResult(
+            du=dus[0].copy(),
+            success=True,
+            status=status,
+            solve_time=solve_time,
+            iterations=iters,
+            fallback="",
+            dx_pred=dxs,
+            du_pred=dus,
+            cost=self._cost(dxs, dus),
+            solver_time=solver_time,
+        )
+
+    def __repr__(self) -> str:
+        term = "none" if self.nmpc.terminal is None else f"alpha={self.nmpc.alpha:g}"
+        return f"DoMPCPeer(N={self.N}, terminal={term})"

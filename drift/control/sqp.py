@@ -1,0 +1,456 @@
+"""Real-time path of Problem 1, eqs. (18)-(19): condensed exact-Hessian SQP with DAQP.
+
+:class:`SQPNMPC` solves the same nonlinear program as the IPOPT reference
+:class:`drift.control.nmpc.NMPC` it is built from (same prediction map f~ of
+(15), horizon, weights Q, R, P, sets Delta U, Delta X, terminal constraint
+(18f)) and falls back to that reference, visibly, whenever it cannot certify
+its own answer.  Each SQP iteration
+
+1. evaluates, in one compiled CasADi function mapped over the N stages
+   (:mod:`drift.control.codegen`, :mod:`drift.control.sqp_functions`), the
+   prediction f~(dx_k, dU_k), its Jacobians A_k, B_k and the Hessian of
+   lambda_{k+1}' f~ with respect to (dx_k, dU_k);
+2. builds the exact Hessian of the Lagrangian stage by stage (2Q, 2R, 2P and
+   the terminal multiplier times 2P); a stage block that is not positive
+   definite has its eigenvalues w replaced by max(|w|, ``hessian_floor``)
+   (a convex QP; the converged point is a KKT point of Problem 1 whatever the
+   modification, only the convergence rate changes);
+3. condenses the multiple-shooting QP onto the inputs (2N variables, in kN):
+   the input box (18d) as simple bounds, the state box (18e) at
+   tau = k+1..k+N-1 and the linearized terminal constraint (18f) as general
+   rows;
+4. solves it with DAQP (dense dual active set), recovers the state steps and
+   the dynamics multipliers by the backward recursion of the QP's KKT
+   conditions;
+5. takes the step with a backtracking line search on the l1 merit function
+   J + rho (|defects|_1 + state-box and terminal violations); if the full
+   step is rejected, a second-order correction is tried first: the trial
+   inputs simulated from dx(k) (no defects), which avoids the short steps
+   that a defect-dominated merit function forces on a curved constraint.
+
+It stops when the step is below ``step_tol`` (kN on inputs, m/s and rad/s on
+states) and the new point satisfies the dynamics, Delta X and (18f) to
+``feasibility_tol``.  Each solve is warm-started from the previous solution
+shifted by one step (the last input K dx(N), as the reference does), with
+the previous multipliers.  Every constant of the method is a field of
+:class:`SQPSettings`.
+
+Failure policy: if the SQP does not converge in ``max_iter`` iterations, a QP
+is infeasible, the line search fails, or a value is not finite, the step is
+solved by the reference IPOPT NMPC, warm-started from the last plan; the
+result has ``reference_fallback=True`` and the status says why
+(``"sqp:<reason> -> ipopt:<status>"``).  If IPOPT fails too, the reference's
+documented fallback input is applied (``success=False``).  A measured state
+outside Delta X goes to the reference directly (it reports the failure).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, fields
+from typing import Literal
+
+import numpy as np
+
+from .base import INPUT_UNIT, ControlResult
+from .codegen import NumericFunction, compile_function
+from .daqp_solver import DenseQPSolution, solve_dense_qp
+from .nmpc import NMPC
+from .sqp_functions import MeritTerms, problem_functions
+from .validation import deviation_vector
+
+__all__ = ["PROBLEM1_SOLVERS", "Problem1Solver", "SQPSettings", "SQPNMPC", "SQPOutcome", "problem1_controller"]
+
+Problem1Solver = Literal["ipopt", "sqp"]
+"""Solvers of Problem 1: IPOPT (:class:`~drift.control.nmpc.NMPC`) or the SQP (:class:`SQPNMPC`)."""
+
+PROBLEM1_SOLVERS: tuple[str, ...] = ("ipopt", "sqp")
+"""The values of :data:`Problem1Solver`."""
+
+_KN = INPUT_UNIT
+
+
+@dataclass(frozen=True)
+class SQPSettings:
+    """Every constant of the SQP of :class:`SQPNMPC`, one validated field each.
+
+    Frozen: make variants with :func:`dataclasses.replace`, e.g.
+    ``replace(SQPSettings(), max_iter=10)``.  A bad value raises
+    :class:`ValueError` naming the field.
+    """
+
+    max_iter: int = 30
+    """SQP iterations before the step is handed to the reference, an integer >= 1.  Default: 30."""
+    step_tol: float = 1e-5
+    """Convergence: largest |step| of the inputs (kN) and of the states (m/s, rad/s), > 0.  Default: 1e-5
+    (0.01 N; the convergence is quadratic near the solution, so the returned point is far closer)."""
+    feasibility_tol: float = 1e-8
+    """Largest accepted defect of (18b) (m/s, rad/s) and violation of Delta X and of (18f) (relative to alpha)
+    at the returned point, > 0.  Default: 1e-8."""
+    hessian_floor: float = 1e-6
+    """Smallest eigenvalue kept in each stage block (dx_k, dU_k) of the Lagrangian Hessian (units of m/s,
+    rad/s, kN), > 0; indefinite blocks are reflected so that every QP is strictly convex.  Default: 1e-6."""
+    max_backtracks: int = 12
+    """Line-search trials per iteration (each halves the step) before the line search fails, >= 1.  Default: 12."""
+    backtrack_factor: float = 0.5
+    """Factor by which a rejected step is shortened, in (0, 1).  Default: 0.5."""
+    armijo: float = 1e-4
+    """Sufficient-decrease constant of the line search, phi(t) <= phi(0) + armijo t D, in (0, 0.5).  Default: 1e-4."""
+    merit_slack: float = 1e-12
+    """Relative slack on the merit comparison (rounding of phi(0)), >= 0.  Default: 1e-12."""
+    penalty_growth: float = 1.5
+    """Penalty parameters rho of the merit function are at least ``penalty_growth`` times the largest
+    multiplier of their constraints plus ``penalty_offset``, > 1.  Default: 1.5."""
+    penalty_offset: float = 1.0
+    """See ``penalty_growth``, > 0.  Default: 1.0."""
+    qp_primal_tol: float = 1e-9
+    """DAQP's primal feasibility tolerance for each QP, > 0.  Default: 1e-9."""
+    qp_iter_limit: int = 2000
+    """DAQP's iteration limit for each QP, >= 1.  Default: 2000."""
+    compiled: bool = True
+    """Evaluate the iteration's functions as compiled C (:mod:`drift.control.codegen`); False uses CasADi's
+    interpreter (same answers, slower).  Default: True."""
+
+    def __post_init__(self) -> None:
+        ints = {"max_iter": 1, "max_backtracks": 1, "qp_iter_limit": 1}
+        positive = ("step_tol", "feasibility_tol", "hessian_floor", "penalty_offset", "qp_primal_tol")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "compiled":
+                if not isinstance(v, bool):
+                    raise ValueError(f"SQPSettings.compiled must be a bool, got {v!r}")
+            elif f.name in ints:
+                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < ints[f.name]:
+                    raise ValueError(f"SQPSettings.{f.name} must be an integer >= {ints[f.name]}, got {v!r}")
+            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"SQPSettings.{f.name} must be a finite number, got {v!r}")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SQPSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        if not 0 < self.backtrack_factor < 1:
+            raise ValueError(f"SQPSettings.backtrack_factor must lie in (0, 1), got {self.backtrack_factor!r}")
+        if not 0 < self.armijo < 0.5:
+            raise ValueError(f"SQPSettings.armijo must lie in (0, 0.5), got {self.armijo!r}")
+        if not self.merit_slack >= 0:
+            raise ValueError(f"SQPSettings.merit_slack must be >= 0, got {self.merit_slack!r}")
+        if not self.penalty_growth > 1:
+            raise ValueError(f"SQPSettings.penalty_growth must be > 1, got {self.penalty_growth!r}")
+
+
+@dataclass(frozen=True)
+class SQPOutcome:
+    """Result of the SQP iterations of one step.
+
+    Attributes
+    ----------
+    converged : bool
+        The stopping test of the module docstring passed.
+    reason : str
+        ``"converged"``, or why not (``"max_iter"``, ``"line_search_failed"``,
+        ``"qp_<DAQP status>"``, ``"non_finite_model"``).
+    iterations : int
+        SQP iterations run.
+    X : ndarray (N+1, 3)
+        States of the last iterate (m/s, rad/s, m/s).
+    U : ndarray (N, 2)
+        Inputs of the last iterate (kN).
+    """
+
+    converged: bool
+    reason: str
+    iterations: int
+    X: np.ndarray
+    U: np.ndarray
+
+
+def _merit(m: np.ndarray) -> MeritTerms:
+    return MeritTerms._make(m.tolist())
+
+
+class SQPNMPC:
+    """Fast solver of Problem 1 with the IPOPT NMPC as reference and fallback.
+
+    Parameters
+    ----------
+    reference : NMPC
+        The problem (and the fallback solver).  Its prediction model, horizon,
+        weights, terminal ingredients, alpha and the input margin of its NLP
+        are used as they are.
+    settings : SQPSettings
+        The constants of the method (iterations, tolerances, line search, QP).
+
+    Raises
+    ------
+    ValueError
+        ``reference`` is not an :class:`~drift.control.nmpc.NMPC`, or
+        ``settings`` is not :class:`SQPSettings`.
+    """
+
+    def __init__(self, reference: NMPC, settings: SQPSettings = SQPSettings()) -> None:
+        if not isinstance(reference, NMPC):
+            raise ValueError(f"reference must be an NMPC, got {type(reference).__name__}")
+        if not isinstance(settings, SQPSettings):
+            raise ValueError(f"settings must be SQPSettings, got {type(settings).__name__}")
+        self.reference = reference
+        self.settings = st = settings
+        self.N = N = reference.N
+        funcs = problem_functions(reference, st.hessian_floor)
+        if st.compiled:
+            built = {k: compile_function(fn) for k, fn in funcs.items()}
+            self.compiled = all(b.compiled for b in built.values())
+            num = {k: b.numeric for k, b in built.items()}
+        else:
+            self.compiled = False
+            num = {k: NumericFunction(fn) for k, fn in funcs.items()}
+        self._lin, self._recover, self._merit, self._f, self._rollout = (
+            num[k] for k in ("linearize", "recover", "merit", "step", "rollout")
+        )
+        self.has_terminal = reference.terminal is not None
+        self._alpha = reference.alpha if self.has_terminal else 1.0
+        U = reference.input_box
+        self._lbU, self._ubU = np.tile(U.lb / _KN, N), np.tile(U.ub / _KN, N)
+        self._n_state_rows = 3 * (N - 1)
+        self._M = np.zeros((N, 5, 2 * N + 1))  # rows (dx_k, du_k) = M_k [dU; 1]
+        for k in range(N):
+            self._M[k, 3:, 2 * k : 2 * k + 2] = np.eye(2)
+        self._LP = np.linalg.cholesky(2.0 * reference.terminal.P) if self.has_terminal else np.zeros((3, 3))
+        self.reset()
+
+    # ------------------------------------------------------------ bookkeeping
+    def reset(self) -> None:
+        """Forget the warm start, the multipliers and the reference's plan."""
+        self._X: np.ndarray | None = None  # (N+1, 3)
+        self._U: np.ndarray | None = None  # (N, 2), kN
+        self._lam = np.zeros((self.N, 3))
+        self._mu = 0.0
+        self._age = 0
+        self.reference.reset()
+
+    def _shifted_guess(self, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        X, U, ref = self._X, self._U, self.reference
+        u_last = ref.saturate(ref.K @ X[-1]) / _KN if self.has_terminal else U[-1]
+        x_last = self._f(X[-1], u_last).dx_next
+        if not np.all(np.isfinite(x_last)):
+            x_last = X[-1]
+        self._lam = np.vstack([self._lam[1:], self._lam[-1]])
+        return np.vstack([dx, X[2:], x_last]), np.vstack([U[1:], u_last])
+
+    # ------------------------------------------------------------------ SQP
+    def _solve_qp(self, H, q, A, bu, bl) -> DenseQPSolution:
+        st = self.settings
+        return solve_dense_qp(H, q, A, bu, bl, primal_tol=st.qp_primal_tol, iter_limit=st.qp_iter_limit)
+
+    def _clipped_square_root(self, Gf: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """S with H = S'S from the stage blocks with their eigenvalues reflected, |w| >= ``hessian_floor``.
+
+        Used when a block is not positive definite enough for the compiled
+        Cholesky factor; returns S and the clipped blocks (N, 5, 5).
+        """
+        N, n = self.N, 2 * self.N
+        G = Gf.reshape(n + 1, 3 * N).T
+        M = self._M
+        M[1:, :3, :] = G[: 3 * (N - 1)].reshape(N - 1, 3, n + 1)
+        w, V = np.linalg.eigh(blocks.reshape(N, 5, 5))
+        L = V * np.sqrt(np.maximum(np.abs(w), self.settings.hessian_floor))[:, None, :]  # block = L L'
+        S = np.matmul(L.transpose(0, 2, 1), M).reshape(5 * N, n + 1)
+        if self.has_terminal:
+            S = np.vstack([S, np.sqrt(1.0 + self._mu) * (self._LP.T @ G[3 * (N - 1) :])])
+        return S, np.matmul(L, L.transpose(0, 2, 1))
+
+    def _iterate(self, X: np.ndarray, U: np.ndarray) -> SQPOutcome:
+        """Run the SQP from (X (N+1, 3), U (N, 2) in kN)."""
+        N, n, ns, st = self.N, 2 * self.N, self._n_state_rows, self.settings
+        rho = np.ones(3)
+        lin = None
+        for it in range(1, st.max_iter + 1):
+            if lin is None:
+                lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), np.array([self._mu]))
+            blocks = lin.blocks
+            if not (np.isfinite(lin.G.sum()) and np.isfinite(blocks.sum()) and np.isfinite(lin.hi.sum())):
+                return SQPOutcome(False, "non_finite_model", it, X, U)
+            S = lin.S.reshape(n + 1, -1).T
+            if not np.isfinite(S.sum()):
+                S, blocks = self._clipped_square_root(lin.G, blocks)
+                blocks = blocks.ravel()
+            Haug = S.T @ S
+            q = Haug[:n, n] + lin.q[:n]
+            A = lin.A.reshape(n, -1).T
+            Uf = U.ravel()
+            qp = self._solve_qp(
+                np.ascontiguousarray(Haug[:n, :n]),
+                q,
+                np.ascontiguousarray(A),
+                np.concatenate([self._ubU - Uf, lin.hi]),
+                np.concatenate([self._lbU - Uf, lin.lo]),
+            )
+            if not qp.optimal:
+                return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
+            dU = qp.x
+            nu = qp.lam[n : n + ns]
+            mu_new = max(0.0, float(qp.lam[-1])) / self._alpha if self.has_terminal else 0.0
+            rec = self._recover(X.ravel(), lin.G, dU, nu, np.array([mu_new]), np.array([self._mu]), lin.jac, blocks)
+            dX, lam_new = rec.dX.reshape(N, 3), rec.lam.reshape(N, 3)
+            # line search on the l1 merit function J + rho . (defects, Delta X violation, (18f) violation)
+            m0 = _merit(lin.merit)
+            rho = np.maximum(
+                rho,
+                st.penalty_growth * np.array([np.abs(lam_new).max(), np.abs(nu).max(initial=0.0), mu_new * self._alpha])
+                + st.penalty_offset,
+            )
+            viol0 = rho[0] * m0.defect_l1 + rho[1] * m0.box_l1 + rho[2] * m0.terminal_violation
+            phi0 = m0.cost + viol0
+            slope = min(float(q @ dU) - viol0, 0.0)
+            small = np.max(np.abs(dU)) <= st.step_tol and np.max(np.abs(dX)) <= st.step_tol
+            step, lam_prev, mu_prev = 1.0, self._lam.copy(), self._mu
+            for _ in range(st.max_backtracks):
+                Xt = X.copy()
+                Xt[1:] += step * dX
+                Ut = U + step * dU.reshape(N, 2)
+                self._lam = lam_prev + step * (lam_new - lam_prev)
+                self._mu = mu_prev + step * (mu_new - mu_prev)
+                if small and step == 1.0:  # converged unless the point is infeasible: merit only
+                    lin, mt = None, self._merit(Xt.ravel(), Ut.ravel()).merit
+                else:
+                    lin = self._lin(Xt.ravel(), Ut.ravel(), self._lam.ravel(), np.array([self._mu]))
+                    mt = lin.merit
+                if np.isfinite(mt.sum()):
+                    m = _merit(mt)
+                    phit = m.cost + rho[0] * m.defect_l1 + rho[1] * m.box_l1 + rho[2] * m.terminal_violation
+                    if phit <= phi0 + st.armijo * step * slope + st.merit_slack * abs(phi0):
+                        break
+                if step == 1.0:  # second-order correction: the trial inputs simulated from dx_0
+                    roll = self._rollout(X[0], Ut.ravel())
+                    if np.isfinite(roll.merit.sum()):
+                        r = _merit(roll.merit)
+                        phir = r.cost + rho[1] * r.box_l1 + rho[2] * r.terminal_violation
+                        if phir <= phi0 + st.armijo * slope + st.merit_slack * abs(phi0):
+                            Xt = roll.X.reshape(N + 1, 3).copy()
+                            lin = None
+                            mt = roll.merit
+                            small = False
+                            break
+                step *= st.backtrack_factor
+                small = False
+            else:
+                return SQPOutcome(False, "line_search_failed", it, X, U)
+            X, U = Xt, Ut
+            m, tol = _merit(mt), st.feasibility_tol
+            if small and step == 1.0 and m.defect_max <= tol and m.box_l1 <= tol and m.terminal_violation <= tol:
+                return SQPOutcome(True, "converged", it, X, U)
+        return SQPOutcome(False, "max_iter", st.max_iter, X, U)
+
+    # ------------------------------------------------------------ interface
+    def solve(self, dx: np.ndarray) -> ControlResult:
+        """Solve Problem 1 for the measured deviation dx(k) (m/s, rad/s, m/s).
+
+        Parameters
+        ----------
+        dx : ndarray (3,)
+            Measured deviation x - x_ref (m/s, rad/s, m/s).
+
+        Returns
+        -------
+        ControlResult
+            As :meth:`drift.control.nmpc.NMPC.solve`; ``iterations`` counts SQP
+            iterations, ``solver_time`` is the time of the SQP iterations
+            (function evaluations, condensing, DAQP) and ``solve_time`` the
+            wall time of the call.  ``reference_fallback`` is True if the
+            reference IPOPT answered (see the module docstring).
+
+        Raises
+        ------
+        ValueError
+            dx is not a finite 3-vector.
+        """
+        t_start = time.perf_counter()
+        dx = deviation_vector(dx)
+        if not bool(self.reference.state_box.contains(dx)):
+            return self._from_reference(dx, "initial_state_outside_state_set", 0, 0.0, t_start)
+        if self._X is not None:
+            X, U = self._shifted_guess(dx)
+        else:
+            dxs, dus = self.reference.initial_guess(dx)
+            X, U = dxs, dus / _KN
+            self._lam[:] = 0.0
+            self._mu = 0.0
+        t0 = time.perf_counter()
+        out = self._iterate(X, U)
+        t_sqp = time.perf_counter() - t0
+        if not out.converged:
+            return self._from_reference(dx, out.reason, out.iterations, t_sqp, t_start)
+        X, U = out.X, out.U
+        self._X, self._U, self._age = X, U, 0
+        du_pred = U * _KN
+        cost = float(dx @ self.reference.Q @ dx) + float(_merit(self._merit(X.ravel(), U.ravel()).merit).cost)
+        return ControlResult(
+            du=du_pred[0].copy(),
+            success=True,
+            status="sqp:converged",
+            iterations=out.iterations,
+            solve_time=time.perf_counter() - t_start,
+            solver_time=t_sqp,
+            dx_pred=X.copy(),
+            du_pred=du_pred,
+            cost=cost,
+        )
+
+    def _from_reference(self, dx: np.ndarray, reason: str, iters: int, t_sqp: float, t_start: float) -> ControlResult:
+        """Solve the step with the reference IPOPT NMPC, warm-started from the last plan."""
+        ref = self.reference
+        if self._X is not None:
+            ref.set_plan(self._X, self._U * _KN, age=self._age)
+        res = ref.solve(dx)
+        self._age += 1
+        if res.success:
+            self._X, self._U, self._age = res.dx_pred.copy(), res.du_pred / _KN, 0
+            self._lam[:] = 0.0
+            self._mu = 0.0
+        else:
+            self._X = self._U = None
+        inner = t_sqp + (res.solver_time if res.solver_time is not None else res.solve_time)
+        return ControlResult(
+            du=res.du,
+            success=res.success,
+            status=f"sqp:{reason} -> ipopt:{res.status}",
+            solve_time=time.perf_counter() - t_start,
+            iterations=iters + res.iterations,
+            fallback=res.fallback,
+            dx_pred=res.dx_pred,
+            du_pred=res.du_pred,
+            cost=res.cost,
+            solver_time=inner,
+            reference_fallback=reason != "initial_state_outside_state_set",
+        )
+
+    def __repr__(self) -> str:
+        return f"SQPNMPC(N={self.N}, reference={self.reference!r}, compiled={self.compiled})"
+
+
+def problem1_controller(
+    reference: NMPC, solver: Problem1Solver = "ipopt", sqp: SQPSettings = SQPSettings()
+) -> NMPC | SQPNMPC:
+    """Problem 1 of ``reference`` with the chosen solver.
+
+    Parameters
+    ----------
+    reference : NMPC
+        The problem, solved by IPOPT.
+    solver : {"ipopt", "sqp"}
+        ``"ipopt"`` returns ``reference`` itself; ``"sqp"`` the real-time path
+        :class:`SQPNMPC` around it.
+    sqp : SQPSettings
+        Settings of the SQP (``"sqp"`` only).
+
+    Returns
+    -------
+    NMPC or SQPNMPC
+
+    Raises
+    ------
+    ValueError
+        ``solver`` is not one of :data:`PROBLEM1_SOLVERS`.
+    """
+    if solver not in PROBLEM1_SOLVERS:
+        raise ValueError(f"solver must be one of {PROBLEM1_SOLVERS}, got {solver!r}")
+    return reference if solver == "ipopt" else SQPNMPC(reference, sqp)

@@ -1,0 +1,255 @@
+"""The CasADi functions of one SQP iteration of Problem 1 (18)-(19), for :mod:`drift.control.sqp`.
+
+:func:`problem_functions` builds, from an IPOPT :class:`drift.control.nmpc.NMPC`, the
+linearization and condensing of the multiple-shooting QP, the recovery of the
+state step and the dynamics multipliers, the merit terms of the line search,
+the rollout used by its second-order correction and the prediction map itself.
+The stage sensitivities are SX functions mapped over the horizon; the
+condensing is flat SX, so that its generated C code only touches structural
+nonzeros.  Inputs are in kN (:data:`~drift.control.base.INPUT_UNIT`), states
+as in (15).  Every function names its outputs; :class:`drift.control.codegen.NumericFunction`
+returns them as a named tuple.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from .base import INPUT_UNIT
+from .daqp_solver import DAQP_INF
+from .nmpc import NMPC
+
+__all__ = ["MERIT_TERMS", "MeritTerms", "cholesky_sx", "problem_functions"]
+
+MERIT_TERMS = ("cost", "defect_l1", "box_l1", "terminal_violation", "defect_max")
+"""Entries of the ``merit`` output of the functions of :func:`problem_functions`, in order."""
+
+
+class MeritTerms(NamedTuple):
+    """The terms of the l1 merit function of the SQP's line search at a point (X, U).
+
+    Attributes
+    ----------
+    cost : float
+        Cost J of (19) without the stage-0 state term.
+    defect_l1 : float
+        l1 norm of the defects of (18b) (m/s, rad/s).
+    box_l1 : float
+        l1 violation of Delta X (18e) at tau = k+1..k+N-1.
+    terminal_violation : float
+        max(0, V(dx_N) - alpha) / alpha of (18f) (0 without terminal ingredients).
+    defect_max : float
+        Largest defect of (18b).
+    """
+
+    cost: float
+    defect_l1: float
+    box_l1: float
+    terminal_violation: float
+    defect_max: float
+
+
+def cholesky_sx(H: ca.SX, floor: float) -> ca.SX:
+    """Lower Cholesky factor of the symmetric SX matrix H; NaN entries if a pivot is below ``floor``.
+
+    The factorization is unrolled symbolically (no pivoting); only the diagonal and the lower
+    triangle of H are read.
+
+    Parameters
+    ----------
+    H : casadi.SX (n, n)
+        Symmetric matrix, e.g. a stage block of the Hessian of the Lagrangian of Problem 1 (inputs in kN).
+    floor : float
+        Smallest admissible pivot d_j = H_jj - sum_{i<j} L_ji^2 (units of H); a smaller one makes
+        L_jj NaN, and with it every entry computed from it.
+
+    Returns
+    -------
+    casadi.SX (n, n)
+        Lower-triangular L with H = L L' when every pivot is >= ``floor``, NaN entries otherwise.
+    """
+    n = H.shape[0]
+    L = ca.SX.zeros(n, n)
+    for j in range(n):
+        d = H[j, j] - ca.sumsqr(L[j, :j]) if j else H[j, j]
+        L[j, j] = ca.if_else(d >= floor, ca.sqrt(d), np.nan)
+        for i in range(j + 1, n):
+            off = H[i, j] - ca.dot(L[i, :j], L[j, :j]) if j else H[i, j]
+            L[i, j] = off / L[j, j]
+    return L
+
+
+def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function]:
+    """CasADi functions of one SQP iteration of Problem 1 (inputs in kN, states as in (15)).
+
+    X is 3 x (N+1) (dx_0..dx_N), U 2 x N, lam 3 x N (lam_k multiplies the
+    defect x_{k+1} - f~(x_k, u_k)), mu the multiplier of (18f) per unit of V.
+
+    * ``linearize`` (X, U, lam, mu): the condensing matrix G
+      (dx_1..dx_N = G [dU; 1]); the general rows of the condensed QP (Delta X
+      at tau = k+1..k+N-1, linearized (18f) scaled by 1/alpha) and their
+      bounds; the square root S of the condensed Hessian (H = S'S, rows
+      L_k' M_k from the Cholesky factor L_k of each stage block, NaN if a
+      pivot of a block's factorization is below ``hessian_floor``, see
+      :func:`cholesky_sx`); the condensed gradient;
+      the stage Jacobians [A_k B_k] and blocks; the merit terms at (X, U);
+    * ``recover`` (X, G, dU, nu, mu_t, mu, jac, blocks): the state step and
+      the dynamics multipliers of the QP solution (backward recursion of its
+      KKT conditions);
+    * ``merit`` (X, U): cost J, l1 norm of the defects of (18b), l1
+      violation of Delta X, terminal violation max(0, V - alpha)/alpha, and
+      the largest defect;
+    * ``step``: f~ itself, for the shifted warm start;
+    * ``rollout`` (dx_0, U): the states of U simulated from dx_0 and their
+      merit terms (the second-order correction of the line search).
+
+    Parameters
+    ----------
+    nmpc : NMPC
+        The IPOPT controller whose problem is taken: horizon N, weights Q and R of (19b), terminal
+        penalty P (19c) and level alpha of (18f) if any, Delta X (17b) (:attr:`NMPC.state_box`) and
+        prediction map f~ (:meth:`NMPC.prediction_step`).
+    hessian_floor : float
+        Smallest admissible Cholesky pivot of a 5 x 5 stage block of the Hessian of the Lagrangian
+        (states as in (15), inputs in kN), passed to :func:`cholesky_sx`.
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        The functions ``"linearize"``, ``"recover"``, ``"merit"``, ``"step"`` and ``"rollout"`` above
+        (``merit`` outputs in the order of :data:`MERIT_TERMS`).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        With terminal ingredients, 2P is not positive definite (its Cholesky factor is needed).
+    """
+    N, f = nmpc.N, nmpc.prediction_step()
+    n = 2 * N
+    Q, R = ca.DM(nmpc.Q), ca.DM(nmpc.R * INPUT_UNIT**2)
+    has_term = nmpc.terminal is not None
+    P = ca.DM(nmpc.terminal.P) if has_term else ca.DM.zeros(3, 3)
+    LP = ca.DM(np.linalg.cholesky(2.0 * nmpc.terminal.P)) if has_term else ca.DM.zeros(3, 3)
+    alpha = float(nmpc.alpha) if has_term else 1.0
+    lbX, ubX = ca.DM(nmpc.state_box.lb), ca.DM(nmpc.state_box.ub)
+    H0 = ca.diagcat(2 * Q, 2 * R)
+    # stage functions, SX, mapped over the horizon
+    x, v, lam = ca.SX.sym("dx", 3), ca.SX.sym("du_kN", 2), ca.SX.sym("lam", 3)
+    fx = f(x, INPUT_UNIT * v)
+    z = ca.vertcat(x, v)
+    Hk = H0 + ca.hessian(ca.dot(lam, fx), z)[0]
+    stage = ca.Function(
+        "stage",
+        [x, v, lam],
+        [fx, ca.densify(ca.jacobian(fx, z)), ca.densify(Hk), ca.densify(cholesky_sx(Hk, hessian_floor))],
+    )
+    stage_map = stage.map("stage_map", "serial", N, [], [])
+    step = ca.Function("drift_nmpc_step", [x, v], [fx], ["dx", "du_kN"], ["dx_next"])
+    dyn_map = ca.Function("dyn", [x, v], [fx]).map("dyn_map", "serial", N, [], [])
+
+    # condensing, merit terms and recovery: SX (flat, sparse-aware C); the stage map stays a call
+    Xs, Us, mu = ca.SX.sym("X", 3, N + 1), ca.SX.sym("U", 2, N), ca.SX.sym("mu")
+    Fs, Js, Lbs = ca.SX.sym("F", 3, N), ca.SX.sym("jac", 3, 5 * N), ca.SX.sym("L", 5, 5 * N)
+
+    def merit_terms(F):
+        J = ca.sumsqr(ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.Q).T), Xs[:, 1:N])) + ca.sumsqr(
+            ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.R * INPUT_UNIT**2).T), Us)
+        )
+        tv = ca.SX(0)
+        if has_term:
+            VN = ca.bilin(P, Xs[:, N], Xs[:, N])
+            J += VN
+            tv = ca.fmax(0, VN - alpha) / alpha
+        Xi = Xs[:, 1:N]
+        box = ca.sum1(ca.sum2(ca.fmax(Xi - ca.repmat(ubX, 1, N - 1), 0) + ca.fmax(ca.repmat(lbX, 1, N - 1) - Xi, 0)))
+        defect = F - Xs[:, 1:]
+        return ca.vertcat(J, ca.sum1(ca.sum2(ca.fabs(defect))), box, tv, ca.mmax(ca.fabs(defect)))
+
+    G = [ca.SX(3, n + 1)]
+    S, qaug = [], ca.SX(n + 1, 1)
+    for k in range(N):
+        A_k, B_k = Js[:, 5 * k : 5 * k + 3], Js[:, 5 * k + 3 : 5 * k + 5]
+        E_k = ca.DM(2, n + 1)
+        E_k[:, 2 * k : 2 * k + 2] = ca.DM.eye(2)
+        Lt = Lbs[:, 5 * k : 5 * k + 5].T
+        S.append(ca.mtimes(Lt[:, :3], G[k]) + ca.mtimes(Lt[:, 3:], E_k) if k else ca.mtimes(Lt[:, 3:], E_k))
+        qaug += ca.mtimes(E_k.T, 2 * ca.mtimes(R, Us[:, k])) + (
+            ca.mtimes(G[k].T, 2 * ca.mtimes(Q, Xs[:, k])) if k else 0
+        )
+        G.append(ca.mtimes(A_k, G[k]) + ca.mtimes(B_k, E_k) + ca.horzcat(ca.SX(3, n), Fs[:, k] - Xs[:, k + 1]))
+    xN = Xs[:, N]
+    gN = 2 * ca.mtimes(P, xN)
+    Gst = ca.vertcat(*G[1:])  # 3N x (2N+1)
+    rows = [Gst[: 3 * (N - 1), :n]]
+    x_lin = ca.vec(Xs[:, 1:N]) + Gst[: 3 * (N - 1), n]
+    lo = [ca.repmat(lbX, N - 1, 1) - x_lin]
+    hi = [ca.repmat(ubX, N - 1, 1) - x_lin]
+    if has_term:
+        S.append(ca.sqrt(1 + mu) * ca.mtimes(LP.T, G[N]))
+        qaug += ca.mtimes(G[N].T, gN)
+        VN = ca.bilin(P, xN, xN)
+        rows.append(ca.mtimes(gN.T, G[N][:, :n]) / alpha)
+        lo.append(ca.SX(-DAQP_INF))
+        hi.append((alpha - VN - ca.mtimes(gN.T, G[N][:, n])) / alpha)
+    d = ca.densify
+    condense = ca.Function(
+        "condense",
+        [Fs, Js, Lbs, Xs, Us, mu],
+        [
+            d(Gst),
+            d(ca.vertcat(*rows)),
+            d(ca.vertcat(*lo)),
+            d(ca.vertcat(*hi)),
+            d(ca.vertcat(*S)),
+            d(qaug),
+            merit_terms(Fs),
+        ],
+    )
+    Xm, Um, Lm, mum = ca.MX.sym("X", 3, N + 1), ca.MX.sym("U", 2, N), ca.MX.sym("lam", 3, N), ca.MX.sym("mu")
+    F, Jac, Hb, Lb = stage_map(Xm[:, :N], Um, Lm)
+    Gm, Am, lom, him, Sm, qm, mm = condense(F, Jac, Lb, Xm, Um, mum)
+    linearize = ca.Function(
+        "drift_nmpc_linearize",
+        [Xm, Um, Lm, mum],
+        [Gm, Am, lom, him, Sm, qm, Jac, Hb, mm],
+        ["X", "U", "lam", "mu"],
+        ["G", "A", "lo", "hi", "S", "q", "jac", "blocks", "merit"],
+    )
+    merit_sx = ca.Function("merit_terms", [Fs, Xs, Us], [merit_terms(Fs)])
+    merit = ca.Function("drift_nmpc_merit", [Xm, Um], [merit_sx(dyn_map(Xm[:, :N], Um), Xm, Um)], ["X", "U"], ["merit"])
+    # rollout of the inputs from dx_0 (the second-order correction of the line search) and its merit terms
+    x0m, xs_roll = ca.MX.sym("dx0", 3), []
+    xk = x0m
+    for k in range(N):
+        xs_roll.append(xk)
+        xk = step(xk, Um[:, k])
+    xs_roll.append(xk)
+    Xr = ca.horzcat(*xs_roll)
+    rollout = ca.Function(
+        "drift_nmpc_rollout", [x0m, Um], [Xr, merit_sx(Xr[:, 1:], Xr, Um)], ["dx0", "U"], ["X", "merit"]
+    )
+    # state step and multipliers of the QP solution
+    Gi, dU = ca.SX.sym("G", 3 * N, n + 1), ca.SX.sym("dU", n)
+    nu, mu_t = ca.SX.sym("nu", 3, N - 1), ca.SX.sym("mu_t")
+    HI = ca.SX.sym("blocks", 5, 5 * N)
+    dX = ca.reshape(ca.mtimes(Gi[:, :n], dU) + Gi[:, n], 3, N)
+    dUm = ca.reshape(dU, 2, N)
+    HN = 2 * (1 + mu) * P
+    lam_out = [None] * N
+    lam_out[N - 1] = ca.mtimes(HN, dX[:, N - 1]) + (1 + mu_t) * gN
+    for k in range(N - 1, 0, -1):
+        Hz = ca.mtimes(HI[:, 5 * k : 5 * k + 5], ca.vertcat(dX[:, k - 1], dUm[:, k]))
+        lam_out[k - 1] = (
+            Hz[:3] + 2 * ca.mtimes(Q, Xs[:, k]) + ca.mtimes(Js[:, 5 * k : 5 * k + 3].T, lam_out[k]) + nu[:, k - 1]
+        )
+    recover = ca.Function(
+        "drift_nmpc_recover",
+        [Xs, Gi, dU, nu, mu_t, mu, Js, HI],
+        [d(dX), d(ca.horzcat(*lam_out))],
+        ["X", "G", "dU", "nu", "mu_trial", "mu", "jac", "blocks"],
+        ["dX", "lam"],
+    )
+    return {"linearize": linearize, "recover": recover, "merit": merit, "step": step, "rollout": rollout}

@@ -1,0 +1,262 @@
+"""Terminal ingredients of the quasi-infinite-horizon NMPC, Section 3.1, eqs. (21)-(23), (38).
+
+* :func:`lqr_terminal` computes the LQR terminal controller dU = K dx of the
+  linearization (21)-(22) (paper sign convention, gain (40)), the matrix
+  Q* = Q + K'RK and the terminal penalty P of the Lyapunov equation (23).
+* :func:`alpha_state_set` and :func:`alpha_input_set` give, in closed form, the
+  largest levels alpha of Omega = {dx : dx'P dx <= alpha} (24) with Omega inside
+  the symmetric state set (38b) and K Omega inside the symmetric input set (38a).
+
+The third condition on alpha, the decrease of V along the nonlinear map, is
+in :mod:`drift.control.terminal_region`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..vehicle.constraints import Box
+from .validation import require_spd
+
+__all__ = ["TerminalIngredients", "lqr_terminal", "alpha_state_set", "alpha_input_set", "half_widths"]
+
+
+@dataclass(frozen=True)
+class TerminalIngredients:
+    """Terminal controller, penalty and checks of Section 3.1.
+
+    Attributes
+    ----------
+    K : ndarray (2, 3)
+        Terminal LQR gain in the paper's sign, dU = K dx, eq. (40) (N s/m, N s/rad).
+    P : ndarray (3, 3)
+        Terminal penalty matrix, solution of (23), eq. (41).
+    Q, R : ndarray (3, 3), (2, 2)
+        Weights of (19b), eq. (39).
+    Q_star : ndarray (3, 3)
+        Q* = Q + K'RK.
+    kappa : float
+        Constant kappa > 1 of (23).
+    A_k : ndarray (3, 3)
+        Closed-loop matrix A^ + B^ K.
+    A_hat, B_hat : ndarray (3, 3), (3, 2)
+        Linearization (22).
+    controllable : bool
+        rank [B^, A^B^, A^2 B^] = 3.
+    A_hat_unstable : bool
+        A^ has an eigenvalue outside the unit circle.
+    riccati_residual, lyapunov_residual : float
+        Relative residuals (Frobenius norm) of the DARE and of (23).
+    """
+
+    K: np.ndarray
+    P: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    Q_star: np.ndarray
+    kappa: float
+    A_k: np.ndarray
+    A_hat: np.ndarray
+    B_hat: np.ndarray
+    controllable: bool
+    A_hat_unstable: bool
+    riccati_residual: float
+    lyapunov_residual: float
+
+    def V(self, dx: np.ndarray) -> np.ndarray:
+        """Terminal penalty V(dx) = dx' P dx of (19c), vectorized over leading axes.
+
+        Parameters
+        ----------
+        dx : array_like (..., 3)
+            State deviations (m/s, rad/s, m/s).
+
+        Returns
+        -------
+        ndarray (...)
+            dx' P dx of each point.
+        """
+        dx = np.asarray(dx, dtype=float)
+        return np.einsum("...i,ij,...j->...", dx, self.P, dx)
+
+    def feedback(self, dx: np.ndarray) -> np.ndarray:
+        """Terminal control dU = K dx (N), vectorized over leading axes.
+
+        Parameters
+        ----------
+        dx : array_like (..., 3)
+            State deviations (m/s, rad/s, m/s).
+
+        Returns
+        -------
+        ndarray (..., 2)
+            Input deviations [dF_yf, dF_xr] = K dx (N), not saturated.
+        """
+        return np.asarray(dx, dtype=float) @ self.K.T
+
+
+def lqr_terminal(
+    A_hat: np.ndarray, B_hat: np.ndarray, Q: np.ndarray, R: np.ndarray, kappa: float = 1.02
+) -> TerminalIngredients:
+    """LQR terminal gain and terminal penalty, eqs. (21)-(23).
+
+    Parameters
+    ----------
+    A_hat : ndarray (3, 3)
+        State Jacobian of (15) at the origin, eq. (22).
+    B_hat : ndarray (3, 2)
+        Input Jacobian of (15) at the origin, eq. (22) ((m/s)/N per step).
+    Q, R : ndarray (3, 3), (2, 2)
+        Symmetric positive-definite weights of (19b), e.g. (39).
+    kappa : float
+        Constant of (23); must be > 1.  Default: 1.02.
+
+    Returns
+    -------
+    TerminalIngredients
+        K in the paper's sign (python-control's ``dlqr`` returns -K).
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, non-PD weights, kappa <= 1, an uncontrollable pair, a
+        closed loop A^ + B^K that is not Schur stable, or a solution P of (23) that is not positive definite.
+    """
+    A = np.asarray(A_hat, dtype=float)
+    B = np.asarray(B_hat, dtype=float)
+    if A.shape != (3, 3) or B.shape != (3, 2):
+        raise ValueError(f"A_hat must be 3x3 and B_hat 3x2, got {A.shape} and {B.shape}")
+    Q = require_spd("Q", Q, 3)
+    R = require_spd("R", R, 2)
+    if not (np.isfinite(kappa) and kappa > 1):
+        raise ValueError(f"kappa must be > 1 (eq. (23)), got {kappa!r}")
+    ctrb = np.hstack([B, A @ B, A @ A @ B])
+    controllable = bool(np.linalg.matrix_rank(ctrb) == 3)
+    if not controllable:
+        raise ValueError(f"(A_hat, B_hat) is not controllable: rank [B AB A^2B] = {np.linalg.matrix_rank(ctrb)} < 3")
+    import control  # here, not at module level: importing python-control takes ~1 s
+
+    K_ctrl, S, _ = control.dlqr(A, B, Q, R)
+    K = -np.asarray(K_ctrl, dtype=float)
+    S = np.asarray(S, dtype=float)
+    # DARE residual A'SA - S - A'SB (R + B'SB)^-1 B'SA + Q = 0
+    G = R + B.T @ S @ B
+    dare = A.T @ S @ A - S - A.T @ S @ B @ np.linalg.solve(G, B.T @ S @ A) + Q
+    riccati_residual = float(np.linalg.norm(dare) / np.linalg.norm(S))
+    A_k = A + B @ K
+    rho = float(np.max(np.abs(np.linalg.eigvals(A_k))))
+    if rho >= 1:
+        raise ValueError(f"A_hat + B_hat K is not Schur stable (spectral radius {rho:.6g})")
+    Q_star = Q + K.T @ R @ K
+    # solve_discrete_lyapunov(a, q) solves a X a' - X + q = 0; with a = A_k' this is (23).
+    P = sla.solve_discrete_lyapunov(A_k.T, kappa * Q_star)
+    P = 0.5 * (P + P.T)
+    lyap = A_k.T @ P @ A_k - P + kappa * Q_star
+    lyapunov_residual = float(np.linalg.norm(lyap) / np.linalg.norm(P))
+    require_spd("P (solution of (23))", P, 3)
+    return TerminalIngredients(
+        K=K,
+        P=P,
+        Q=Q,
+        R=R,
+        Q_star=Q_star,
+        kappa=float(kappa),
+        A_k=A_k,
+        A_hat=A,
+        B_hat=B,
+        controllable=controllable,
+        A_hat_unstable=bool(np.max(np.abs(np.linalg.eigvals(A))) > 1.0),
+        riccati_residual=riccati_residual,
+        lyapunov_residual=lyapunov_residual,
+    )
+
+
+# ----------------------------------------------------------- closed-form levels
+def alpha_state_set(P: np.ndarray, box: Box) -> float:
+    """Largest alpha with {dx'P dx <= alpha} inside the symmetric box (38b).
+
+    max over the ellipsoid of |e_i' dx| is sqrt(alpha e_i' P^-1 e_i), so
+    alpha_X = min_i b_i^2 / (P^-1)_ii.
+
+    Parameters
+    ----------
+    P : ndarray (n, n)
+        Symmetric positive-definite terminal penalty matrix of (23), e.g. (41) (n = 3).
+    box : Box
+        Origin-symmetric state set {|dx_i| <= b_i}, e.g. ``system.state_set.symmetric()`` (38b)
+        (m/s, rad/s, m/s).
+
+    Returns
+    -------
+    float
+        alpha_X, the largest level of Omega (24) inside ``box``.
+
+    Raises
+    ------
+    ValueError
+        ``box`` is not origin-symmetric or has a half-width <= 0 (:func:`half_widths`).
+    numpy.linalg.LinAlgError
+        ``P`` is singular.
+    """
+    b = half_widths(box)
+    Pinv = np.linalg.inv(np.asarray(P, dtype=float))
+    return float(np.min(b**2 / np.diag(Pinv)))
+
+
+def alpha_input_set(P: np.ndarray, K: np.ndarray, box: Box) -> float:
+    """Largest alpha with K {dx'P dx <= alpha} inside the symmetric box (38a).
+
+    alpha_U = min_j b_j^2 / (K_j P^-1 K_j').
+
+    Parameters
+    ----------
+    P : ndarray (n, n)
+        Symmetric positive-definite terminal penalty matrix of (23), e.g. (41) (n = 3).
+    K : ndarray (m, n)
+        Terminal gain, dU = K dx, e.g. (40) (m = 2; N s/m, N s/rad).
+    box : Box
+        Origin-symmetric input set {|dU_j| <= b_j}, e.g. ``system.input_set.symmetric()`` (38a) (N).
+
+    Returns
+    -------
+    float
+        alpha_U, the largest level of Omega (24) whose image K Omega lies inside ``box``.
+
+    Raises
+    ------
+    ValueError
+        ``box`` is not origin-symmetric or has a half-width <= 0 (:func:`half_widths`).
+    numpy.linalg.LinAlgError
+        ``P`` is singular.
+    """
+    b = half_widths(box)
+    K = np.asarray(K, dtype=float)
+    Pinv = np.linalg.inv(np.asarray(P, dtype=float))
+    return float(np.min(b**2 / np.einsum("ji,ik,jk->j", K, Pinv, K)))
+
+
+def half_widths(box: Box) -> np.ndarray:
+    """Half-widths b (n,) of an origin-symmetric box {|z_i| <= b_i}.
+
+    Parameters
+    ----------
+    box : Box
+        Origin-symmetric box with positive half-widths, e.g. ``Box.symmetric()`` (38).
+
+    Returns
+    -------
+    ndarray (n,)
+
+    Raises
+    ------
+    ValueError
+        The box is not origin-symmetric or a half-width is not > 0.
+    """
+    if not np.allclose(-box.lb, box.ub):
+        raise ValueError(f"box must be origin-symmetric (use Box.symmetric(), eq. (38)), got {box}")
+    if np.any(box.ub <= 0):
+        raise ValueError(f"box must have positive half-widths, got {box.ub}")
+    return box.ub

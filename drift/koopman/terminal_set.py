@@ -1,0 +1,428 @@
+"""Polytopic terminal set X_f of the Koopman-MPC: the maximal admissible set (C3)-(C5).
+
+For the closed loop dx(k+1) = A_K dx(k), A_K = A_D + B_D K_D, with state
+constraints dx in Delta X_D and input constraints K_D dx in Delta U_D (44),
+the maximal (output) admissible set is
+
+    O_inf = {dx : H_Y A_K^t dx <= b_Y  for all t >= 0},
+
+where {dx : H_Y dx <= b_Y} stacks both constraint sets.  Gilbert & Tan's
+Algorithm 3.2 adds the rows of step t+1 until each of them is redundant for
+the set built so far (checked on the vertices of that set, which is bounded;
+the final removal of redundant rows uses linear programs, HiGHS through
+:func:`scipy.optimize.linprog`); for an asymptotically stable A_K and a
+bounded constraint set with the origin in its interior it stops after finitely
+many steps t*, and O_inf = O_{t*}.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from ..vehicle.constraints import Box
+
+__all__ = ["Polytope", "box_polytope", "maximal_admissible_set", "TerminalSetCheck", "check_terminal_set"]
+
+
+@dataclass(frozen=True)
+class Polytope:
+    """The polytope {z in R^n : H z <= b}.
+
+    Attributes
+    ----------
+    H : ndarray (q, n)
+        Row normals.
+    b : ndarray (q,)
+        Offsets, in the units of H z.
+
+    Raises
+    ------
+    ValueError
+        H (made at least 2-D) and b (flattened) differ in their number of rows, or have non-finite entries.
+    """
+
+    H: np.ndarray
+    b: np.ndarray
+
+    def __post_init__(self) -> None:
+        H = np.atleast_2d(np.asarray(self.H, dtype=float))
+        b = np.asarray(self.b, dtype=float).reshape(-1)
+        if H.shape[0] != b.shape[0]:
+            raise ValueError(f"Polytope: H has {H.shape[0]} rows but b has {b.shape[0]} entries")
+        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(b))):
+            raise ValueError("Polytope: H and b must be finite")
+        object.__setattr__(self, "H", H)
+        object.__setattr__(self, "b", b)
+
+    @property
+    def dim(self) -> int:
+        """Dimension n."""
+        return self.H.shape[1]
+
+    def contains(self, z: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """Boolean mask: which points z (..., n) satisfy H z <= b + tol.
+
+        Parameters
+        ----------
+        z : array_like (..., n)
+            Points, in the units of the variable (e.g. m/s, rad/s, m/s for states).
+        tol : float
+            Slack added to every offset, in the units of H z.  Default: 1e-9.
+
+        Returns
+        -------
+        ndarray (...) of bool
+        """
+        z = np.asarray(z, dtype=float)
+        return np.all(z @ self.H.T <= self.b + tol, axis=-1)
+
+    def violation(self, z: np.ndarray) -> np.ndarray:
+        """Largest violation max(H z - b, 0) of each point z (..., n).
+
+        Parameters
+        ----------
+        z : array_like (..., n)
+            Points, in the units of the variable.
+
+        Returns
+        -------
+        ndarray (...)
+            max_i (H z - b)_i, or 0 inside the polytope, in the units of H z.
+        """
+        z = np.asarray(z, dtype=float)
+        return np.maximum(np.max(z @ self.H.T - self.b, axis=-1), 0.0)
+
+    def support(self, c: np.ndarray) -> float:
+        """max c^T z over the polytope (LP, HiGHS); raises if empty or unbounded.
+
+        Parameters
+        ----------
+        c : array_like (n,)
+            Direction.
+
+        Returns
+        -------
+        float
+            The support function h(c) = max {c'z : H z <= b}.
+
+        Raises
+        ------
+        ValueError
+            The LP does not end optimal (e.g. the polytope is empty or unbounded in direction c).
+        """
+        res = linprog(-np.asarray(c, float), A_ub=self.H, b_ub=self.b, bounds=[(None, None)] * self.dim, method="highs")
+        if res.status != 0:
+            raise ValueError(f"support LP failed: {res.message}")
+        return float(-res.fun)
+
+    def remove_redundant(self, tol: float = 1e-9, candidates: np.ndarray | None = None) -> Polytope:
+        """Equivalent polytope without redundant rows (one LP per row).
+
+        ``candidates`` (bool per row, optional) marks the rows to test; the
+        others must be known to be strictly redundant (they are dropped
+        without an LP, which leaves the decisions on the other rows unchanged).
+
+        Parameters
+        ----------
+        tol : float
+            A row i is kept if, without it, max H_i z over the others exceeds b_i + tol, or if its LP
+            fails; rows normalized to unit length.  Default: 1e-9.
+        candidates : ndarray (q,) of bool, optional
+            Rows to test; default all.  The other rows are dropped unchecked.
+
+        Returns
+        -------
+        Polytope
+            The kept rows, normalized to unit length.
+
+        Raises
+        ------
+        ValueError
+            A row of H is zero.
+        """
+        H, b = _normalize(self.H, self.b)
+        keep = np.ones(len(b), dtype=bool) if candidates is None else np.array(candidates, dtype=bool)
+        for i in np.flatnonzero(keep):
+            keep[i] = False
+            res = linprog(
+                -H[i],
+                A_ub=np.vstack([H[keep], H[i]]),
+                b_ub=np.append(b[keep], b[i] + 1.0),
+                bounds=[(None, None)] * self.dim,
+                method="highs",
+            )
+            # row i is needed if dropping it lets H_i z exceed b_i
+            if res.status != 0 or -res.fun > b[i] + tol:
+                keep[i] = True
+        return Polytope(H[keep], b[keep])
+
+    def chebyshev_center(self) -> tuple[np.ndarray, float]:
+        """Centre and radius of the largest ball inside the polytope (LP).
+
+        Returns
+        -------
+        center : ndarray (n,)
+            Chebyshev centre.
+        radius : float
+            Radius of the ball, >= 0, in the units of z.
+
+        Raises
+        ------
+        ValueError
+            The LP does not end optimal (e.g. an empty or unbounded polytope).
+        """
+        norms = np.linalg.norm(self.H, axis=1)
+        c = np.zeros(self.dim + 1)
+        c[-1] = -1.0
+        res = linprog(
+            c,
+            A_ub=np.hstack([self.H, norms[:, None]]),
+            b_ub=self.b,
+            bounds=[(None, None)] * self.dim + [(0, None)],
+            method="highs",
+        )
+        if res.status != 0:
+            raise ValueError(f"Chebyshev-centre LP failed: {res.message}")
+        return res.x[:-1], float(res.x[-1])
+
+    def vertices(self) -> np.ndarray:
+        """Vertices (v, n) of a bounded, full-dimensional polytope.
+
+        Returns
+        -------
+        ndarray (v, n)
+            Vertices, by Qhull's halfspace intersection from the Chebyshev centre.
+
+        Raises
+        ------
+        ValueError
+            The Chebyshev-centre LP fails, the interior is empty (radius <= 1e-12), or the polytope
+            is unbounded.
+        """
+        center, radius = self.chebyshev_center()
+        if radius <= 1e-12:
+            raise ValueError("the polytope has an empty interior; its vertices are not enumerated")
+        hs = HalfspaceIntersection(np.hstack([self.H, -self.b[:, None]]), center)
+        pts = hs.intersections
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("the polytope is unbounded")
+        hull = ConvexHull(pts)
+        return pts[hull.vertices]
+
+    def vertices_2d(self, dims: tuple[int, int] = (0, 1)) -> np.ndarray:
+        """Vertices (v, 2) of the projection onto the coordinates ``dims``, in counter-clockwise order.
+
+        The projection of a polytope is the convex hull of the projected vertices.
+
+        Parameters
+        ----------
+        dims : (int, int)
+            Indices of the two coordinates kept, e.g. (0, 1) for (dv_y, dgamma).  Default: (0, 1).
+
+        Returns
+        -------
+        ndarray (v, 2)
+            Vertices of the projection, counter-clockwise.
+
+        Raises
+        ------
+        ValueError
+            As :meth:`vertices`.
+        """
+        pts = self.vertices()[:, list(dims)]
+        hull = ConvexHull(pts)
+        return pts[hull.vertices]
+
+
+def _normalize(H: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    norms = np.linalg.norm(H, axis=1)
+    if np.any(norms == 0):
+        raise ValueError("Polytope: a row of H is zero")
+    return H / norms[:, None], b / norms
+
+
+def box_polytope(box: Box) -> Polytope:
+    """The box {lower <= z <= upper} as a polytope [I; -I] z <= [upper; -lower].
+
+    Parameters
+    ----------
+    box : Box
+        The box, n variables (e.g. Delta X_D (44b) or Delta U_D (44a)).
+
+    Returns
+    -------
+    Polytope
+        H (2n, n), b (2n,): the upper bounds first, then the lower ones.
+    """
+    n = box.dim
+    return Polytope(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([box.ub, -box.lb]))
+
+
+def maximal_admissible_set(
+    A_K: np.ndarray,
+    K: np.ndarray,
+    state_set: Box,
+    input_set: Box,
+    max_steps: int = 500,
+    tol: float = 1e-9,
+) -> Polytope:
+    """Maximal admissible set of dx+ = A_K dx under dx in ``state_set``, K dx in ``input_set``.
+
+    Gilbert & Tan (1991), Algorithm 3.2: redundancy of each new step on the vertices of the set so
+    far (Qhull), then the irredundant rows by LPs (HiGHS).
+
+    Parameters
+    ----------
+    A_K : ndarray (n, n)
+        Closed-loop matrix A_D + B_D K_D; must be Schur stable.
+    K : ndarray (m, n)
+        Feedback gain (paper sign, du = K dx).
+    state_set, input_set : Box
+        Delta X_D and Delta U_D of eq. (44); both must contain the origin in their interior.
+    max_steps : int
+        Largest t tried before giving up (raises :class:`RuntimeError`).
+    tol : float
+        Tolerance of the redundancy tests: the rows H_Y A_K^(t+1) of a new step count as redundant when
+        their largest value on the vertices is <= b_Y + tol (rows of H_Y normalized to unit length before);
+        also passed to :meth:`Polytope.remove_redundant`.  Default: 1e-9.
+
+    Returns
+    -------
+    Polytope
+        X_f with redundant rows removed.
+
+    Raises
+    ------
+    ValueError
+        A_K not square or K without n columns, A_K not Schur stable, boxes of the wrong dimensions, a
+        box without the origin in its interior, or a zero constraint row (e.g. a zero row of K).
+    RuntimeError
+        No termination within ``max_steps`` steps, or an unbounded constraint set.
+    """
+    A_K, K = np.asarray(A_K, float), np.asarray(K, float)
+    n = A_K.shape[0]
+    if A_K.shape != (n, n) or K.shape[1] != n:
+        raise ValueError(f"A_K must be square and K must have {n} columns, got {A_K.shape}, {K.shape}")
+    rho = max(abs(np.linalg.eigvals(A_K)))
+    if rho >= 1:
+        raise ValueError(
+            f"A_K is not Schur stable (spectral radius {rho:.6f}); "
+            "the maximal admissible set is not finitely determined"
+        )
+    if state_set.dim != n or input_set.dim != K.shape[0]:
+        raise ValueError(
+            f"constraint boxes have dimensions {state_set.dim}, {input_set.dim}; expected {n}, {K.shape[0]}"
+        )
+    for name, box in (("state_set", state_set), ("input_set", input_set)):
+        if not np.all((box.lb < 0) & (box.ub > 0)):
+            raise ValueError(f"{name} {box} must contain the origin in its interior")
+    Y = box_polytope(state_set)
+    Yu = box_polytope(input_set)
+    H_Y = np.vstack([Y.H, Yu.H @ K])
+    b_Y = np.concatenate([Y.b, Yu.b])
+    H_Y, b_Y = _normalize(H_Y, b_Y)
+    H, b = H_Y.copy(), b_Y.copy()
+    power = np.eye(n)
+    for _ in range(max_steps):
+        power = power @ A_K  # A_K^(t+1) at step t
+        rows = H_Y @ power
+        # O_t is bounded (it lies in the state box) with the origin inside: max_{O_t} h'x is
+        # attained at a vertex, so all rows of step t+1 are checked at once on the vertices
+        V = _vertices(H, b)
+        if np.all(np.max(rows @ V.T, axis=1) <= b_Y + tol):
+            Hn, bn = _normalize(H, b)
+            # rows clearly inside the set (by more than the vertices' rounding) need no LP
+            clear = np.max(Hn @ V.T, axis=1) < bn - _CLEAR_MARGIN * (1.0 + np.abs(bn))
+            return Polytope(H, b).remove_redundant(tol, candidates=~clear)
+        H, b = np.vstack([H, rows]), np.concatenate([b, b_Y])
+    raise RuntimeError(f"Algorithm 3.2 did not terminate within {max_steps} steps")
+
+
+_CLEAR_MARGIN = 1e-6
+"""Relative margin below which a row's largest value on the vertices counts as clearly redundant."""
+
+
+def _vertices(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Vertices of the bounded polytope {H x <= b} with the origin in its interior (b > 0), by Qhull."""
+    pts = HalfspaceIntersection(np.hstack([H, -b[:, None]]), np.zeros(H.shape[1])).intersections
+    if not np.all(np.isfinite(pts)):
+        raise RuntimeError("Algorithm 3.2: the constraint set is unbounded")
+    return pts
+
+
+@dataclass(frozen=True)
+class TerminalSetCheck:
+    """Numerical verdicts on (C3)-(C5) for a terminal set.
+
+    Attributes
+    ----------
+    C3 : bool
+        X_f inside Delta X_D, closed (a polytope is) and containing the origin.
+    C4 : bool
+        K_D dx in Delta U_D for all dx in X_f.
+    C5 : bool
+        (A_D + B_D K_D) X_f inside X_f.
+    margins : dict
+        The worst slack of each condition (>= -tol means satisfied).
+    """
+
+    C3: bool
+    C4: bool
+    C5: bool
+    margins: dict
+
+    def as_dict(self) -> dict:
+        """JSON-ready ``{"C3": bool, "C4": bool, "C5": bool}``."""
+        return {"C3": self.C3, "C4": self.C4, "C5": self.C5}
+
+
+def check_terminal_set(
+    X_f: Polytope, A_K: np.ndarray, K: np.ndarray, state_set: Box, input_set: Box, tol: float = 1e-7
+) -> TerminalSetCheck:
+    """Verify (C3)-(C5) by support-function LPs over X_f.
+
+    Each condition "S maps X_f into {H z <= b}" holds iff max_{X_f} h_i^T S z <= b_i
+    for every row; the slack b_i - max is reported in ``margins``.
+
+    Parameters
+    ----------
+    X_f : Polytope
+        Terminal set to check, n = ``X_f.dim`` states.
+    A_K : ndarray (n, n)
+        Closed-loop matrix A_D + B_D K_D of (C5).
+    K : ndarray (m, n)
+        Feedback gain K_D (paper sign, du = K dx), e.g. (45) (N s/m, N s/rad).
+    state_set : Box
+        Delta X_D of (44b) (m/s, rad/s, m/s), for (C3).
+    input_set : Box
+        Delta U_D of (44a) (N), for (C4).
+    tol : float
+        A condition holds if its worst slack is >= -tol.  Default: 1e-7.
+
+    Returns
+    -------
+    TerminalSetCheck
+        The verdicts on (C3)-(C5) and the slacks ``margins`` (keys ``"C3"``, ``"C4"``, ``"C5"`` and
+        ``"origin_slack"``, min(b) of X_f); C3 also requires the origin in X_f (without ``tol``).
+
+    Raises
+    ------
+    ValueError
+        A support LP does not end optimal (e.g. X_f empty or unbounded).
+    """
+    A_K, K = np.asarray(A_K, float), np.asarray(K, float)
+
+    def slack(S: np.ndarray, target: Polytope) -> float:
+        return min(bi - X_f.support(h @ S) for h, bi in zip(target.H, target.b))
+
+    n = X_f.dim
+    m3 = slack(np.eye(n), box_polytope(state_set))
+    m4 = slack(K, box_polytope(input_set))
+    m5 = slack(A_K, X_f)
+    origin = bool(X_f.contains(np.zeros(n), tol=0.0))
+    margins = {"C3": m3, "C4": m4, "C5": m5, "origin_slack": float(np.min(X_f.b))}
+    return TerminalSetCheck(C3=bool(m3 >= -tol and origin), C4=bool(m4 >= -tol), C5=bool(m5 >= -tol), margins=margins)
