@@ -51,9 +51,12 @@ figures: $(STAMP) ## Execute all notebooks in order, normalize them, write the r
 report: $(STAMP) ## Only write paper/REPRODUCTION.md.
 	$(BIN)/python -m drift.report
 
-test: $(STAMP) ## Lint, library tests and notebook checks.
+test: $(STAMP) ## Lint, library tests and notebook checks (the notebooks write into a scratch copy, not figures/).
 	$(BIN)/ruff check drift tests
-	MPLBACKEND=Agg $(BIN)/python -m pytest tests $(if $(NOTEBOOKS),--nbval-lax $(NOTEBOOKS))
+	@set -e; scratch=$$(mktemp -d); trap 'rm -rf "$$scratch"' EXIT; \
+	cp -r paper "$$scratch"/; mkdir -p "$$scratch/figures"; \
+	if [ -f figures/results.json ]; then cp figures/results.json "$$scratch/figures/"; fi; \
+	DRIFT_ROOT="$$scratch" MPLBACKEND=Agg $(BIN)/python -m pytest tests $(if $(NOTEBOOKS),--nbval-lax $(NOTEBOOKS))
 
 lint: $(STAMP) ## ruff check and format check.
 	$(BIN)/ruff check drift tests

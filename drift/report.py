@@ -7,18 +7,35 @@ which a notebook records the reproduced value in ``figures/results.json``.
 ``python -m drift.report`` compares the two and writes
 ``paper/REPRODUCTION.md``; the verdicts are computed, never typed.
 
-Verdicts
---------
+Verdicts (the statuses counted in the summary line)
+---------------------------------------------------
 ``matches``
-    |reproduced - paper| <= half a unit of the last printed decimal (for a
-    matrix: every element).
+    A reproduced result: |reproduced - paper| <= half a unit of the last
+    printed decimal (for a matrix: every element), or the truth value of a
+    qualitative claim equals the paper's.
 ``differs``
-    Otherwise; the claim's ``if_differs`` text gives the known reason.
+    Otherwise; the claim's ``if_differs`` text gives the known reason and its
+    ``evidence`` names where that reason is computed (test or notebook).
+``derived``
+    A number that is arithmetic on inputs or on other rows (the claim's
+    ``derived_from`` says on which), e.g. D_sf = -mu F_zf or x_0 = x_ref +
+    Delta x_0: shown, compared, but not counted as a reproduced result.
+``inconclusive``
+    A qualitative claim that the computation can neither confirm nor refute
+    (e.g. a timing whose spread over repeated runs contains the threshold, or
+    a feasibility question no method here decides); the result is recorded as
+    ``{"holds": null, "shown": ...}``.
 ``input``
     A value the paper gives as an input (Table 1, weights, horizons, initial
     states); the report shows the value the code used.
+``input_differs``
+    An input for which the code uses another value than the paper's printed
+    one (the reason is given); counted apart.
 ``missing``
     No result is recorded under the claim's key yet.
+
+A claim whose verdict depends on a reading of the paper that was chosen with
+that same claim (``reading``) says so in its row.
 """
 
 from __future__ import annotations
@@ -35,6 +52,7 @@ import numpy as np
 from .results import get, load_results, project_root
 
 __all__ = [
+    "STATUSES",
     "KINDS",
     "MISSING",
     "Claim",
@@ -43,8 +61,12 @@ __all__ = [
     "lookup",
     "verdict",
     "render",
+    "render_readings",
     "main",
 ]
+
+STATUSES: tuple[str, ...] = ("matches", "differs", "inconclusive", "derived", "input", "input_differs", "missing")
+"""The verdict statuses, in the order of the summary line."""
 
 KINDS: tuple[str, ...] = ("number", "matrix", "bool", "input")
 """Kinds of claim: a printed scalar, a printed array (nested list), a
@@ -103,6 +125,17 @@ class Claim:
         Known reason shown when the reproduced value differs.
     hardware_dependent : bool
         The reproduced value depends on the machine it runs on (timings).
+    derived_from : str
+        If the value is arithmetic on inputs or on other rows: on which (e.g.
+        ``"Table 1: -mu F_zf"``); the verdict is then ``derived``.
+    reading : str
+        The reading of the paper chosen with this same claim that the verdict
+        depends on (shown in the row), if any.
+    evidence : str
+        Where the reason of a ``differs`` (or an inconclusive or differing
+        input) verdict is computed: notebook and cell, or test.
+    if_inconclusive : str
+        Why the computation decides neither way, shown for an ``inconclusive`` verdict.
 
     Raises
     ------
@@ -126,10 +159,16 @@ class Claim:
     result: str
     if_differs: str = ""
     hardware_dependent: bool = False
+    derived_from: str = ""
+    reading: str = ""
+    evidence: str = ""
+    if_inconclusive: str = ""
 
     def __post_init__(self) -> None:
         if not self.id:
             raise ValueError("claim without an id")
+        if self.derived_from and self.kind == "input":
+            raise ValueError(f"claim {self.id!r}: an input is not derived; drop derived_from or change the kind")
         if self.kind not in KINDS:
             raise ValueError(f"claim {self.id!r}: kind must be one of {KINDS}, got {self.kind!r}")
         if not isinstance(self.result, str) or not self.result:
@@ -300,45 +339,63 @@ def _relative_error(repro: np.ndarray, paper: np.ndarray) -> float:
     return float(np.max(rel))
 
 
+def _bool_value(claim: Claim, value: Any) -> tuple[bool | None, str]:
+    """(truth value or None, text shown) of a bool claim's recorded value."""
+    if isinstance(value, dict) and "holds" in value:
+        holds = value["holds"]
+        if holds is not None and not isinstance(holds, (bool, np.bool_)):
+            raise ValueError(f"claim {claim.id!r}: result {claim.result}.holds must be true/false/null, got {holds!r}")
+        default = "inconclusive" if holds is None else ("true" if holds else "false")
+        return (None if holds is None else bool(holds)), str(value.get("shown", default))
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"claim {claim.id!r}: result {claim.result} must be true/false, got {value!r}")
+    return bool(value), "true" if bool(value) else "false"
+
+
+def _with_evidence(text: str, claim: Claim) -> str:
+    return f"{text} [computed in: {claim.evidence}]" if claim.evidence else text
+
+
 def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
     """Compare ``claim`` with its reproduced ``value`` (:data:`MISSING` if not recorded).
-
-    Raises :class:`ValueError` if ``value`` does not fit the claim's kind
-    (e.g. a number for a bool claim, a non-finite number).
 
     Parameters
     ----------
     claim : Claim
         The paper's claim.
-    value : bool, float, nested list of float or MISSING
-        The reproduced value, in the claim's ``unit`` (:func:`lookup`);
+    value : bool, dict, float, nested list of float or MISSING
+        The reproduced value, in the claim's ``unit`` (:func:`lookup`); for a
+        ``bool`` claim a truth value or ``{"holds": true|false|null, "shown": text}``
+        (``null``: the computation decides nothing; further keys are kept in the results, not shown);
         :data:`MISSING` by default.
 
     Returns
     -------
     Verdict
-        ``missing`` for :data:`MISSING`; ``input`` for an input claim;
-        otherwise ``matches`` if the value equals the paper's truth value
-        (``bool``) or lies within half a unit of the last printed decimal of
-        every element, else ``differs`` (also for a shape other than the paper's).
+        Its ``status`` is one of :data:`STATUSES` (see the module docstring):
+        ``missing`` for :data:`MISSING`; ``input`` or ``input_differs`` for an
+        input claim; ``inconclusive`` for an undecided bool claim; otherwise
+        ``matches`` or ``differs`` by the half-unit rule (or the truth value),
+        reported as ``derived`` when the claim has ``derived_from``.
 
     Raises
     ------
     ValueError
-        ``value`` is not a bool for a ``bool`` claim, or not a finite number or
-        rectangular nested list of finite numbers (bools excluded) for the other kinds.
+        ``value`` does not fit the claim's kind: not a truth value (or such a
+        dict) for a ``bool`` claim, or not a finite number or rectangular
+        nested list of finite numbers (bools excluded) for the other kinds.
     """
     if value is MISSING:
         return Verdict("missing", f"not reproduced yet (no result {claim.result})", "—", None)
-    reason = f"differs — {claim.if_differs}" if claim.if_differs else "differs"
+    reason = _with_evidence(f"differs — {claim.if_differs}" if claim.if_differs else "differs", claim)
+    note = f" (verdict under the reading {claim.reading})" if claim.reading else ""
     if claim.kind == "bool":
-        if not isinstance(value, (bool, np.bool_)):
-            raise ValueError(f"claim {claim.id!r}: result {claim.result} must be true/false, got {value!r}")
-        shown = "true" if bool(value) else "false"
-        if bool(value) == claim.paper:
-            return Verdict("matches", "matches", shown, None)
-        return Verdict("differs", reason, shown, None)
-
+        holds, shown = _bool_value(claim, value)
+        if holds is None:
+            why = f"inconclusive — {claim.if_inconclusive}" if claim.if_inconclusive else "inconclusive"
+            return Verdict("inconclusive", _with_evidence(why, claim) + note, shown, None)
+        ok = holds == claim.paper
+        return _finish(claim, ok, reason, note, shown, None)
     paper = np.asarray(claim.paper, dtype=float)
     repro = _as_array(value, f"claim {claim.id!r}: result {claim.result}")
     decimals = np.asarray(claim.decimals)
@@ -346,9 +403,10 @@ def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
     if repro.shape != paper.shape:
         shown = np.array2string(repro, precision=4, separator=", ")
         if claim.kind == "input":
-            return Verdict(
-                "input", f"input — the code uses a value of shape {repro.shape}, the paper {paper.shape}", shown, None
+            text = (
+                f"input differs from the paper — the code uses a value of shape {repro.shape}, the paper {paper.shape}"
             )
+            return Verdict("input_differs", _with_evidence(text, claim), shown, None)
         return Verdict("differs", f"differs — reproduced shape {repro.shape}, paper shape {paper.shape}", shown, None)
     rel = _relative_error(repro, paper)
     tol = 0.5 * 10.0 ** (-decimals.astype(float))
@@ -357,11 +415,17 @@ def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
         shown = _fmt(repro, np.maximum(decimals, _needed_decimals(repro)))
         if within:
             return Verdict("input", "input (from the paper)", shown, None)
-        return Verdict("input", "input — the code uses a value other than the paper's printed one", shown, rel)
-    shown = _fmt(repro, shown_decimals)
-    if within:
-        return Verdict("matches", "matches", shown, rel)
-    return Verdict("differs", reason, shown, rel)
+        why = f" — {claim.if_differs}" if claim.if_differs else ""
+        return Verdict("input_differs", _with_evidence(f"input differs from the paper{why}", claim), shown, rel)
+    return _finish(claim, within, reason, note, _fmt(repro, shown_decimals), rel)
+
+
+def _finish(claim: Claim, ok: bool, reason: str, note: str, shown: str, rel: float | None) -> Verdict:
+    """``matches``/``differs``, or ``derived`` with the comparison in its text."""
+    if claim.derived_from:
+        outcome = "rounds to the printed value" if ok else reason
+        return Verdict("derived", f"derived (from {claim.derived_from}) — {outcome}{note}", shown, rel)
+    return Verdict("matches", "matches" + note, shown, rel) if ok else Verdict("differs", reason + note, shown, rel)
 
 
 def _needed_decimals(arr: np.ndarray) -> np.ndarray:
@@ -403,13 +467,104 @@ and `figures/results.json` (what the notebooks reproduce). Do not edit it by han
 **How to read it.** Each row is one claim of the paper. *paper* is the value as
 printed; *reproduced* is the value recorded by the notebooks (two more decimals
 than printed); *relative error* is |reproduced − paper| / |paper| (the largest
-element for a matrix). The verdict is computed: **matches** when the reproduced
-value rounds to the printed one (within half a unit of the last printed decimal,
-for every element), **differs** otherwise, followed by the known reason;
-**input** rows are values the paper gives as inputs and the code uses (shown so
-that they can be checked); **not reproduced yet** means no notebook has recorded
-the result key. Rows marked *(hardware-dependent)* are timings.
+element for a matrix). The verdict is computed:
+
+- **matches**: a reproduced result — the value rounds to the printed one (within half a unit of the
+  last printed decimal, for every element), or a qualitative claim comes out as the paper says;
+- **differs**: it does not; the known reason follows, with where it is computed;
+- **derived (from …)**: arithmetic on inputs or on other rows (e.g. D_sf = −μF_zf, x₀ = x_ref + Δx₀);
+  compared like the others but not counted as a reproduced result;
+- **inconclusive**: the computation decides neither way (e.g. a timing whose spread over repeated runs
+  contains the threshold);
+- **input (from the paper)**: a value the paper gives and the code uses, shown so that it can be checked;
+  **input differs from the paper**: the code uses another value, for the reason given;
+- **not reproduced yet**: no notebook has recorded the result key.
+
+Rows marked *(hardware-dependent)* are timings. A verdict that depends on a reading of the paper chosen
+with that same claim says so.
 """
+
+
+def _short(value: Any) -> str:
+    """A value of a readings table: 4 significant digits, matrices entry by entry."""
+    if value is None:
+        return "—"
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return f"{float(value):.4g}"
+    return str(value)
+
+
+def render_readings(results: dict) -> str:
+    """The section of the report on the readings the paper leaves open (``results["readings"]``).
+
+    Parameters
+    ----------
+    results : dict
+        The results file; ``readings.<family>`` holds the record of
+        :func:`drift.studies.readings.readings_record` for that family with its ``table``.
+
+    Returns
+    -------
+    str
+        Markdown: per family its rule, the reading the rule picks, the one the library uses, and a table
+        of every affected number (paper, reproduced, relative error by largest element and by norm).
+    """
+    families = results.get("readings", {})
+    if not families:
+        return ""
+    out = [
+        "## Readings the paper leaves open",
+        "",
+        "Where the paper can be read in more than one way, each reading is scored against every printed number it",
+        "affects. The default reading of each family is fixed by a rule read from the paper's text, stated before",
+        "the scores; the scores do not pick it. *largest* is the report's relative error (largest element),",
+        "*norm* the ratio of Frobenius norms.",
+        "",
+    ]
+    for name, fam in families.items():
+        if not isinstance(fam, dict) or "table" not in fam:
+            continue
+        out += [
+            f"### {name}",
+            "",
+            f"Rule: {fam.get('rule', '—')}",
+            "",
+            f"The rule's reading: `{fam.get('default')}`; the library uses: `{fam.get('library')}`.",
+            "",
+            "| reading | number | paper | reproduced | relative error (largest) | (norm) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in fam["table"]:
+            tags = [
+                t
+                for t, on in (
+                    ("rule", row.get("reading") == fam.get("default")),
+                    ("library", row.get("reading") == fam.get("library")),
+                )
+                if on
+            ]
+            label = f"{row.get('reading')}" + (f" ({', '.join(tags)})" if tags else "")
+            out.append(
+                "| "
+                + " | ".join(
+                    _cell(c)
+                    for c in (
+                        label,
+                        row.get("number"),
+                        _short(row.get("paper")),
+                        _short(row.get("reproduced")),
+                        _rel_text(row.get("relative_error")),
+                        _rel_text(row.get("relative_error_norm")),
+                    )
+                )
+                + " |"
+            )
+        out.append("")
+    return "\n".join(out)
 
 
 def render(claims: Sequence[Claim], results: dict) -> str:
@@ -434,7 +589,7 @@ def render(claims: Sequence[Claim], results: dict) -> str:
         A recorded result does not fit its claim's kind (:func:`verdict`).
     """
     rows: dict[str, list[str]] = {}
-    counts = {"matches": 0, "differs": 0, "input": 0, "missing": 0}
+    counts = dict.fromkeys(STATUSES, 0)
     for claim in claims:
         v = verdict(claim, lookup(results, claim.result))
         counts[v.status] += 1
@@ -454,8 +609,10 @@ def render(claims: Sequence[Claim], results: dict) -> str:
         rows.setdefault(claim.section, []).append(row)
     lines = [_HEADER]
     lines.append(
-        f"**Summary:** {len(claims)} claims — {counts['matches']} match, {counts['differs']} differ, "
-        f"{counts['input']} inputs, {counts['missing']} not reproduced yet."
+        f"**Summary:** {len(claims)} claims — {counts['matches']} reproduced (match the paper), "
+        f"{counts['differs']} differ, {counts['inconclusive']} inconclusive, {counts['derived']} derived from "
+        f"inputs or other rows (not counted as reproduced), {counts['input'] + counts['input_differs']} inputs "
+        f"({counts['input_differs']} of them differ from the paper), {counts['missing']} not reproduced yet."
     )
     lines.append("")
     for section, body in rows.items():
@@ -467,6 +624,9 @@ def render(claims: Sequence[Claim], results: dict) -> str:
         ]
         lines += body
         lines.append("")
+    readings = render_readings(results)
+    if readings:
+        lines.append(readings)
     return "\n".join(lines)
 
 

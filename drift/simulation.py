@@ -7,6 +7,12 @@ the setting of Figs. 9, 10, 16, 17), optionally with an additive state
 disturbance d(k) (:class:`DisturbanceSpec`, eq. (47)).  Every step's solver
 status, fallback and reference fallback is recorded in the
 :class:`ClosedLoopResult`; no NaN is recorded.
+
+The plant is physical: the tires give at most their friction limits.  The
+commanded forces enter the model (1) only after saturation at the plant's
+own limits, |F_yf| <= mu F_zf (4a) and |F_xr| <= mu F_zr (4b)
+(:func:`applied_input`); the result keeps the commanded and the applied
+input of every step and counts the steps where they differ.
 """
 
 from __future__ import annotations
@@ -23,7 +29,15 @@ from .vehicle.model import SAMPLE_TIME, VehicleModel
 from .vehicle.pose import Pose, integrate_pose
 from .vehicle.transformed import TransformedSystem
 
-__all__ = ["ClosedLoopResult", "simulate", "step_disturbance", "DisturbanceSpec", "Plant", "perturbed_plant"]
+__all__ = [
+    "ClosedLoopResult",
+    "simulate",
+    "step_disturbance",
+    "DisturbanceSpec",
+    "Plant",
+    "perturbed_plant",
+    "applied_input",
+]
 
 
 @dataclass
@@ -37,7 +51,7 @@ class ClosedLoopResult:
     dx : ndarray (n + 1, 3)
         State deviations x - x_ref (m/s, rad/s, m/s), from dx(0).
     du : ndarray (n, 2)
-        Applied input deviations u - u_ref (N).
+        Input deviations u - u_ref commanded by the controller (N).
     step_success : ndarray (n,) of bool
         Whether each step's solve succeeded (False: the fallback input was applied).
     status : list of str
@@ -57,6 +71,9 @@ class ClosedLoopResult:
         it reports none.
     reference_fallback : ndarray (n,) of bool, optional
         The steps where a fast path failed and the reference path answered.
+    du_applied : ndarray (n, 2), optional
+        Input deviations the plant received (N): ``du`` saturated at the
+        plant's friction limits (4a), (4b); equal to ``du`` if not given.
     """
 
     Ts: float
@@ -71,6 +88,7 @@ class ClosedLoopResult:
     system: TransformedSystem | None = field(default=None, repr=False)
     solver_time: np.ndarray | None = None
     reference_fallback: np.ndarray | None = None
+    du_applied: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.solve_time)
@@ -78,6 +96,28 @@ class ClosedLoopResult:
             self.solver_time = np.asarray(self.solve_time, dtype=float).copy()
         if self.reference_fallback is None:
             self.reference_fallback = np.zeros(n, dtype=bool)
+        if self.du_applied is None:
+            self.du_applied = np.asarray(self.du, dtype=float).copy()
+
+    @property
+    def input_clipped(self) -> np.ndarray:
+        """Steps (n,) of bool whose commanded input exceeded the plant's friction limits and was saturated."""
+        return np.any(self.du_applied != self.du, axis=-1) if len(self.du) else np.zeros(0, dtype=bool)
+
+    @property
+    def clipped_steps(self) -> int:
+        """Number of steps whose commanded input the plant saturated at its friction limits (4a), (4b)."""
+        return int(np.sum(self.input_clipped))
+
+    @property
+    def u_applied(self) -> np.ndarray:
+        """Absolute inputs the plant received, u_ref + du_applied (N)."""
+        return self.du_applied + self.system.u_ref
+
+    @property
+    def failed_steps(self) -> int:
+        """Failed steps: solves that used their fallback, plus the step at which the plant left its domain."""
+        return self.solver_failures + (1 if self.terminated else 0)
 
     @property
     def reference_fallbacks(self) -> int:
@@ -159,14 +199,18 @@ class ClosedLoopResult:
         Returns
         -------
         dict
-            ``converged``, ``final_error``, ``max_constraint_violation``,
-            ``solver_failures``, ``steps``, ``terminated``.
+            ``converged``, ``final_error``, ``max_constraint_violation`` (of
+            the commanded inputs), ``solver_failures``, ``reference_fallbacks``,
+            ``failed_steps``, ``clipped_steps``, ``steps``, ``terminated``.
         """
         return {
             "converged": self.converged(**converged_kwargs),
             "final_error": [float(v) for v in self.dx[-1]],
             "max_constraint_violation": self.max_constraint_violation(),
             "solver_failures": self.solver_failures,
+            "reference_fallbacks": self.reference_fallbacks,
+            "failed_steps": self.failed_steps,
+            "clipped_steps": self.clipped_steps,
             "steps": int(len(self.du)),
             "terminated": self.terminated,
         }
@@ -288,6 +332,25 @@ def perturbed_plant(system: TransformedSystem, d_mu: float = 0.0, d_Cx: float = 
     return Plant(VehicleModel(params, rear_limit=system.model.rear_limit), system.Ts)
 
 
+def applied_input(u: np.ndarray, params) -> np.ndarray:
+    """The input the plant's tires can give: u = [F_yf, F_xr] saturated at (4a), (4b).
+
+    Parameters
+    ----------
+    u : ndarray (..., 2)
+        Commanded absolute input [F_yf, F_xr] (N).
+    params : VehicleParams
+        The plant's parameters (its mu and axle loads set the limits mu F_zf, mu F_zr).
+
+    Returns
+    -------
+    ndarray (..., 2)
+        The applied input (N); equal to ``u`` wherever ``u`` lies in U (12a).
+    """
+    limit = np.array([params.Fyf_max, params.Fxr_max])
+    return np.clip(np.asarray(u, dtype=float), -limit, limit)
+
+
 def simulate(
     system: TransformedSystem,
     controller: Controller,
@@ -299,7 +362,9 @@ def simulate(
     """Run ``controller`` in closed loop for ``n_steps`` samples.
 
     The run stops early, with ``terminated`` set, if the plant leaves its
-    domain (v_x <= 0 or a non-finite state); no NaN is recorded.
+    domain (v_x <= 0 or a non-finite state); no NaN is recorded.  The plant
+    receives the commanded input saturated at its own friction limits
+    (:func:`applied_input`); both are recorded.
 
     Parameters
     ----------
@@ -336,7 +401,7 @@ def simulate(
     plant = system if plant is None else plant
     controller.reset()
     dxs, dus, ok, status, fallback, times, iters = [dx0], [], [], [], [], [], []
-    inner, ref_fb = [], []
+    inner, ref_fb, applied = [], [], []
     terminated = ""
     for k in range(n_steps):
         res = controller.solve(dxs[-1])
@@ -344,7 +409,9 @@ def simulate(
         if not np.all(np.isfinite(du)):
             raise RuntimeError(f"controller returned a non-finite input {du} at step {k} (status {res.status})")
         x = system.x_ref + dxs[-1]
-        u = system.u_ref + du
+        u_commanded = system.u_ref + du
+        u = applied_input(u_commanded, plant.model.params)
+        clipped = bool(np.any(u != u_commanded))
         try:
             x_next = plant.model.step(x, u, plant.Ts)
         except DomainError as exc:
@@ -356,6 +423,7 @@ def simulate(
             terminated = f"plant left its domain at step {k}: x = {x_next}"
             break
         dus.append(du)
+        applied.append(u - system.u_ref if clipped else du)
         ok.append(bool(res.success))
         status.append(res.status)
         fallback.append(res.fallback)
@@ -377,4 +445,5 @@ def simulate(
         system=system,
         solver_time=np.array(inner, dtype=float),
         reference_fallback=np.array(ref_fb, dtype=bool),
+        du_applied=np.array(applied).reshape(-1, 2),
     )

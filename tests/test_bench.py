@@ -132,6 +132,22 @@ def test_runs_are_interleaved_case_by_case(run, cases):
         assert np.all(result.wall_ms[n] > 0) and np.all(result.solver_ms[n] >= 0)
 
 
+def test_per_run_means_feed_the_threshold_verdicts(run):
+    from drift.studies.verdicts import threshold_verdict
+
+    result, _ = run
+    for name in CASE_NAMES:
+        s = result.stats[name]
+        assert len(s.run_mean_ms) == s.runs
+        # the per-run means average to the pooled mean (all runs have the same number of steps)
+        assert np.mean(s.run_mean_ms) == pytest.approx(s.mean_ms, rel=1e-12)
+    v = threshold_verdict(result.stats["kmpc"].run_mean_ms, 10.0, above=False, unit="ms")
+    assert v["runs"] == 2 and v["holds"] is None  # two runs are too few for a verdict
+    assert threshold_verdict([1.0, 1.1, 1.2, 1.3], 10.0, above=False)["holds"] is True
+    assert threshold_verdict([1.0, 1.1, 1.2, 1.3], 10.0, above=True)["holds"] is False
+    assert threshold_verdict([8.0, 9.5, 10.5, 12.0], 10.0, above=True)["holds"] is None  # IQR contains it
+
+
 def test_agreement_compares_the_nominal_loops(run):
     result, _ = run
     for key in ("nmpc_vs_ipopt_reference", "kmpc_vs_cvxpy_clarabel"):
@@ -211,7 +227,7 @@ def test_cli_json_end_to_end(capsys, tmp_path):
     assert main(["--json", "--steps", "2", "--output", str(out)]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d == json.loads(out.read_text())
-    assert d["steps"] == 2 and d["mode"] == "quick" and d["nmpc"]["n_solves"] == 2
+    assert d["steps"] == 2 and d["mode"] == "quick" and d["nmpc"]["n_solves"] == 2 * 3  # quick: 3 repeats
     assert d["kmpc"]["n_solves"] == 2 * 3  # quick mode: 3 repeats on the Koopman side
 
 

@@ -1,5 +1,7 @@
 """DMDc fit (27)-(32), snapshot generation and the validation RMSE (42)."""
 
+import re
+
 import numpy as np
 import pytest
 from pydmd import DMDc
@@ -115,15 +117,107 @@ def test_rmse_definition():
         rmse_percent(x, 0 * x)
 
 
-def test_ranks_share_one_svd_and_equal_single_fits(rng):
+def _truncated_svd_fit(X, Xp, U, p, scale=None):
+    """G = [A, B] of (30) written out: X' V~ S~^-1 U~' with the rank-p SVD of Psi = [X; U] (rows over scale)."""
+    psi = np.vstack([X, U])
+    scale = np.ones(psi.shape[0]) if scale is None else scale
+    W, S, Vt = np.linalg.svd(psi / scale[:, None], full_matrices=False)
+    n = X.shape[0]
+    G_scaled = (Xp / scale[:n, None]) @ Vt[:p].T @ np.diag(1.0 / S[:p]) @ W[:, :p].T
+    return scale[:n, None] * G_scaled / scale[None, :]
+
+
+def test_full_rank_fit_is_the_least_squares_solution(rng):
     _, _, X, U = _linear_data(rng, noise=1e-3)
-    models = fit_dmdc_ranks(X[:, :-1], X[:, 1:], U, (3, None, 5), normalize=True)
-    for rank in (3, None, 5):
-        single = fit_dmdc(X[:, :-1], X[:, 1:], U, rank=rank, normalize=True)
-        assert np.array_equal(models[rank].A_D, single.A_D) and np.array_equal(models[rank].B_D, single.B_D)
-        assert models[rank].rank == single.rank
+    X0, X1 = X[:, :-1], X[:, 1:]
+    psi = np.vstack([X0, U])
+    G = np.linalg.lstsq(psi.T, X1.T, rcond=None)[0].T  # min ||X' - G Psi||_F
+    for normalize in (False, True):  # least squares at full rank does not depend on a row scaling of Psi
+        models = fit_dmdc_ranks(X0, X1, U, (None, 5), normalize=normalize)
+        for rank in (None, 5):
+            np.testing.assert_allclose(np.hstack([models[rank].A_D, models[rank].B_D]), G, rtol=0, atol=1e-10)
+            assert models[rank].rank == 5 and models[rank].output_rank is None
+
+
+def test_truncated_fit_is_the_written_out_formula(rng):
+    _, _, X, U = _linear_data(rng, noise=1e-3)
+    X0, X1 = X[:, :-1], X[:, 1:]
+    scale = np.sqrt(np.mean(np.vstack([X0, U]) ** 2, axis=1))
+    for normalize, row_scale in ((False, None), (True, scale)):
+        models = fit_dmdc_ranks(X0, X1, U, (3, 4), normalize=normalize)
+        for p in (3, 4):
+            expected = _truncated_svd_fit(X0, X1, U, p, row_scale)
+            # same SVD in another order of operations: round-off of entries of size ~1
+            np.testing.assert_allclose(np.hstack([models[p].A_D, models[p].B_D]), expected, rtol=0, atol=1e-10)
     with pytest.raises(ValueError, match="rank"):
-        fit_dmdc_ranks(X[:, :-1], X[:, 1:], U, (3, 7))
+        fit_dmdc_ranks(X0, X1, U, (3, 7))
+
+
+@pytest.mark.parametrize("rank", [None, 3, 4])
+@pytest.mark.parametrize("normalize", [False, True])
+def test_output_truncation_with_r_equal_n_is_no_truncation(rng, rank, normalize):
+    _, _, X, U = _linear_data(rng, noise=1e-3)
+    plain = fit_dmdc(X[:, :-1], X[:, 1:], U, rank=rank, normalize=normalize)
+    full_r = fit_dmdc(X[:, :-1], X[:, 1:], U, rank=rank, normalize=normalize, output_rank=3)
+    # U^_3 is orthogonal: U^ U^' = I up to round-off
+    np.testing.assert_allclose(full_r.A_D, plain.A_D, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(full_r.B_D, plain.B_D, rtol=0, atol=1e-12)
+    assert full_r.output_rank == 3 and full_r.output_basis.shape == (3, 3) and plain.output_rank is None
+
+
+def test_output_truncation_is_proctors_reduced_order_model(rng):
+    _, _, X, U = _linear_data(rng, noise=1e-3)
+    X0, X1 = X[:, :-1], X[:, 1:]
+    n, p, r = 3, 4, 2
+    # Proctor, Brunton & Kutz (2016), eqs. of the reduced-order model, written out
+    W, S, Vt = np.linalg.svd(np.vstack([X0, U]), full_matrices=False)
+    core = X1 @ Vt[:p].T @ np.diag(1.0 / S[:p])
+    U_hat = np.linalg.svd(X1, full_matrices=False)[0][:, :r]
+    A_tilde = U_hat.T @ core @ W[:n, :p].T @ U_hat
+    B_tilde = U_hat.T @ core @ W[n:, :p].T
+    model = fit_dmdc(X0, X1, U, rank=p, output_rank=r)
+    basis = model.output_basis
+    assert basis.shape == (n, r) and model.output_rank == r
+    signs = np.sign(np.sum(basis * U_hat, axis=0))  # singular vectors are defined up to sign
+    np.testing.assert_allclose(basis * signs, U_hat, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(basis.T @ model.A_D @ basis, np.diag(signs) @ A_tilde @ np.diag(signs), atol=1e-12)
+    np.testing.assert_allclose(basis.T @ model.B_D, np.diag(signs) @ B_tilde, atol=1e-12)
+    # the full-state model lives in the output subspace
+    np.testing.assert_allclose(model.A_D, U_hat @ A_tilde @ U_hat.T, atol=1e-12)
+    np.testing.assert_allclose(model.B_D, U_hat @ B_tilde, atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", [3.5, 3.0, True, "3", np.float64(2.0)])
+def test_non_integer_ranks_raise_naming_the_value(rng, bad):
+    _, _, X, U = _linear_data(rng)
+    with pytest.raises(ValueError, match=r"rank p~ must be an integer in 1\.\.5, got " + re.escape(repr(bad))):
+        fit_dmdc(X[:, :-1], X[:, 1:], U, rank=bad)
+    with pytest.raises(ValueError, match=r"output_rank r must be an integer in 1\.\.3, got " + re.escape(repr(bad))):
+        fit_dmdc(X[:, :-1], X[:, 1:], U, output_rank=bad)
+    with pytest.raises(ValueError, match=re.escape(repr(bad))):
+        fit_dmdc_ranks(X[:, :-1], X[:, 1:], U, (3, bad))
+    assert fit_dmdc(X[:, :-1], X[:, 1:], U, rank=np.int64(4), output_rank=np.int32(3)).rank == 4
+
+
+def test_output_rank_out_of_range_or_rank_deficient_raises(rng):
+    _, _, X, U = _linear_data(rng)
+    for r in (0, 4):
+        with pytest.raises(ValueError, match=f"output_rank r = {r} is not in 1..3"):
+            fit_dmdc(X[:, :-1], X[:, 1:], U, output_rank=r)
+    X1 = X[:, 1:].copy()
+    X1[2] = X1[0]  # X'_D of rank 2
+    with pytest.raises(ValueError, match="X'_D has numerical rank 2 < output_rank r = 3"):
+        fit_dmdc(X[:, :-1], X1, U, output_rank=3)
+    assert fit_dmdc(X[:, :-1], X1, U, output_rank=2).output_rank == 2
+
+
+def test_paper_data_output_space_reading_equals_the_untruncated_fit(system):
+    data = paper_koopman_data(system, seed=0)
+    plain = fit_dmdc(data.X, data.Xp, data.U)
+    output = fit_dmdc(data.X, data.Xp, data.U, output_rank=3)  # "p~ = 3" read as the output space
+    # entries of B_D are ~1e-5 per N: compare relative to the largest entry
+    np.testing.assert_allclose(output.A_D, plain.A_D, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(output.B_D, plain.B_D, rtol=0, atol=1e-12 * np.max(np.abs(plain.B_D)))
 
 
 def test_seed_study_equals_the_fits_one_by_one(system):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -10,9 +12,12 @@ from drift.vehicle.equilibria import classify, equilibrium_sweep, find_equilibri
 from drift.vehicle.model import VehicleModel
 from drift.vehicle.params import PAPER_PARAMS
 from drift.vehicle.transformed import TransformedSystem
+from test_model import paper_car_rates
 
 DEG = np.pi / 180
 RESIDUAL_TOL = 1e-8  # m/s^2, rad/s^2; the search accepts roots at 1e-9 (scaled residual), Newton-polished
+MU_FZR = 6190.4
+"""mu F_zr = |D_sr| as printed in Table 1 (N), the limit (4b); printed to 0.1 N, so known to +-0.05 N."""
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +31,8 @@ def test_residuals_vanish(model):
     assert len(eqs) > 9  # several roots per angle in [-3, 3] deg
     for e in eqs:
         assert e.residual < RESIDUAL_TOL
+        # a root of eq. (1) as typed from the paper (tests/test_model.py), not only of the library's model
+        assert np.max(np.abs(paper_car_rates(e.x, e.delta, e.u[1], "clip"))) < RESIDUAL_TOL
         assert np.max(np.abs(model.rates(e.x, e.u))) < RESIDUAL_TOL  # the force form (6) too
         assert np.max(np.abs(model.car_rates(e.x, e.delta, e.u[1]))) < RESIDUAL_TOL
         assert float(model.front_force(e.x, e.delta)) == pytest.approx(e.u[0], abs=1e-6)  # N, same tire call
@@ -50,11 +57,51 @@ def test_three_equilibria_at_two_degrees(roots_vx20):
 def test_single_saddle_at_minus_ten_degrees(roots_vx20):
     eqs = roots_vx20[-10]
     assert len(eqs) == 1 and eqs[0].kind == "saddle"
-    # regression against the project's recorded reference (36): the tolerances are the last printed
-    # digit here, far above the 1e-9 solver tolerance and below the gap to the paper's printed (36)
+    # regression against the project's reference (36) as rounded here: each value must round to the digits
+    # written (half a unit of the last one: 5e-5 m/s, 5e-5 rad/s, 0.05 N), far above the 1e-9 solver
+    # tolerance and far below the gap to the paper's printed (36) (-5.1, 0.3, 5879.9, 1970.4)
     x, u = eqs[0].x, eqs[0].u
-    assert abs(x[0] - (-5.1424)) < 1e-3 and abs(x[1] - 0.3004) < 1e-4 and x[2] == 20.0
-    assert abs(u[0] - 5960.0) < 0.5 and abs(u[1] - 1967.6) < 0.5
+    assert abs(x[0] - (-5.1424)) <= 5e-5 and abs(x[1] - 0.3004) <= 5e-5 and x[2] == 20.0
+    assert abs(u[0] - 5960.0) <= 0.05 and abs(u[1] - 1967.6) <= 0.05
+    assert np.max(np.abs(paper_car_rates(x, eqs[0].delta, u[1], "clip"))) < RESIDUAL_TOL  # eq. (1) as printed
+    assert eqs[0].admissible and abs(u[1]) < MU_FZR
+
+
+@pytest.mark.parametrize("rear_limit", ["none", "scale", "clip"])
+def test_every_root_the_project_uses_is_admissible(rear_limit):
+    # The default inputs="admissible" (u^eq in U (12a), i.e. |F_xr^eq| <= mu F_zr (4b)) must not change the
+    # equilibria the project uses: the sweep of Fig. 2 (-8..8 deg at 20 m/s) and delta_f = -10 deg at 20 and
+    # 30 m/s (references (36), (43)), for each reading of (4c) that drift.studies.readings scores and with the
+    # roots past the front peak included.  Measured: |F_xr^eq| <= 0.86 mu F_zr for all of them.
+    m = VehicleModel(PAPER_PARAMS, rear_limit=rear_limit)
+    for d, vx in [(d, 20.0) for d in range(-8, 9)] + [(-10, 20.0), (-10, 30.0)]:
+        every = find_equilibria(m, d * DEG, vx, front_branch="any", inputs="any")
+        assert every and all(e.admissible for e in every), (d, vx)
+        assert max(abs(e.u[1]) for e in every) < 0.9 * MU_FZR, (d, vx)
+        kept = find_equilibria(m, d * DEG, vx, front_branch="any")
+        np.testing.assert_array_equal([e.x for e in kept], [e.x for e in every])
+
+
+def test_a_root_beyond_the_drive_force_limit_4b_is_dropped_by_default():
+    # Without the friction circle (rear_limit="none") the rear tire keeps its lateral force at any F_xr, and at
+    # delta_f = -16 deg, v_x = 20 m/s a root far past the front peak needs F_xr^eq = 6.8 kN > mu F_zr = 6190.4 N.
+    m = VehicleModel(PAPER_PARAMS, rear_limit="none")
+    delta = -16 * DEG
+    every = find_equilibria(m, delta, 20.0, front_branch="any", inputs="any")
+    over = [e for e in every if abs(e.u[1]) > MU_FZR + 0.05]
+    assert len(every) == 3 and len(over) == 1
+    bad = over[0]
+    assert not bad.admissible and abs(bad.front_slip) > 40 * DEG  # alpha_f = 49 deg, the peak is 7 deg
+    # it is a root of eq. (1) as typed from the paper: only the limit (4b) rules it out
+    assert np.max(np.abs(paper_car_rates(bad.x, delta, bad.u[1], "none"))) < RESIDUAL_TOL
+    kept = find_equilibria(m, delta, 20.0, front_branch="any")
+    assert len(kept) == 2 and all(e.admissible and abs(e.u[1]) < MU_FZR - 0.05 for e in kept)
+    np.testing.assert_array_equal([e.x for e in kept], [e.x for e in every if e is not bad])
+    assert bad.as_dict()["admissible"] is False and kept[0].as_dict()["admissible"] is True
+    # equilibrium_sweep and find_equilibrium pass the choice on
+    assert len(equilibrium_sweep(m, [delta], 20.0, front_branch="any", inputs="any")) == 3
+    with pytest.raises(ValueError, match="no equilibrium of kind unstable"):
+        find_equilibrium(m, delta, 20.0, kind="unstable", front_branch="any")
 
 
 def test_front_branch_filter(model):
@@ -144,6 +191,42 @@ def test_non_positive_speed_raises(model, vx):
 def test_non_finite_steering_raises(model):
     with pytest.raises(ValueError, match="not finite"):
         find_equilibria(model, float("nan"), 20.0)
+
+
+@pytest.mark.parametrize("value", ["invertable", "Invertible", "", None, 1])
+def test_front_branch_typo_raises_listing_the_choices(model, value):
+    # before: any value but "invertible" silently meant "any"
+    message = r"front_branch must be one of \('invertible', 'any'\), got " + re.escape(repr(value))
+    with pytest.raises(ValueError, match=message):
+        find_equilibria(model, -10 * DEG, 20.0, front_branch=value)
+    with pytest.raises(ValueError, match=message):
+        find_equilibrium(model, -10 * DEG, 20.0, front_branch=value)
+
+
+@pytest.mark.parametrize("name, value", [("inputs", "admissable"), ("inputs", None), ("kind", "sadle")])
+def test_inputs_and_kind_typos_raise_listing_the_choices(model, name, value):
+    with pytest.raises(ValueError, match=rf"{name} must be one of \(.*\), got {re.escape(repr(value))}"):
+        find_equilibrium(model, -10 * DEG, 20.0, **{name: value})
+
+
+@pytest.mark.parametrize("grid", [(1, 50), (50,), (50, 50, 50), (10.5, 10), (True, 10), 100, "ab", None])
+def test_bad_grid_raises_naming_it(model, grid):
+    with pytest.raises(
+        ValueError, match=r"grid must be two integers >= 2 \(n_vy, n_gamma\), got " + re.escape(repr(grid))
+    ):
+        find_equilibria(model, 0.0, 20.0, grid=grid)
+
+
+@pytest.mark.parametrize("tol", [0.0, -1e-9, float("nan"), float("inf"), "1e-9", None, True])
+def test_bad_tolerance_raises_naming_it(model, tol):
+    with pytest.raises(ValueError, match=r"tol must be a finite number > 0 .*, got " + re.escape(repr(tol))):
+        find_equilibria(model, 0.0, 20.0, tol=tol)
+
+
+def test_grid_as_list_or_numpy_integers_is_accepted(model):
+    a = find_equilibria(model, 0.0, 20.0, grid=[121, np.int64(61)])
+    b = find_equilibria(model, 0.0, 20.0, grid=(121, 61))
+    assert [e.kind for e in a] == [e.kind for e in b] == ["saddle", "stable", "saddle"]
 
 
 def test_a_smaller_box_finds_fewer_roots(model):

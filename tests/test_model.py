@@ -18,6 +18,63 @@ PAPER_READINGS = ("none", "scale", "clip")
 """Exact readings of the friction circle (4c) (``"smooth_clip"`` is a solver-only approximation)."""
 ALL_MODELS = [VehicleModel(PAPER_PARAMS, rear_limit=k) for k in PAPER_READINGS]
 
+TABLE1 = dict(
+    m=1833.0, Iz=3065.0, lf=1.4, lr=1.65, mu=0.75, g=9.81, B_sf=11.16, B_sr=11.37, C_sf=1.68, C_sr=1.75,
+    A_air=1.8, rho=1.206, C_y=-0.35, C_x=0.37,
+)  # fmt: skip
+"""Table 1 as printed (SI units), typed here again so that the reference model below shares nothing with drift."""
+
+
+def paper_car_rates(x: np.ndarray, delta, Fxr, reading: str = "clip") -> np.ndarray:
+    """Eq. (1) with the tires (2), the slip angles (3) and a reading of (4c), typed from the paper's text.
+
+    An independent reference for :meth:`VehicleModel.car_rates`: the static axle loads come from the force and
+    moment balance of the car at rest (F_zf + F_zr = m g, F_zf l_f = F_zr l_r), the peak factors are
+    D = -mu F_z (Section 2.1), and the three readings of (4c) are those of the ``drift.vehicle.tire`` docstring.
+    x (..., 3) = [v_y, gamma, v_x] (m/s, rad/s, m/s), delta (rad), F_xr (N); returns (..., 3).
+    """
+    t = TABLE1
+    vy, r, vx = x[..., 0], x[..., 1], x[..., 2]
+    Fzf = t["m"] * t["g"] * t["lr"] / (t["lf"] + t["lr"])
+    Fzr = t["m"] * t["g"] - Fzf
+    alpha_f = np.arctan((vy + t["lf"] * r) / vx) - delta  # (3a)
+    alpha_r = np.arctan((vy - t["lr"] * r) / vx)  # (3b)
+    Fyf = -t["mu"] * Fzf * np.sin(t["C_sf"] * np.arctan(t["B_sf"] * alpha_f))  # (2a)
+    Fyr = -t["mu"] * Fzr * np.sin(t["C_sr"] * np.arctan(t["B_sr"] * alpha_r))  # (2b)
+    circle = np.sqrt(np.maximum((t["mu"] * Fzr) ** 2 - Fxr**2, 0.0))  # (4c): what friction leaves for F_yr
+    if reading == "clip":
+        Fyr = np.clip(Fyr, -circle, circle)
+    elif reading == "scale":
+        Fyr = Fyr * circle / (t["mu"] * Fzr)
+    air = t["A_air"] * t["rho"] / 2 * (vx**2 + vy**2)  # A_air rho / 2 v^2, v^2 = v_x^2 + v_y^2
+    dvy = (Fyf * np.cos(delta) + Fyr - t["C_y"] * air) / t["m"] - vx * r
+    dr = (Fyf * t["lf"] * np.cos(delta) - Fyr * t["lr"]) / t["Iz"]
+    dvx = (Fxr - Fyf * np.sin(delta) - t["C_x"] * air) / t["m"] + vy * r
+    return np.stack([dvy, dr, dvx], axis=-1)
+
+
+def paper_steering(x: np.ndarray, Fyf) -> np.ndarray:
+    """Steering angle delta_f (rad) giving the front force F_yf (N) below its limit, eq. (5), typed from the paper."""
+    t = TABLE1
+    Fzf = t["m"] * t["g"] * t["lr"] / (t["lf"] + t["lr"])
+    alpha_f = np.tan(np.arcsin(-Fyf / (t["mu"] * Fzf)) / t["C_sf"]) / t["B_sf"]  # (5a), |F_yf| < mu F_zf
+    return np.arctan((x[..., 0] + t["lf"] * x[..., 1]) / x[..., 2]) - alpha_f  # (5b)
+
+
+@pytest.mark.parametrize("reading", PAPER_READINGS)
+def test_model_equals_equation_1_typed_from_the_paper(reading, rng):
+    # Two implementations of the same equations that share no code: only rounding separates them (rates
+    # O(10) m/s^2 and rad/s^2, forces O(1e4) N): atol 1e-9.  A swapped l_f/l_r, a sign of an air term, a cos for
+    # a sin or a wrong reading of (4c) would show up as errors of 1e-3 or more.
+    m = VehicleModel(PAPER_PARAMS, rear_limit=reading)
+    x, u = random_states(rng, N_RANDOM), random_inputs(rng, N_RANDOM)
+    delta = rng.uniform(-0.3, 0.3, N_RANDOM)
+    ref = paper_car_rates(x, delta, u[:, 1], reading)
+    np.testing.assert_allclose(m.car_rates(x, delta, u[:, 1]), ref, rtol=1e-12, atol=1e-9)
+    # the controlled system (6): u = [F_yf, F_xr], the steering angle from the inverse tire (5)
+    ref6 = paper_car_rates(x, paper_steering(x, u[:, 0]), u[:, 1], reading)
+    np.testing.assert_allclose(m.rates(x, u), ref6, rtol=1e-12, atol=1e-9)
+
 
 @pytest.mark.parametrize("m", ALL_MODELS, ids=PAPER_READINGS)
 def test_vectorized_equals_scalar_calls(m, rng):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drift.control.nmpc import NMPC, IpoptSettings
+from drift.control.nmpc import IPOPT_ACCEPTABLE, NMPC, IpoptSettings
 from drift.scenarios import NMPC_DX0 as DX0
 from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER
 from drift.scenarios import PAPER_Q as Q
@@ -88,6 +88,9 @@ def test_bad_input(nmpc_system, nmpc_terminal, model):
         ("tol", float("nan")),
         ("print_level", 13),
         ("options", (("ipopt.tol",),)),
+        ("accept_acceptable", 1),
+        ("accept_acceptable", "no"),
+        ("accept_acceptable", None),
     ],
 )
 def test_ipopt_settings_are_validated(field, value):
@@ -99,6 +102,52 @@ def test_ipopt_settings_become_casadi_options():
     opts = IpoptSettings(max_iter=7, tol=1e-6, options=(("ipopt.mu_strategy", "adaptive"),)).casadi_options()
     assert opts["ipopt.max_iter"] == 7 and opts["ipopt.tol"] == 1e-6 and opts["ipopt.print_level"] == 0
     assert opts["ipopt.mu_strategy"] == "adaptive" and opts["record_time"] is True
+
+
+# IPOPT stops at its "acceptable" level once the acceptable tolerances have held for acceptable_iter iterations;
+# with tol out of reach and the acceptable tolerances wide open, that is after the first iteration.
+FORCE_ACCEPTABLE = (
+    ("ipopt.acceptable_iter", 1),
+    ("ipopt.acceptable_tol", 1e10),
+    ("ipopt.acceptable_constr_viol_tol", 1e10),
+    ("ipopt.acceptable_dual_inf_tol", 1e10),
+    ("ipopt.acceptable_compl_inf_tol", 1e10),
+)
+
+
+def test_acceptable_termination_is_a_success_by_default_and_visible(nmpc_system, nmpc_terminal):
+    assert IpoptSettings().accept_acceptable is True  # the default the figures were made with
+    assert "accept_acceptable" not in str(IpoptSettings().casadi_options())  # not passed to IPOPT
+    dx0 = 0.1 * DX0
+    settings = IpoptSettings(tol=1e-30, options=FORCE_ACCEPTABLE)
+    ctrl = NMPC(nmpc_system, Q, R, 5, terminal=nmpc_terminal, alpha=ALPHA_PAPER, ipopt=settings)
+    res = ctrl.solve(dx0)
+    assert IPOPT_ACCEPTABLE == "Solved_To_Acceptable_Level"
+    assert res.success and res.status == IPOPT_ACCEPTABLE and res.fallback == "" and res.iterations == 1
+    assert res.dx_pred is not None and res.du_pred is not None
+    # a closed loop counts those steps from the recorded statuses
+    run = simulate(nmpc_system, ctrl, dx0, 3)
+    assert run.status.count(IPOPT_ACCEPTABLE) == 3 and run.solver_failures == 0
+
+
+def test_acceptable_termination_can_be_refused(nmpc_system, nmpc_terminal):
+    dx0 = 0.1 * DX0
+    settings = IpoptSettings(tol=1e-30, options=FORCE_ACCEPTABLE, accept_acceptable=False)
+    ctrl = NMPC(nmpc_system, Q, R, 5, terminal=nmpc_terminal, alpha=ALPHA_PAPER, ipopt=settings)
+    res = ctrl.solve(dx0)
+    # refused: a failure with the status kept, and the documented fallback (no earlier plan: saturated LQR)
+    assert not res.success and res.status == IPOPT_ACCEPTABLE and res.fallback == "lqr_saturated"
+    np.testing.assert_array_equal(res.du, np.clip(nmpc_terminal.K @ dx0, ctrl.input_box.lb, ctrl.input_box.ub))
+    run = simulate(nmpc_system, ctrl, dx0, 3)
+    assert run.status.count(IPOPT_ACCEPTABLE) == 3 and run.solver_failures == 3
+    # the setting changes nothing for a solve that reaches tol
+    strict = NMPC(nmpc_system, Q, R, 5, terminal=nmpc_terminal, alpha=ALPHA_PAPER)
+    strict_refusing = NMPC(
+        nmpc_system, Q, R, 5, terminal=nmpc_terminal, alpha=ALPHA_PAPER, ipopt=IpoptSettings(accept_acceptable=False)
+    )
+    a, b = strict.solve(dx0), strict_refusing.solve(dx0)
+    assert a.success and b.success and a.status == b.status == "Solve_Succeeded"
+    np.testing.assert_array_equal(a.du, b.du)
 
 
 def test_smooth_clip_of_the_predictions_stays_close_to_the_clip(params, rng):

@@ -10,12 +10,23 @@ import pytest
 from drift.vehicle.params import PAPER_PARAMS, VehicleParams
 
 
-def test_peak_factors_are_minus_mu_times_axle_load(params):
-    # rel=1e-15 (and 1e-14 below): identities up to the rounding of a product or a sum
-    assert params.D_sf == pytest.approx(-params.mu * params.F_zf, rel=1e-15)
-    assert params.D_sr == pytest.approx(-params.mu * params.F_zr, rel=1e-15)
-    assert params.Fyf_max == pytest.approx(-params.D_sf, rel=1e-15)
-    assert params.Fxr_max == pytest.approx(-params.D_sr, rel=1e-15)
+def test_peak_factors_and_limits_against_table1(params):
+    # Table 1 prints D_sf / D_sr = -7295.9 / -6190.4 N (one decimal: +-0.05 N).  The peak factors are
+    # negative (the paper's sign convention, (2)) and the friction limits (4a), (4b) are their magnitudes.
+    for D, limit, printed in ((params.D_sf, params.Fyf_max, -7295.9), (params.D_sr, params.Fxr_max, -6190.4)):
+        assert D < 0 < limit
+        assert abs(D - printed) <= 0.05 and abs(limit + printed) <= 0.05
+
+
+def test_loads_and_limits_of_a_hand_computed_car():
+    # m = 1200 kg, g = 10 m/s^2, l_f = 1 m, l_r = 2 m: statics give F_zf = 12000 * 2/3 = 8000 N and
+    # F_zr = 4000 N (the axle nearer the centre of mass carries more); with mu = 0.5 the limits are
+    # 4000 N and 2000 N.  Exact decimals up to the rounding of a few products (rel 1e-14).
+    car = dataclasses.replace(PAPER_PARAMS, m=1200.0, g=10.0, lf=1.0, lr=2.0, mu=0.5)
+    assert car.F_zf == pytest.approx(8000.0, rel=1e-14) and car.F_zr == pytest.approx(4000.0, rel=1e-14)
+    assert car.Fyf_max == pytest.approx(4000.0, rel=1e-14) and car.Fxr_max == pytest.approx(2000.0, rel=1e-14)
+    assert car.D_sf == pytest.approx(-4000.0, rel=1e-14) and car.D_sr == pytest.approx(-2000.0, rel=1e-14)
+    assert car.wheelbase == pytest.approx(3.0, rel=1e-15)
 
 
 def test_axle_loads_split_the_weight(params):
@@ -51,7 +62,10 @@ def test_table1_values_are_the_printed_ones(params):
 
 
 def test_air_factor(params):
-    assert params.air_factor == pytest.approx(1.8 * 1.206 / 2, rel=1e-15)  # same product, rounding only
+    # A_air rho / 2 = 1.8 m^2 * 1.206 kg/m^3 / 2 = 1.0854 kg/m, worked out by hand; e.g. a longitudinal air force
+    # C_x A_air rho / 2 v^2 = 0.37 * 1.0854 * 20^2 = 160.6392 N at 20 m/s
+    assert params.air_factor == pytest.approx(1.0854, rel=1e-14)
+    assert params.C_x * params.air_factor * 20.0**2 == pytest.approx(160.6392, rel=1e-14)
 
 
 @pytest.mark.parametrize(
@@ -99,7 +113,8 @@ def test_perturbed_changes_mu_and_both_air_coefficients(params):
     assert q.mu == pytest.approx(0.70, rel=1e-12)
     assert q.C_x == pytest.approx(0.47, rel=1e-12)
     assert q.C_y == pytest.approx(-0.25, rel=1e-12)
-    assert q.D_sf == pytest.approx(-0.70 * params.F_zf, rel=1e-12)  # the tires follow mu
+    assert q.D_sf / params.D_sf == pytest.approx(0.70 / 0.75, rel=1e-12)  # the tires follow mu ...
+    assert q.F_zf == params.F_zf and q.F_zr == params.F_zr  # ... the axle loads do not depend on it
     assert params.mu == 0.75  # the original is untouched
     assert dataclasses.replace(q, mu=params.mu, C_x=params.C_x, C_y=params.C_y) == params
 
@@ -111,7 +126,12 @@ def test_perturbed_rejects_a_non_physical_result(params):
 
 def test_derived_values_follow_a_replaced_field():
     # the derived loads and limits are cached per instance; a variant computes its own
-    assert PAPER_PARAMS.Fyf_max == PAPER_PARAMS.mu * PAPER_PARAMS.F_zf
     low = dataclasses.replace(PAPER_PARAMS, mu=0.5)
-    assert low.Fyf_max == 0.5 * low.F_zf and low.D_sr == -0.5 * low.F_zr
-    assert low.Fyf_max < PAPER_PARAMS.Fyf_max and low == dataclasses.replace(PAPER_PARAMS, mu=0.5)
+    # the limits are proportional to mu: 0.5 / 0.75 of Table 1's 7295.9 and 6190.4 N (+-0.05 N printed)
+    assert abs(low.Fyf_max - 7295.9 * 0.5 / 0.75) <= 0.05 and abs(low.D_sr + 6190.4 * 0.5 / 0.75) <= 0.05
+    assert low.F_zf == PAPER_PARAMS.F_zf and low.F_zr == PAPER_PARAMS.F_zr
+    assert low == dataclasses.replace(PAPER_PARAMS, mu=0.5)
+    # and the loads follow the geometry: moving the centre of mass forward loads the front axle
+    forward = dataclasses.replace(PAPER_PARAMS, lf=1.2, lr=1.85)
+    assert forward.F_zf > PAPER_PARAMS.F_zf and forward.F_zr < PAPER_PARAMS.F_zr
+    assert forward.F_zf + forward.F_zr == pytest.approx(PAPER_PARAMS.m * PAPER_PARAMS.g, rel=1e-14)

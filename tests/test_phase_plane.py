@@ -38,6 +38,44 @@ def test_stable_equilibrium_is_in_region(region_0):
     assert 0.0 < region_0.area_fraction < 1.0
 
 
+def test_region_agrees_with_an_independent_integration(region_0):
+    # Every 5th grid node is integrated again with SciPy's adaptive RK45 (rtol 1e-9) on eq. (1) as typed from
+    # the paper (tests/test_model.py), v_x frozen at 20 m/s and F_xr held as in the region.  A node is surely
+    # inside if it comes within half of tol of the stable equilibrium by 0.9 t_final, surely outside if it
+    # leaves X (12b) by then; the region (fixed-step RK4, dt = 0.02 s) must agree on those.  Nodes near the
+    # separatrix, decided late, or starting on the boundary |gamma| = 1 rad/s of X are skipped.
+    from scipy.integrate import solve_ivp
+
+    from test_model import paper_car_rates
+
+    reg, eq = region_0, region_0.equilibrium
+    tol, t_final = reg.tol, reg.t_final
+
+    def rhs(t, z):
+        return paper_car_rates(np.array([z[0], z[1], VX]), reg.delta, reg.Fxr, "clip")[:2]
+
+    def near(t, z):
+        return max(abs(z[0] - eq.x[0]) / tol[0], abs(z[1] - eq.x[1]) / tol[1]) - 0.5
+
+    def leaves(t, z):
+        return max(abs(z[0]) / 20.0, abs(z[1]) / 1.0) - 1.0
+
+    near.terminal = leaves.terminal = True
+    inside, outside = [], []
+    for i in range(0, len(reg.vy), 5):
+        for j in range(0, len(reg.r), 5):
+            if abs(reg.r[j]) >= 1.0:
+                continue
+            sol = solve_ivp(rhs, (0.0, t_final), [reg.vy[i], reg.r[j]], events=(near, leaves), rtol=1e-9, atol=1e-9)
+            t_near, t_out = sol.t_events
+            if t_near.size and t_near[0] <= 0.9 * t_final:
+                inside.append(bool(reg.mask[i, j]))
+            elif t_out.size and t_out[0] <= 0.9 * t_final:
+                outside.append(bool(reg.mask[i, j]))
+    assert len(inside) >= 20 and len(outside) >= 20  # both kinds are decided (measured: 37 and 24 of 63)
+    assert all(inside) and not any(outside)
+
+
 def test_far_point_is_not_in_region():
     reg = stability_region(MODEL, D2, VX, grid=(3, 3), box=_box(15.0, 15.0, 0.0, 0.0), t_final=4.0)
     assert not reg.mask.any()
@@ -121,6 +159,7 @@ def test_frozen_fixed_point_and_plane_eigenvalues():
         (dict(dt=0.0), "dt"),
         (dict(longitudinal="loose"), "longitudinal"),
         (dict(tol=(0.0, 0.01)), "tol"),
+        (dict(front_branch="invertable"), r"front_branch must be one of \('invertible', 'any'\), got 'invertable'"),
     ],
 )
 def test_stability_region_bad_input(kwargs, word):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -81,8 +82,18 @@ def test_input_claims_show_the_value_used():
     v = verdict(c, [[250.0, 0.0], [0.0, 30.0]])
     assert (v.status, v.text) == ("input", "input (from the paper)")
     assert v.reproduced == "[[250, 0], [0, 30]]"
-    other = verdict(c, [[251.0, 0.0], [0.0, 30.0]])
-    assert other.status == "input" and "other than the paper" in other.text
+    other = verdict(
+        claim(
+            kind="input",
+            paper=[[250, 0], [0, 30]],
+            decimals=0,
+            if_differs="the paper's rank gives no model",
+            evidence="notebook 06",
+        ),
+        [[251.0, 0.0], [0.0, 30.0]],
+    )
+    assert other.status == "input_differs" and other.text.startswith("input differs from the paper")
+    assert "the paper's rank gives no model" in other.text and "[computed in: notebook 06]" in other.text
     assert verdict(claim(kind="input", paper=1e-5, decimals=5), 1e-5).reproduced == "0.00001"
 
 
@@ -140,7 +151,11 @@ def test_render_counts_groups_and_is_deterministic(tmp_path):
     claims, results = _synthetic(tmp_path)
     text = render(claims, results)
     assert text == render(claims, json.loads(json.dumps(results)))
-    assert "**Summary:** 5 claims — 2 match, 1 differ, 1 inputs, 1 not reproduced yet." in text
+    assert (
+        "**Summary:** 5 claims — 2 reproduced (match the paper), 1 differ, 0 inconclusive, 0 derived from "
+        "inputs or other rows (not counted as reproduced), 1 inputs (0 of them differ from the paper), "
+        "1 not reproduced yet."
+    ) in text
     assert text.index("## First") < text.index("## Second")
     first = text[text.index("## First") : text.index("## Second")]
     assert first.count("\n| eq. (1)") == 3  # a, c and e, in file order
@@ -174,8 +189,8 @@ def test_main_writes_the_report(tmp_path, capsys):
     )
     results_path.write_text(json.dumps({"params": {"D_sf": PAPER_PARAMS.D_sf}}))
     assert main(["--claims", str(claims_path), "--results", str(results_path), "--output", str(out)]) == 0
-    assert "1 match" in out.read_text()
-    assert "1 match" in capsys.readouterr().out
+    assert "1 reproduced (match the paper)" in out.read_text()
+    assert "1 reproduced (match the paper)" in capsys.readouterr().out
 
 
 def test_load_claims_rejects_duplicates_and_unknown_fields(tmp_path):
@@ -207,8 +222,10 @@ def test_the_paper_claims_file_is_valid():
 
 def test_table1_peak_factors_match_the_derived_values():
     claims = {c.id: c for c in load_claims(CLAIMS_FILE)}
-    assert verdict(claims["table1.D_sf"], PAPER_PARAMS.D_sf).status == "matches"
-    assert verdict(claims["table1.D_sr"], PAPER_PARAMS.D_sr).status == "matches"
+    # derived from the inputs (-mu F_z): compared and shown, not counted as reproduced
+    for key, value in (("table1.D_sf", PAPER_PARAMS.D_sf), ("table1.D_sr", PAPER_PARAMS.D_sr)):
+        v = verdict(claims[key], value)
+        assert v.status == "derived" and v.text.endswith("rounds to the printed value")
     assert verdict(claims["table1.mu"], PAPER_PARAMS.mu).text == "input (from the paper)"
 
 
@@ -236,3 +253,57 @@ def test_reason_for_eq40_holds(model):
     # 0.05 printed rounding of the entries of (40) (relative ~1e-6 of ||K||)
     assert at_reproduced > 0.01 and at_printed > 0.01
     assert abs(at_printed - at_reproduced) < 0.5 * at_reproduced  # moving the reference does not close the gap
+
+
+def test_derived_rows_are_compared_but_not_counted_as_reproduced():
+    c = claim(derived_from="Table 1: -mu F_zf", paper=-7295.9, decimals=1)
+    ok, off = verdict(c, -7295.866), verdict(replace(c, if_differs="it inherits (36)", evidence="notebook 04"), -7200.0)
+    assert ok.status == off.status == "derived"
+    assert ok.text == "derived (from Table 1: -mu F_zf) — rounds to the printed value"
+    assert "differs — it inherits (36) [computed in: notebook 04]" in off.text
+    text = render(
+        [replace(c, result="x.y"), replace(c, id="m", derived_from="", result="x.y")], {"x": {"y": -7295.866}}
+    )
+    assert "1 reproduced (match the paper)" in text and "1 derived from inputs" in text
+    with pytest.raises(ValueError, match="an input is not derived"):
+        claim(kind="input", derived_from="x")
+
+
+def test_undecided_bool_claims_are_inconclusive():
+    c = claim(kind="bool", paper=True, decimals=None, if_inconclusive="the spread contains T_s", evidence="notebook 09")
+    v = verdict(c, {"holds": None, "shown": "median 9.8 ms, IQR [9.1, 10.4] ms"})
+    assert v.status == "inconclusive" and v.reproduced == "median 9.8 ms, IQR [9.1, 10.4] ms"
+    assert v.text == "inconclusive — the spread contains T_s [computed in: notebook 09]"
+    assert verdict(c, {"holds": True, "shown": "median 20 ms"}).status == "matches"
+    assert verdict(c, {"holds": False}).status == "differs"
+    with pytest.raises(ValueError, match="holds must be"):
+        verdict(c, {"holds": "maybe"})
+
+
+def test_a_reading_chosen_with_the_claim_is_named():
+    c = claim(kind="bool", paper=True, decimals=None, reading="'clip' of (4c), chosen by this count")
+    assert verdict(c, True).text == "matches (verdict under the reading 'clip' of (4c), chosen by this count)"
+
+
+def test_the_committed_report_is_what_the_code_renders():
+    # paper/REPRODUCTION.md must be exactly the rendering of the committed claims and results
+    from drift.results import load_results
+
+    root = Path(__file__).resolve().parents[1]
+    claims = load_claims(root / "paper" / "claims.json")
+    text = render(claims, load_results(root / "figures" / "results.json"))
+    assert (root / "paper" / "REPRODUCTION.md").read_text() == text
+
+
+def test_every_differing_row_of_the_report_names_its_evidence():
+    from drift.results import load_results
+
+    root = Path(__file__).resolve().parents[1]
+    results = load_results(root / "figures" / "results.json")
+    lacking = [
+        c.id
+        for c in load_claims(root / "paper" / "claims.json")
+        if verdict(c, lookup(results, c.result)).status in ("differs", "inconclusive", "input_differs")
+        and not c.evidence
+    ]
+    assert not lacking, f"claims whose reason names no computation: {lacking}"

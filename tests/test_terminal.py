@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg as sla
 
 from drift.control.terminal import alpha_input_set, alpha_state_set, lqr_terminal
-from drift.control.terminal_region import certify_alpha, check_alpha, worst_decrease
+from drift.control.terminal_region import check_alpha, estimate_alpha, worst_decrease
 from drift.plots.closed_loop import ellipse_projection
 from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER
 from drift.scenarios import PAPER_Q as Q
@@ -15,13 +15,35 @@ from drift.scenarios import PAPER_R as R
 from drift.vehicle.pose import car_outline, integrate_pose
 
 
+def _riccati_iteration(A, B, Q, R, n_iter: int = 3000) -> np.ndarray:
+    """The DARE's solution S by value iteration S <- Q + A'SA - A'SB (R + B'SB)^-1 B'SA from S = Q.
+
+    A different algorithm from the Schur methods of SciPy and python-control.  The error contracts by about
+    rho(A + BK)^2 = 0.981 per iteration here (rho = 0.9906): after 3000 iterations it is below rounding.
+    """
+    S = Q.copy()
+    for _ in range(n_iter):
+        S = Q + A.T @ S @ A - A.T @ S @ B @ np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
+        S = 0.5 * (S + S.T)
+    return S
+
+
+def _gain(A, B, R, S) -> np.ndarray:
+    return -np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)  # paper sign, dU = K dx
+
+
 def test_gain_solves_the_riccati_equation(nmpc_terminal):
-    # Independent solution of the DARE by SciPy; K must be the paper-sign LQR gain -(R + B'SB)^-1 B'SA.
+    # K must be the paper-sign LQR gain -(R + B'SB)^-1 B'SA for the DARE's solution S, compared entry by entry
+    # (no absolute tolerance: K[0, 2] = 9.09 is 3e3 times smaller than K[0, 1] and must be right too).
     A, B = nmpc_terminal.A_hat, nmpc_terminal.B_hat
-    S = sla.solve_discrete_are(A, B, Q, R)
-    K = -np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
-    # rtol 1e-6: two DARE solvers on a problem with condition number ~1e9 (R = 1e-5 against Q = 250)
-    np.testing.assert_allclose(nmpc_terminal.K, K, rtol=1e-6, atol=1e-6 * np.abs(K).max())
+    # (i) SciPy's DARE solver on the same A, B, Q, R: measured identical here (python-control may call the same
+    # routine); rtol 1e-9 allows for another LAPACK on a well-conditioned problem (cond(S) = 43, cond(R + B'SB) = 1.1).
+    K_scipy = _gain(A, B, R, sla.solve_discrete_are(A, B, Q, R))
+    np.testing.assert_allclose(nmpc_terminal.K, K_scipy, rtol=1e-9, atol=0)
+    # (ii) the Riccati value iteration: measured agreement 7e-10 relative on the smallest entry K[0, 2]
+    # (the other entries 1e-10 or better); rtol 1e-8 leaves a factor 14.
+    K_iter = _gain(A, B, R, _riccati_iteration(A, B, Q, R))
+    np.testing.assert_allclose(nmpc_terminal.K, K_iter, rtol=1e-8, atol=0)
     assert nmpc_terminal.riccati_residual < 1e-9
     assert np.max(np.abs(np.linalg.eigvals(nmpc_terminal.A_k))) < 1.0
 
@@ -35,19 +57,31 @@ def test_penalty_solves_lyapunov_23(nmpc_terminal):
     # 1e-9 relative to |P| (~1e5): far below any entry of P printed in (41)
     assert np.linalg.norm(lhs) < 1e-9 * np.linalg.norm(nmpc_terminal.P)
     assert np.all(np.linalg.eigvalsh(nmpc_terminal.P) > 0)
+    # P = kappa sum_t (A_k')^t Q* A_k^t, the series summed independently of SciPy's Lyapunov solver: the terms
+    # shrink by rho(A_k)^2 = 0.981 per step, so 3000 terms leave a tail below 1e-24 of the sum; measured
+    # agreement 7e-15 relative, and rtol 1e-9 still resolves the smallest entry, P[1, 2] = 673, to 1e-6.
+    Q_star, A_k = Q + nmpc_terminal.K.T @ R @ nmpc_terminal.K, nmpc_terminal.A_k
+    P, term = np.zeros((3, 3)), nmpc_terminal.kappa * Q_star
+    for _ in range(3000):
+        P, term = P + term, A_k.T @ term @ A_k
+    np.testing.assert_allclose(nmpc_terminal.P, P, rtol=1e-9, atol=0)
 
 
 def test_gain_regression_and_open_loop_instability(nmpc_terminal):
-    # Reference gain of the project's model at the 20 m/s, -10 deg equilibrium (shared context of the issue);
-    # 0.1 % of each row's largest entry covers the rounding of the quoted numbers.
-    K_ref = np.array([[5566.7, -30225.0, 9.1], [428.0, -356.4, -1733.6]])
-    np.testing.assert_allclose(nmpc_terminal.K, K_ref, atol=1e-3 * np.abs(K_ref).max())
+    # Regression on the project's linearization (22) at the reference (36): K of the project's model (7
+    # significant digits, measured).  The DARE tests above check K against A_hat and B_hat; this one pins A_hat
+    # and B_hat themselves (the equilibrium, the RK4 map and its derivatives).  rtol 1e-6 per entry: the quoted
+    # digits are good to 5e-7, and the equilibrium is solved to a residual of 1e-9; any change of the model or
+    # of the reference moves the entries by far more.  The paper's own (40) differs by up to 80 % (K[0, 2] = 16.4):
+    # its printed (36) is not an equilibrium of this model (tests/test_equilibria.py).
+    K_ref = np.array([[5566.680, -30225.14, 9.088920], [428.0346, -356.3639, -1733.585]])
+    np.testing.assert_allclose(nmpc_terminal.K, K_ref, rtol=1e-6, atol=0)
     assert nmpc_terminal.A_hat_unstable and nmpc_terminal.controllable
 
 
-def test_certified_alpha_holds_on_fresh_samples(nmpc_system, nmpc_terminal):
-    # a coarse certification (bracket from 1000, 2 % bisection) keeps the test fast; the notebook uses finer settings
-    cert = certify_alpha(nmpc_system, nmpc_terminal, seed=3, n_samples=1000, rtol=2e-2, alpha_max=1000.0)
+def test_sampled_alpha_holds_on_fresh_samples(nmpc_system, nmpc_terminal):
+    # a coarse estimate (bracket from 1000, 2 % bisection) keeps the test fast; the notebook uses finer settings
+    cert = estimate_alpha(nmpc_system, nmpc_terminal, seed=3, n_samples=1000, rtol=2e-2, alpha_max=1000.0)
     assert cert.alpha == min(cert.components().values())
     # fresh samples: another seed and more points than the certification used
     check = check_alpha(nmpc_system, nmpc_terminal, cert.alpha, seed=777, n_samples=6000)

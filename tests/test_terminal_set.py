@@ -41,6 +41,51 @@ def test_unstable_closed_loop_is_rejected():
         maximal_admissible_set(1.1 * np.eye(2), np.zeros((1, 2)), Box([-1, -1], [1, 1], "ab"), Box([-1], [1], "u"))
 
 
+XS, US = Box([-1, -1], [1, 1], "ab"), Box([-1], [1], "u")
+
+
+@pytest.mark.parametrize(
+    "A_K, K, message",
+    [
+        # a single input's gain given as a vector: before, an IndexError from K.shape[1]
+        (0.5 * np.eye(2), np.array([1.0, 1.0]), r"K must be a 2-D array \(m, 2\).*got shape \(2,\)"),
+        (0.5 * np.eye(2), np.ones((1, 3)), r"K must be a 2-D array \(m, 2\).*got shape \(1, 3\)"),
+        (0.5 * np.eye(2), np.ones((0, 2)), r"K must be a 2-D array \(m, 2\).*got shape \(0, 2\)"),
+        (0.5 * np.ones((2, 3)), np.ones((1, 3)), r"A_K must be a square 2-D array \(n, n\), got shape \(2, 3\)"),
+        (np.array([0.5, 0.5]), np.ones((1, 2)), r"A_K must be a square 2-D array \(n, n\), got shape \(2,\)"),
+        (np.array([[0.5, np.nan], [0.0, 0.5]]), np.ones((1, 2)), "A_K must be finite"),
+        (0.5 * np.eye(2), np.array([[1.0, np.inf]]), "K must be finite"),
+    ],
+)
+def test_bad_shapes_raise_naming_them(A_K, K, message):
+    with pytest.raises(ValueError, match=message):
+        maximal_admissible_set(A_K, K, XS, US)
+    X_f = box_polytope(XS)
+    with pytest.raises(ValueError, match=message):
+        check_terminal_set(X_f, A_K, K, XS, US)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(max_steps=0), "max_steps must be an integer >= 1, got 0"),
+        (dict(max_steps=2.5), "max_steps must be an integer >= 1, got 2.5"),
+        (dict(tol=-1e-9), r"tol must be a finite number >= 0, got -1e-09"),
+        (dict(tol=float("nan")), "tol must be a finite number >= 0, got nan"),
+        (dict(state_set=Box([-1, -1, -1], [1, 1, 1], "abc")), r"constraint boxes have dimensions 3, 1; expected 2, 1"),
+    ],
+)
+def test_bad_settings_raise_naming_them(kwargs, message):
+    args = dict(A_K=0.5 * np.eye(2), K=np.array([[1.0, 1.0]]), state_set=XS, input_set=US) | kwargs
+    with pytest.raises(ValueError, match=message):
+        maximal_admissible_set(**args)
+
+
+def test_check_rejects_boxes_of_the_wrong_dimension():
+    with pytest.raises(ValueError, match=r"constraint boxes have dimensions 2, 2; expected 2, 1"):
+        check_terminal_set(box_polytope(XS), 0.5 * np.eye(2), np.ones((1, 2)), XS, Box([-1, -1], [1, 1], "uv"))
+
+
 def test_remove_redundant_drops_duplicate_and_loose_rows():
     box = box_polytope(Box([-1, -2], [1, 2], "ab"))
     P = Polytope(np.vstack([box.H, box.H[:1], [[1.0, 1.0]]]), np.concatenate([box.b, box.b[:1], [10.0]]))

@@ -70,7 +70,7 @@ KOOPMAN_CASES = ("kmpc", "peers.cvxpy_clarabel", "peers.clarabel_problem3")
 CASE_NAMES = NMPC_CASES + KOOPMAN_CASES
 """All cases, in the order of the tables."""
 
-MODES = {"quick": (1, 3), "full": (5, 5)}
+MODES = {"quick": (3, 3), "full": (5, 5)}
 """Mode -> (repeats of the NMPC cases, repeats of the Koopman cases)."""
 
 

@@ -18,7 +18,7 @@ the wall time of each controller call (``ClosedLoopResult.solve_time``,
 modelling layer included) and the time the solver reports for itself
 (``solver_time``; equal to the wall time where a solver reports none).
 
-Quick mode (default): the nominal loops only, 1 repeat on the NMPC side and 3
+Quick mode (default): the nominal loops only, 3 repeats on the NMPC side and 3
 on the Koopman side.  Full mode (``--full``): 5 repeats of each, and besides
 the nominal loop the four perturbed plants of Figs. 9-10 and 16-17
 (:data:`drift.scenarios.PAPER_PERTURBATIONS`) and the disturbance (47).  The same
@@ -91,6 +91,10 @@ class TimingStats:
     solver_time_reported : bool
         Whether the solver reported its own time on some step (else the
         solver columns repeat the wall time).
+    run_mean_ms : tuple of float
+        Mean wall time per step of each run (ms), in the order run: the
+        repeated measurements behind a threshold verdict
+        (:func:`drift.studies.verdicts.threshold_verdict`).
     """
 
     median_ms: float
@@ -106,6 +110,7 @@ class TimingStats:
     terminated_runs: int
     paper_ms: float
     solver_time_reported: bool
+    run_mean_ms: tuple[float, ...] = ()
 
     @classmethod
     def from_runs(cls, name: str, runs: Sequence[ClosedLoopResult], paper_ms: float) -> TimingStats:
@@ -151,6 +156,7 @@ class TimingStats:
             sum(bool(r.terminated) for r in runs),
             float(paper_ms),
             bool(np.any(inner != wall)),
+            tuple(float(1e3 * np.mean(r.solve_time)) for r in runs if len(r.solve_time)),
         )
 
 

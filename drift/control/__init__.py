@@ -9,7 +9,13 @@ Modules
 :mod:`~drift.control.terminal`
     LQR terminal gain and penalty (21)-(23), closed-form levels of Omega (38).
 :mod:`~drift.control.terminal_region`
-    The decrease condition on Omega (24) and the level alpha.
+    The decrease condition on Omega (24) on samples, and the sampled level alpha (:func:`estimate_alpha`).
+:mod:`~drift.control.certificate`
+    A computer-assisted proof of the conditions of Omega (24) (:func:`prove_decrease`, :func:`certify_alpha`).
+:mod:`~drift.control.decrease_bounds`
+    The function m of the decrease condition in ball arithmetic and its bounds on boxes.
+:mod:`~drift.control.arb_function`
+    :class:`ArbFunction`: CasADi SX functions evaluated in arb ball arithmetic (python-flint).
 :mod:`~drift.control.nmpc`
     :class:`NMPC`: Problem 1 (18)-(19) with CasADi and IPOPT (:class:`IpoptSettings`).
 :mod:`~drift.control.sqp`
@@ -22,26 +28,74 @@ Modules
     Compiled CasADi functions called through ctypes.
 """
 
+from .arb_function import (
+    SUPPORTED_OPERATIONS,
+    ArbEvaluation,
+    ArbFunction,
+    UnsupportedOperation,
+    import_flint,
+    lower_double,
+    upper_double,
+)
 from .base import INPUT_UNIT, Controller, ControlResult, LinearFeedback, ZeroController
+from .certificate import (
+    CERTIFICATE_METHOD,
+    PROOF_METHOD,
+    AlphaCertificate,
+    CertificateSettings,
+    DecreaseProof,
+    certify_alpha,
+    prove_alpha,
+    prove_decrease,
+    proved_set_levels,
+)
 from .codegen import DEFAULT_FLAGS, CompiledFunction, NumericFunction, codegen_dir, compile_function
 from .daqp_solver import DAQP_EXITFLAGS, DAQP_INF, DAQP_OPTIMAL, DenseQPSolution, daqp_status, solve_dense_qp
-from .nmpc import NMPC, IpoptSettings
+from .decrease_bounds import DecreaseFunctions, origin_cube, taylor_box_bound
+from .nmpc import IPOPT_ACCEPTABLE, NMPC, IpoptSettings
 from .sqp import PROBLEM1_SOLVERS, SQPNMPC, Problem1Solver, SQPOutcome, SQPSettings, problem1_controller
 from .sqp_functions import MERIT_TERMS, MeritTerms, cholesky_sx, problem_functions
-from .terminal import TerminalIngredients, alpha_input_set, alpha_state_set, half_widths, lqr_terminal
+from .terminal import (
+    Controllability,
+    TerminalIngredients,
+    alpha_input_set,
+    alpha_state_set,
+    controllability,
+    half_widths,
+    lqr_terminal,
+)
 from .terminal_region import (
-    AlphaCertificate,
+    AlphaEstimate,
     ConditionCheck,
     DecreaseCheck,
-    certify_alpha,
     check_alpha,
     decrease_margin,
+    estimate_alpha,
     sample_ellipsoid,
     worst_decrease,
 )
 from .validation import deviation_vector, finite_tuple, require_horizon, require_matrix, require_spd
 
 __all__ = [
+    "SUPPORTED_OPERATIONS",
+    "ArbEvaluation",
+    "ArbFunction",
+    "UnsupportedOperation",
+    "import_flint",
+    "lower_double",
+    "upper_double",
+    "PROOF_METHOD",
+    "CERTIFICATE_METHOD",
+    "AlphaCertificate",
+    "CertificateSettings",
+    "DecreaseProof",
+    "certify_alpha",
+    "prove_alpha",
+    "prove_decrease",
+    "proved_set_levels",
+    "DecreaseFunctions",
+    "origin_cube",
+    "taylor_box_bound",
     "INPUT_UNIT",
     "ControlResult",
     "Controller",
@@ -58,6 +112,7 @@ __all__ = [
     "DenseQPSolution",
     "daqp_status",
     "solve_dense_qp",
+    "IPOPT_ACCEPTABLE",
     "NMPC",
     "IpoptSettings",
     "PROBLEM1_SOLVERS",
@@ -70,17 +125,19 @@ __all__ = [
     "MeritTerms",
     "cholesky_sx",
     "problem_functions",
+    "Controllability",
+    "controllability",
     "TerminalIngredients",
     "alpha_input_set",
     "alpha_state_set",
     "half_widths",
     "lqr_terminal",
-    "AlphaCertificate",
+    "AlphaEstimate",
     "ConditionCheck",
     "DecreaseCheck",
-    "certify_alpha",
     "check_alpha",
     "decrease_margin",
+    "estimate_alpha",
     "sample_ellipsoid",
     "worst_decrease",
     "deviation_vector",

@@ -26,6 +26,18 @@ since that plan (``fallback="shifted_plan"``); once that plan is used up, the
 LQR input K dx saturated to Delta U (``fallback="lqr_saturated"``), with K
 the terminal gain or, without terminal ingredients, the LQR gain of the
 linearization (22) for the same Q and R.
+
+"Acceptable" terminations.  IPOPT also stops, and CasADi reports success,
+when its looser acceptable tolerances (``ipopt.acceptable_tol`` and the
+related options) have held for ``ipopt.acceptable_iter`` consecutive
+iterations (15 by default) without ``tol`` being reached; the status is then
+:data:`IPOPT_ACCEPTABLE` (``"Solved_To_Acceptable_Level"``) instead of
+``"Solve_Succeeded"``.  By default such a solve counts as a success
+(:attr:`IpoptSettings.accept_acceptable`); with ``accept_acceptable=False`` it
+fails and the fallback is applied.  Either way the status is kept in
+:attr:`drift.control.base.ControlResult.status`, so a closed loop can count
+those steps (``run.status.count(IPOPT_ACCEPTABLE)`` on a
+:class:`~drift.simulation.ClosedLoopResult`).
 """
 
 from __future__ import annotations
@@ -44,10 +56,14 @@ from .base import INPUT_UNIT, ControlResult
 from .terminal import TerminalIngredients, lqr_terminal
 from .validation import deviation_vector, require_horizon, require_spd
 
-__all__ = ["NMPC", "IpoptSettings"]
+__all__ = ["NMPC", "IpoptSettings", "IPOPT_ACCEPTABLE"]
 
 _X_SCALE = np.array([1.0, 0.1, 1.0])  # m/s, rad/s, m/s
 _U_SCALE = np.array([INPUT_UNIT, INPUT_UNIT])  # N
+
+IPOPT_ACCEPTABLE = "Solved_To_Acceptable_Level"
+"""IPOPT's return status for a solve stopped at its acceptable (looser) tolerances, which CasADi reports as
+success; see :attr:`IpoptSettings.accept_acceptable`."""
 
 
 @dataclass(frozen=True)
@@ -62,8 +78,8 @@ class IpoptSettings:
     ------
     ValueError
         ``max_iter`` is not an integer >= 1 (a bool included), ``tol`` is not a finite number > 0,
-        ``print_level`` is not an integer in 0..12, or ``options`` are not (name, value) pairs with a
-        string name.
+        ``print_level`` is not an integer in 0..12, ``accept_acceptable`` is not a bool, or ``options``
+        are not (name, value) pairs with a string name.
     """
 
     max_iter: int = 200
@@ -75,6 +91,12 @@ class IpoptSettings:
     options: tuple[tuple[str, Any], ...] = ()
     """Further CasADi ``nlpsol`` options as (name, value) pairs, e.g. ``(("ipopt.mu_strategy", "adaptive"),)``;
     they are applied last.  Default: none."""
+    accept_acceptable: bool = True
+    """Whether an "acceptable" IPOPT termination (status :data:`IPOPT_ACCEPTABLE`,
+    ``"Solved_To_Acceptable_Level"``: IPOPT's looser ``acceptable_*`` tolerances met, not ``tol``) counts as
+    success, as CasADi reports it.  False: such a solve fails and the NMPC's fallback input is applied.  The
+    status stays in :attr:`drift.control.base.ControlResult.status` either way.  Not an IPOPT option: the NMPC
+    applies it to IPOPT's return status.  Default: True (the behaviour the figures were made with)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, (int, np.integer)) or self.max_iter < 1:
@@ -83,6 +105,8 @@ class IpoptSettings:
             raise ValueError(f"IpoptSettings.tol must be a number > 0, got {self.tol!r}")
         if isinstance(self.print_level, bool) or self.print_level not in range(13):
             raise ValueError(f"IpoptSettings.print_level must be an integer in 0..12, got {self.print_level!r}")
+        if not isinstance(self.accept_acceptable, bool):
+            raise ValueError(f"IpoptSettings.accept_acceptable must be True or False, got {self.accept_acceptable!r}")
         pairs = tuple(tuple(p) for p in self.options)
         if any(len(p) != 2 or not isinstance(p[0], str) for p in pairs):
             raise ValueError(f"IpoptSettings.options must be (name, value) pairs, got {self.options!r}")
@@ -94,8 +118,9 @@ class IpoptSettings:
         Returns
         -------
         dict
-            IPOPT silenced unless ``print_level`` says otherwise, the fields of
-            this object, ``record_time`` (IPOPT's own time is
+            IPOPT silenced unless ``print_level`` says otherwise, the IPOPT fields of
+            this object (``accept_acceptable`` is not one: the NMPC applies it to the
+            returned status), ``record_time`` (IPOPT's own time is
             :attr:`drift.control.base.ControlResult.solver_time`) and ``options``.
         """
         return {
@@ -462,7 +487,8 @@ class NMPC:
             The first optimal input dU*(k) (N) with the predicted trajectories,
             IPOPT status, iteration count, wall-clock solve time (s) and cost;
             on failure ``success=False`` and the fallback input of the module
-            docstring.
+            docstring.  A status :data:`IPOPT_ACCEPTABLE` is a success unless
+            :attr:`IpoptSettings.accept_acceptable` is False.
 
         Raises
         ------
@@ -493,6 +519,8 @@ class NMPC:
         status = str(stats.get("return_status", error or "unknown"))
         iters = int(stats.get("iter_count", 0))
         ok = sol is not None and bool(stats.get("success", False))
+        if ok and status == IPOPT_ACCEPTABLE and not self.ipopt.accept_acceptable:
+            ok = False  # an "acceptable" termination, refused by IpoptSettings.accept_acceptable
         if ok:
             z = np.asarray(sol["x"]).ravel()
             ok = bool(np.all(np.isfinite(z)))

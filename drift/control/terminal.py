@@ -21,7 +21,98 @@ import scipy.linalg as sla
 from ..vehicle.constraints import Box
 from .validation import require_spd
 
-__all__ = ["TerminalIngredients", "lqr_terminal", "alpha_state_set", "alpha_input_set", "half_widths"]
+__all__ = [
+    "Controllability",
+    "controllability",
+    "TerminalIngredients",
+    "lqr_terminal",
+    "alpha_state_set",
+    "alpha_input_set",
+    "half_widths",
+]
+
+
+@dataclass(frozen=True)
+class Controllability:
+    """The rank test of the controllability matrix [B, AB, ..., A^(n-1)B] of (21), by its singular values.
+
+    Attributes
+    ----------
+    singular_values : ndarray (n,)
+        Singular values of the controllability matrix, descending (units of B).
+    tolerance : float
+        The rank tolerance: max(n, n m) eps sigma_max (numpy's ``matrix_rank`` rule).
+    rank : int
+        Number of singular values above ``tolerance``.
+    controllable : bool
+        ``rank == n``: the smallest singular value exceeds the tolerance.
+    """
+
+    singular_values: np.ndarray
+    tolerance: float
+    rank: int
+    controllable: bool
+
+    @property
+    def sigma_min(self) -> float:
+        """Smallest singular value (units of B)."""
+        return float(self.singular_values[-1])
+
+    @property
+    def text(self) -> str:
+        """The test in words, e.g. for a report row."""
+        relation = ">" if self.controllable else "<="
+        return (
+            f"sigma_min = {self.sigma_min:.3e} {relation} tolerance {self.tolerance:.1e} "
+            f"(rank {self.rank} of {len(self.singular_values)})"
+        )
+
+    def as_dict(self) -> dict:
+        """JSON-ready ``{"sigma_min", "sigma_max", "tolerance", "rank", "controllable"}``."""
+        return {
+            "sigma_min": self.sigma_min,
+            "sigma_max": float(self.singular_values[0]),
+            "tolerance": self.tolerance,
+            "rank": self.rank,
+            "controllable": self.controllable,
+        }
+
+
+def controllability(A: np.ndarray, B: np.ndarray) -> Controllability:
+    """Rank test of [B, AB, ..., A^(n-1)B], the condition of Section 3.1 under (22) and of Section 3.2 for (26).
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        State matrix (e.g. A^ of (22), or A_D of (26)).
+    B : ndarray (n, m)
+        Input matrix (e.g. B^, per N).
+
+    Returns
+    -------
+    Controllability
+        The singular values, the tolerance and the verdict; the verdict can come out false.
+
+    Raises
+    ------
+    ValueError
+        A is not square, B has another number of rows, or an entry is not finite.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n = A.shape[0] if A.ndim == 2 else -1
+    if A.ndim != 2 or A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"A must be n x n and B n x m, got {A.shape} and {B.shape}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("A and B must be finite")
+    blocks = [B]
+    for _ in range(n - 1):
+        blocks.append(A @ blocks[-1])
+    C = np.hstack(blocks)
+    sv = np.linalg.svd(C, compute_uv=False)
+    tol = float(max(C.shape) * np.finfo(float).eps * sv[0]) if sv.size else 0.0
+    rank = int(np.sum(sv > tol))
+    return Controllability(sv, tol, rank, bool(rank == n))
 
 
 @dataclass(frozen=True)
@@ -133,10 +224,10 @@ def lqr_terminal(
     R = require_spd("R", R, 2)
     if not (np.isfinite(kappa) and kappa > 1):
         raise ValueError(f"kappa must be > 1 (eq. (23)), got {kappa!r}")
-    ctrb = np.hstack([B, A @ B, A @ A @ B])
-    controllable = bool(np.linalg.matrix_rank(ctrb) == 3)
+    test = controllability(A, B)
+    controllable = test.controllable
     if not controllable:
-        raise ValueError(f"(A_hat, B_hat) is not controllable: rank [B AB A^2B] = {np.linalg.matrix_rank(ctrb)} < 3")
+        raise ValueError(f"(A_hat, B_hat) is not controllable: {test.text}")
     import control  # here, not at module level: importing python-control takes ~1 s
 
     K_ctrl, S, _ = control.dlqr(A, B, Q, R)

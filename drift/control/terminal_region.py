@@ -1,7 +1,7 @@
-"""The terminal region Omega = {dx : dx'P dx <= alpha} of (24): the decrease condition and the level alpha.
+"""The terminal region Omega = {dx : dx'P dx <= alpha} of (24): the decrease condition, sampled.
 
-The paper gives alpha = 13 433 without a derivation.  :func:`certify_alpha`
-computes alpha from the three conditions the theory requires:
+The paper gives alpha = 13 433 without a derivation.  :func:`estimate_alpha` estimates alpha from the three
+conditions the theory requires:
 
 1. Omega inside the symmetric state set Delta X of (38b)  -> alpha_X (closed form,
    :func:`drift.control.terminal.alpha_state_set`);
@@ -12,9 +12,9 @@ computes alpha from the three conditions the theory requires:
    V(f~(dx, K dx)) - V(dx) <= -dx'Q* dx on Omega, V(dx) = dx'P dx
    -> alpha_dec (seeded sampling plus local maximization, bisection).
 
-alpha = min(alpha_X, alpha_U, alpha_dec).  :func:`check_alpha` verifies the
-three conditions for any alpha.  Condition 3 is checked on samples and by a
-local search, not proved.
+alpha = min(alpha_X, alpha_U, alpha_dec).  :func:`check_alpha` verifies the three conditions for any alpha.
+Condition 3 is checked here on samples and by a local search: evidence, not a proof.  The proof is
+:func:`drift.control.certificate.certify_alpha`, which starts from this estimate.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ __all__ = [
     "decrease_margin",
     "DecreaseCheck",
     "worst_decrease",
-    "AlphaCertificate",
-    "certify_alpha",
+    "AlphaEstimate",
+    "estimate_alpha",
     "ConditionCheck",
     "check_alpha",
     "sample_ellipsoid",
@@ -260,18 +260,20 @@ def worst_decrease(
     )
 
 
-# ----------------------------------------------------------------- certification
+# ----------------------------------------------------------------- the sampled level
 @dataclass(frozen=True)
-class AlphaCertificate:
-    """Certified level alpha of the terminal region (24).
+class AlphaEstimate:
+    """Sampled estimate of the level alpha of the terminal region (24) (:func:`estimate_alpha`).
 
     Attributes
     ----------
     alpha : float
-        min(alpha_state, alpha_input, alpha_decrease).
-    alpha_state, alpha_input, alpha_decrease : float
-        Largest level for each condition (the decrease one from bisection,
-        to relative accuracy ``rtol``).
+        min(alpha_state, alpha_input, alpha_decrease) (units of dx'P dx).
+    alpha_state, alpha_input : float
+        Largest levels with Omega in Delta X (38b) and K Omega in Delta U (38a) (closed forms).
+    alpha_decrease : float
+        Largest level at which the sampled decrease check held, from a bisection to relative accuracy
+        ``rtol``: an estimate (samples and local search), not a proved level.
     decrease : DecreaseCheck
         Decrease check at ``alpha_decrease``.
     seed : int
@@ -290,7 +292,7 @@ class AlphaCertificate:
         return {"state_set": self.alpha_state, "input_set": self.alpha_input, "decrease": self.alpha_decrease}
 
 
-def certify_alpha(
+def estimate_alpha(
     system: TransformedSystem,
     ti: TerminalIngredients,
     state_set: Box | None = None,
@@ -299,9 +301,8 @@ def certify_alpha(
     n_samples: int = 4000,
     rtol: float = 1e-3,
     alpha_max: float | None = None,
-    backoff: float = 0.98,
-) -> AlphaCertificate:
-    """Certified alpha of (24): the smallest of the three levels of the module docstring.
+) -> AlphaEstimate:
+    """Sampled estimate of alpha of (24): the smallest of the three levels of the module docstring.
 
     Parameters
     ----------
@@ -313,49 +314,45 @@ def certify_alpha(
         Symmetric sets (38b), (38a); default ``system.state_set.symmetric()``
         and ``system.input_set.symmetric()``.
     seed : int
-        Seed of the samples of every bisection step.
+        Seed of the samples of every bisection step.  Default: 0.
     n_samples : int
-        Samples per level.
+        Samples per level (:func:`worst_decrease`).  Default: 4000.
     rtol : float
-        Relative width at which the bisection on alpha_dec stops.
+        Relative width at which the bisection on alpha_dec stops, in (0, 1).  Default: 1e-3.
     alpha_max : float, optional
-        Upper end of the bisection; default 100 max(alpha_X, alpha_U).
-    backoff : float
-        alpha_dec is ``backoff`` times the largest level that passed the
-        bisection: at that level the worst margin found is ~0 (relative
-        -3e-6 for the paper's case), so points the samples missed could
-        violate it; 0.98 leaves a clear negative margin that fresh samples
-        confirm (tests/test_terminal.py).
+        Upper end of the bisection, > 0; default 100 max(alpha_X, alpha_U).
 
     Returns
     -------
-    AlphaCertificate
+    AlphaEstimate
         alpha = min(alpha_X, alpha_U, alpha_dec) with the three levels and the decrease check at
-        alpha_dec.  If the decrease check already holds at the upper end of the bisection
-        (``alpha_max`` or its default), alpha_dec is that upper end (no bisection, no backoff).
+        alpha_dec, the largest level of the bisection at which the check held.  If the check already
+        holds at the upper end of the bisection (``alpha_max`` or its default), alpha_dec is that upper end.
 
     Raises
     ------
     ValueError
-        ``backoff`` outside [0.5, 1], a set that is not origin-symmetric or has a half-width <= 0, or an
-        upper end of the bisection that is not > 0.
+        ``rtol`` outside (0, 1), ``alpha_max`` not > 0, or a set that is not origin-symmetric or has a
+        half-width <= 0.
     RuntimeError
         The decrease check fails on every level tried below the upper end (divided by 10 at each try,
-        down to about 1e-9 times it), or at the backed-off level ``backoff`` times the bisection's result.
+        down to about 1e-9 times it).
     numpy.linalg.LinAlgError
         ``ti.P`` is singular or not positive definite.
     """
-    if not 0.5 <= backoff <= 1.0:
-        raise ValueError(f"backoff must lie in [0.5, 1], got {backoff!r}")
+    if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
+        raise ValueError(f"rtol must lie in (0, 1), got {rtol!r}")
     X = system.state_set.symmetric() if state_set is None else state_set
     U = system.input_set.symmetric() if input_set is None else input_set
     a_x = alpha_state_set(ti.P, X)
     a_u = alpha_input_set(ti.P, ti.K, U)
     hi = 100.0 * max(a_x, a_u) if alpha_max is None else float(alpha_max)
+    if not hi > 0:
+        raise ValueError(f"alpha_max must be > 0, got {alpha_max!r}")
     check = lambda a: worst_decrease(system, ti, a, n_samples=n_samples, seed=seed)  # noqa: E731
     c_hi = check(hi)
     if c_hi.holds:
-        return AlphaCertificate(min(a_x, a_u, hi), a_x, a_u, hi, c_hi, seed)
+        return AlphaEstimate(min(a_x, a_u, hi), a_x, a_u, hi, c_hi, seed)
     lo = hi
     c_lo = c_hi
     while not c_lo.holds:  # geometric search down for a level that holds
@@ -373,13 +370,7 @@ def certify_alpha(
             lo, c_lo = mid, c_mid
         else:
             hi = mid
-    a_dec = backoff * lo
-    c_dec = check(a_dec)
-    if not c_dec.holds:
-        raise RuntimeError(
-            f"decrease condition fails at the backed-off level {a_dec:.6g}: worst margin {c_dec.worst_margin:.3g}"
-        )
-    return AlphaCertificate(float(min(a_x, a_u, a_dec)), a_x, a_u, float(a_dec), c_dec, seed)
+    return AlphaEstimate(float(min(a_x, a_u, lo)), a_x, a_u, float(lo), c_lo, seed)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,19 @@ snapshot matrices X_D, X'_D, U_D (27).  DMDc fits the linear model (26)
 
 by a (possibly truncated) SVD of Psi_D = [X_D; U_D] (29)-(32).  The model is
 checked against (15) by the relative RMSE of eq. (42).
+
+Two truncations
+---------------
+Proctor, Brunton & Kutz's DMDc (SIAM J. Appl. Dyn. Syst. 15(1), 2016) truncates
+two spaces separately: the input space Psi_D = [X_D; U_D] ~ U~ S~ V~' to rank p
+(``rank``; the paper's (29)-(32) with p~ = p), and the output space X'_D ~ U^ S^ V^'
+to rank r (``output_rank``).  With the output basis U^_r (n x r), the
+reduced-order model is
+
+    A~ = U^_r' X'_D V~ S~^-1 U~_1' U^_r,    B~ = U^_r' X'_D V~ S~^-1 U~_2',
+
+and the full-state model returned is A_D = U^_r A~ U^_r', B_D = U^_r B~ (for
+r = n, U^_r is orthogonal and this is the fit without output truncation, (31)-(32)).
 """
 
 from __future__ import annotations
@@ -81,15 +94,22 @@ class DMDcModel:
     B_D : ndarray (3, 2)
         Input matrix (m/s per N, ...), eq. (32).
     rank : int
-        SVD truncation rank p~ used in (29).
+        SVD truncation rank p~ used in (29) (input space).
     singular_values : ndarray
         All singular values of Psi_D (descending).
+    output_rank : int or None
+        Truncation r of the output space X'_D, or None (not truncated; the paper's (30)-(32)).
+    output_basis : ndarray (3, r) or None
+        U^_r, the first r left singular vectors of X'_D (of the row-scaled X'_D with ``normalize``);
+        the reduced-order model is A~ = U^_r' A_D U^_r, B~ = U^_r' B_D.  None without output truncation.
     """
 
     A_D: np.ndarray
     B_D: np.ndarray
     rank: int
     singular_values: np.ndarray
+    output_rank: int | None = None
+    output_basis: np.ndarray | None = None
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> np.ndarray:
         """dx_D(k+1) = A_D dx_D(k) + B_D du_D(k), eq. (26) (vectorized over leading axes).
@@ -231,8 +251,23 @@ def generate_snapshots(
     return SnapshotData(stack(X), stack(Xp), stack(U), int(seed), int(n_trajectories), int(n_snapshots), input_mode)
 
 
+def _require_rank(value: object, name: str, symbol: str, hi: int, what: str) -> int:
+    """``value`` as an int in 1..hi, or ValueError naming it (bools and non-integers included)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} {symbol} must be an integer in 1..{hi}, got {value!r} ({type(value).__name__})")
+    if not 1 <= int(value) <= hi:
+        raise ValueError(f"{name} {symbol} = {int(value)} is not in 1..{hi} for {what}")
+    return int(value)
+
+
 def fit_dmdc(
-    X: np.ndarray, Xp: np.ndarray, U: np.ndarray, rank: int | None = None, rtol: float = 1e-10, normalize: bool = False
+    X: np.ndarray,
+    Xp: np.ndarray,
+    U: np.ndarray,
+    rank: int | None = None,
+    rtol: float = 1e-10,
+    normalize: bool = False,
+    output_rank: int | None = None,
 ) -> DMDcModel:
     """Fit A_D, B_D of (26) by DMDc, eqs. (28)-(32).
 
@@ -243,7 +278,7 @@ def fit_dmdc(
     U : ndarray (m, M)
         Inputs, eq. (27c).
     rank : int, optional
-        SVD truncation p~ of (29); default n + m (no truncation).  The paper
+        SVD truncation p~ of (29) (input space Psi_D); default n + m (no truncation).  The paper
         states p~ = 3.
     rtol : float
         Singular values below ``rtol * sigma_max`` count as zero.
@@ -252,20 +287,25 @@ def fit_dmdc(
         the scaling in A_D, B_D.  Not in the paper; it makes a truncation
         treat states and inputs (N) alike.  ``singular_values`` are then
         those of the scaled Psi_D.
+    output_rank : int, optional
+        Truncation r of the output space X'_D (module docstring), in 1..n; default None (no output
+        truncation, the paper's (30)-(32)).  r = n gives the model without output truncation up to
+        round-off.
 
     Returns
     -------
     DMDcModel
-        A_D (n, n) of (31), B_D (n, m) of (32), the rank used and the singular values of Psi_D.
+        A_D (n, n) of (31), B_D (n, m) of (32), the ranks used and the singular values of Psi_D.
 
     Raises
     ------
     ValueError
-        Mismatched shapes, non-finite data, ``rank`` outside 1..min(n+m, M),
-        or data whose numerical rank is below ``rank`` (rank-deficient Psi_D;
-        with ``normalize``, also a zero row of Psi_D).
+        Mismatched shapes, non-finite data, ``rank`` outside 1..min(n+m, M) or ``output_rank``
+        outside 1..n (or either not an integer, e.g. 3.5 or True), or data whose numerical rank is
+        below ``rank`` (rank-deficient Psi_D) or below ``output_rank`` (rank-deficient X'_D; with
+        ``normalize``, also a zero row of Psi_D).
     """
-    return fit_dmdc_ranks(X, Xp, U, (rank,), rtol, normalize)[rank]
+    return fit_dmdc_ranks(X, Xp, U, (rank,), rtol, normalize, output_rank)[rank]
 
 
 def fit_dmdc_ranks(
@@ -275,11 +315,12 @@ def fit_dmdc_ranks(
     ranks: Sequence[int | None],
     rtol: float = 1e-10,
     normalize: bool = False,
+    output_rank: int | None = None,
 ) -> dict[int | None, DMDcModel]:
     """:func:`fit_dmdc` for several truncations p~ of the same data, from one SVD (29).
 
     Returns ``{rank: DMDcModel}`` for each entry of ``ranks`` (None: no
-    truncation); each model equals ``fit_dmdc(X, Xp, U, rank, rtol, normalize)``.
+    truncation); each model equals ``fit_dmdc(X, Xp, U, rank, rtol, normalize, output_rank)``.
     Raises :class:`ValueError` as :func:`fit_dmdc`.
 
     Parameters
@@ -289,11 +330,14 @@ def fit_dmdc_ranks(
     U : ndarray (m, M)
         Inputs, eq. (27c) (N).
     ranks : sequence of int or None
-        SVD truncations p~ of (29), each in 1..min(n+m, M); None means n + m (no truncation).
+        SVD truncations p~ of (29), each an integer in 1..min(n+m, M); None means n + m (no truncation).
     rtol : float
         Singular values below ``rtol * sigma_max`` count as zero.  Default: 1e-10.
     normalize : bool
         Scale the rows of Psi_D by their RMS before the SVD, as in :func:`fit_dmdc`.  Default: False.
+    output_rank : int, optional
+        Truncation r of the output space X'_D, an integer in 1..n, shared by all models; default None
+        (no output truncation).
 
     Returns
     -------
@@ -303,8 +347,9 @@ def fit_dmdc_ranks(
     Raises
     ------
     ValueError
-        Mismatched shapes, non-finite data, a rank outside 1..min(n+m, M), data whose numerical rank
-        is below a requested rank, or (with ``normalize``) a zero row of Psi_D.
+        Mismatched shapes, non-finite data, a rank outside 1..min(n+m, M) or an ``output_rank``
+        outside 1..n (or a non-integer one), data whose numerical rank is below a requested rank,
+        or (with ``normalize``) a zero row of Psi_D.
     """
     X, Xp, U = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (X, Xp, U))
     n, M = X.shape
@@ -317,22 +362,29 @@ def fit_dmdc_ranks(
             raise ValueError(f"snapshot matrix {name} contains non-finite values")
     m = U.shape[0]
     psi = np.vstack([X, U])
+    truncations = {}
+    for rank in ranks:
+        what = f"Psi_D of shape {psi.shape}: min(n+m, M) = {min(n + m, M)}"
+        truncations[rank] = _require_rank(n + m if rank is None else rank, "rank", "p~", min(n + m, M), what)
+    r = None if output_rank is None else _require_rank(output_rank, "output_rank", "r", n, f"X'_D with n = {n} rows")
     scale = np.sqrt(np.mean(psi**2, axis=1)) if normalize else np.ones(n + m)
     if np.any(scale == 0):
         raise ValueError(
             f"snapshot data are rank-deficient: rows {np.flatnonzero(scale == 0).tolist()} of Psi_D are zero"
         )
     psi = psi / scale[:, None]
-    truncations = {}
-    for rank in ranks:
-        p = n + m if rank is None else int(rank)
-        if not 1 <= p <= min(n + m, M):
-            raise ValueError(
-                f"rank p~ = {p} is not in 1..min(n+m, M) = 1..{min(n + m, M)} for Psi_D of shape {psi.shape}"
-            )
-        truncations[rank] = p
     Uu, s, Vt = np.linalg.svd(psi, full_matrices=False)
     numerical_rank = int(np.sum(s > rtol * s[0])) if s[0] > 0 else 0
+    basis = None
+    if r is not None:  # output space: X'_D (row-scaled like Psi_D) ~ U^ S^ V^'
+        Uh, sh, _ = np.linalg.svd(Xp / scale[:n, None], full_matrices=False)
+        out_rank = int(np.sum(sh > rtol * sh[0])) if sh[0] > 0 else 0
+        if out_rank < r:
+            raise ValueError(
+                f"snapshot data are rank-deficient: X'_D has numerical rank {out_rank} < output_rank r = {r} "
+                f"(singular values {np.array2string(sh, precision=3)})"
+            )
+        basis = Uh[:, :r]
     out = {}
     for rank, p in truncations.items():
         if numerical_rank < p:
@@ -342,8 +394,13 @@ def fit_dmdc_ranks(
             )
         # (30): G_D = X' V~ Sigma~^-1 U~^T; (31)-(32) split U~ = [U~1; U~2]
         G = Xp / scale[:n, None] @ Vt[:p].T @ np.diag(1.0 / s[:p]) @ Uu[:, :p].T
+        if basis is not None:
+            # Proctor et al.: A~ = U^' G U~1-part U^, B~ = U^' G U~2-part; full state by U^ A~ U^', U^ B~
+            A_t = basis.T @ G[:, :n] @ basis
+            B_t = basis.T @ G[:, n:]
+            G = np.hstack([basis @ A_t @ basis.T, basis @ B_t])
         G = scale[:n, None] * G / scale[None, :]  # undo the scaling: Xp = diag(s_x) G~ diag(1/s) Psi
-        out[rank] = DMDcModel(A_D=G[:, :n], B_D=G[:, n:], rank=p, singular_values=s)
+        out[rank] = DMDcModel(A_D=G[:, :n], B_D=G[:, n:], rank=p, singular_values=s, output_rank=r, output_basis=basis)
     return out
 
 

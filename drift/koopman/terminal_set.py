@@ -298,15 +298,20 @@ def maximal_admissible_set(
     Raises
     ------
     ValueError
-        A_K not square or K without n columns, A_K not Schur stable, boxes of the wrong dimensions, a
-        box without the origin in its interior, or a zero constraint row (e.g. a zero row of K).
+        A_K not a square 2-D array, K not a 2-D array with n columns (a 1-D K included: pass one input's
+        gain as shape (1, n)), non-finite entries, A_K not Schur stable, boxes of the wrong dimensions, a
+        box without the origin in its interior, a zero constraint row (e.g. a zero row of K), ``max_steps``
+        not an integer >= 1, or ``tol`` not a finite number >= 0.
     RuntimeError
         No termination within ``max_steps`` steps, or an unbounded constraint set.
     """
-    A_K, K = np.asarray(A_K, float), np.asarray(K, float)
+    A_K, K = _closed_loop_arrays(A_K, K)
     n = A_K.shape[0]
-    if A_K.shape != (n, n) or K.shape[1] != n:
-        raise ValueError(f"A_K must be square and K must have {n} columns, got {A_K.shape}, {K.shape}")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
+    real = isinstance(tol, (int, float, np.integer, np.floating)) and not isinstance(tol, bool)
+    if not (real and np.isfinite(tol) and tol >= 0):
+        raise ValueError(f"tol must be a finite number >= 0, got {tol!r}")
     rho = max(abs(np.linalg.eigvals(A_K)))
     if rho >= 1:
         raise ValueError(
@@ -344,6 +349,25 @@ def maximal_admissible_set(
 
 _CLEAR_MARGIN = 1e-6
 """Relative margin below which a row's largest value on the vertices counts as clearly redundant."""
+
+
+def _closed_loop_arrays(A_K: np.ndarray, K: np.ndarray, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A_K (n, n) and K (m, n) as float arrays, else a ValueError naming the shape."""
+    A_K, K = np.asarray(A_K, dtype=float), np.asarray(K, dtype=float)
+    if A_K.ndim != 2 or A_K.shape[0] != A_K.shape[1] or A_K.shape[0] == 0:
+        raise ValueError(f"A_K must be a square 2-D array (n, n), got shape {A_K.shape}")
+    n = A_K.shape[0] if n is None else n
+    if A_K.shape[0] != n:
+        raise ValueError(f"A_K must have shape ({n}, {n}) (the dimension of the set), got {A_K.shape}")
+    if K.ndim != 2 or K.shape[1] != n or K.shape[0] == 0:
+        raise ValueError(
+            f"K must be a 2-D array (m, {n}), one row per input (a single input's gain as shape (1, {n})), "
+            f"got shape {K.shape}"
+        )
+    for name, M in (("A_K", A_K), ("K", K)):
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f"{name} must be finite, got {M}")
+    return A_K, K
 
 
 def _vertices(H: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -412,9 +436,14 @@ def check_terminal_set(
     Raises
     ------
     ValueError
-        A support LP does not end optimal (e.g. X_f empty or unbounded).
+        A_K is not (n, n) or K not (m, n) with n = ``X_f.dim``, non-finite entries, boxes of the wrong
+        dimensions, or a support LP does not end optimal (e.g. X_f empty or unbounded).
     """
-    A_K, K = np.asarray(A_K, float), np.asarray(K, float)
+    A_K, K = _closed_loop_arrays(A_K, K, X_f.dim)
+    if state_set.dim != X_f.dim or input_set.dim != K.shape[0]:
+        raise ValueError(
+            f"constraint boxes have dimensions {state_set.dim}, {input_set.dim}; expected {X_f.dim}, {K.shape[0]}"
+        )
 
     def slack(S: np.ndarray, target: Polytope) -> float:
         return min(bi - X_f.support(h @ S) for h, bi in zip(target.H, target.b))

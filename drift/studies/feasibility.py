@@ -20,7 +20,13 @@ from ..control.nmpc import NMPC, IpoptSettings
 from ..control.terminal import TerminalIngredients
 from ..vehicle.transformed import TransformedSystem
 
-__all__ = ["FeasibilityResult", "feasibility_scan", "min_feasible_horizon", "reachable_terminal_value"]
+__all__ = [
+    "FeasibilityResult",
+    "feasibility_scan",
+    "min_feasible_horizon",
+    "reachable_terminal_value",
+    "feasibility_record",
+]
 
 
 @dataclass(frozen=True)
@@ -185,3 +191,96 @@ def reachable_terminal_value(
     res = ctrl.solve(np.asarray(dx0, dtype=float))
     tv = float(terminal.V(res.dx_pred[-1])) if res.dx_pred is not None else float("inf")
     return FeasibilityResult(int(horizon), bool(res.success), res.status, int(res.iterations), tv)
+
+
+def feasibility_record(
+    system: TransformedSystem,
+    terminal: TerminalIngredients,
+    alpha: float,
+    dx0: np.ndarray,
+    horizon: int,
+    n_starts: int = 8,
+    seed: int = 0,
+    ipopt: IpoptSettings = IpoptSettings(max_iter=1000),
+) -> dict:
+    """Is Problem 1 with terminal level ``alpha`` feasible from ``dx0``?  What the computation here can say.
+
+    Problem 1 is feasible iff the smallest terminal cost V(dx(N)) reachable
+    under (18b)-(18e) is <= alpha.  The smallest value is searched by IPOPT
+    (:func:`reachable_terminal_value`'s problem) from ``n_starts`` initial
+    plans: the saturated LQR rollout, then seeded random input sequences in
+    Delta U simulated from ``dx0``.  Every value found is an upper bound of
+    the minimum, so a value <= alpha proves feasibility (the plan IPOPT
+    returns satisfies (18b)-(18e) to its tolerance).  No global method is run,
+    so infeasibility is never claimed: the only lower bound is V >= 0.
+
+    Parameters
+    ----------
+    system : TransformedSystem
+        The map f~ of (15) and the sets Delta X, Delta U.
+    terminal : TerminalIngredients
+        Its P defines V.
+    alpha : float
+        Terminal level of (18f), > 0.
+    dx0 : ndarray (3,)
+        Initial deviation (m/s, rad/s, m/s).
+    horizon : int
+        N.
+    n_starts : int
+        Initial plans tried, >= 1.
+    seed : int
+        Seed of the random initial plans (recorded).
+    ipopt : IpoptSettings
+        IPOPT's options.
+
+    Returns
+    -------
+    dict
+        ``{"verdict": "feasible" | "undecided", "method": str, "lower_bound": 0.0,
+        "upper_bound": smallest V found, "alpha", "horizon", "n_starts", "starts_solved", "seed"}``
+        (``"infeasible"`` would need a lower bound above alpha from a global method).
+
+    Raises
+    ------
+    ValueError
+        ``alpha`` <= 0 or ``n_starts`` < 1.
+    """
+    if not alpha > 0:
+        raise ValueError(f"alpha must be > 0, got {alpha!r}")
+    if isinstance(n_starts, bool) or int(n_starts) != n_starts or n_starts < 1:
+        raise ValueError(f"n_starts must be an integer >= 1, got {n_starts!r}")
+    dx0 = np.asarray(dx0, dtype=float)
+    ctrl = NMPC(system, 1e-8 * np.eye(3), 1e-14 * np.eye(2), horizon, terminal, alpha=1e12, ipopt=ipopt)
+    rng = np.random.default_rng(seed)
+    box = ctrl.input_box
+    values, solved = [], 0
+    for start in range(int(n_starts)):
+        ctrl.reset()
+        if start:
+            dus = rng.uniform(box.lb, box.ub, size=(ctrl.N, 2))
+            xs = [dx0]
+            for du in dus:
+                nxt = system.step(xs[-1], du)
+                xs.append(nxt if np.all(ctrl.state_box.contains(nxt)) else xs[-1])
+            ctrl.set_plan(np.array(xs), dus, shift=False)
+        res = ctrl.solve(dx0)
+        if res.success and res.dx_pred is not None:
+            solved += 1
+            values.append(float(terminal.V(res.dx_pred[-1])))
+    upper = min(values) if values else float("inf")
+    verdict = "feasible" if upper <= alpha else "undecided"
+    method = (
+        f"IPOPT on min V(dx(N)) s.t. (18b)-(18e) from {n_starts} initial plans (LQR rollout and "
+        f"{n_starts - 1} random ones, seed {seed}); {solved} solved. Local: an upper bound of the minimum only"
+    )
+    return {
+        "verdict": verdict,
+        "method": method,
+        "lower_bound": 0.0,
+        "upper_bound": upper,
+        "alpha": float(alpha),
+        "horizon": int(horizon),
+        "n_starts": int(n_starts),
+        "starts_solved": solved,
+        "seed": int(seed),
+    }

@@ -143,31 +143,41 @@ def case_summaries(result: SweepResult | Sequence, x_ref: Sequence[float]) -> di
     return out
 
 
-def claim_holds(rows: Mapping[str, dict], labels: Sequence[str]) -> bool:
-    """True if every run in ``labels`` succeeded: settled within the tolerance of the
-    :class:`~drift.studies.sweep.SuccessCriterion`, constraints respected, no solver failure.
+def claim_holds(rows: Mapping[str, dict], labels: Sequence[str], outcome: str = "stabilized") -> bool:
+    """The paper's "stabilized near the reference" for every run in ``labels``, judged on the states.
+
+    By default a run holds the claim if it is *stabilized*
+    (:class:`~drift.studies.sweep.SuccessCriterion`): all steps ran, the states settled
+    within the tolerance of the reference and the constraints held.  Solver failures
+    are not part of the claim (the documented fallback inputs are part of the
+    controller); the rows report them beside it (``solver_failures``,
+    ``reference_fallbacks``).
 
     Parameters
     ----------
     rows : mapping label -> dict
-        Rows with a ``"success"`` key, as returned by :func:`case_summaries`.
+        Rows as returned by :func:`case_summaries`.
     labels : sequence of str
         Labels of the runs the claim is about.
+    outcome : {"stabilized", "success", "settled", "converged"}
+        The row entry that decides the claim; ``"success"`` also demands no solver failure.
 
     Returns
     -------
     bool
-        ``rows[label]["success"]`` for every label (True if ``labels`` is empty).
+        ``rows[label][outcome]`` for every label (True if ``labels`` is empty).
 
     Raises
     ------
     ValueError
-        A label has no row in ``rows``.
+        A label has no row in ``rows``, or an unknown ``outcome``.
     """
+    if outcome not in ("stabilized", "success", "settled", "converged"):
+        raise ValueError(f"outcome must be 'stabilized', 'success', 'settled' or 'converged', got {outcome!r}")
     missing = [k for k in labels if k not in rows]
     if missing:
         raise ValueError(f"no case rows for {missing}")
-    return all(bool(rows[k]["success"]) for k in labels)
+    return all(bool(rows[k][outcome]) for k in labels)
 
 
 def rates_on_grid(
@@ -266,6 +276,9 @@ def sweep_summary(
         "mu_grid": list(sizes.mu_grid),
         "dC_grid": list(sizes.dC_grid),
         "solver_failures": {n: int(sum(r.solver_failures for r in v)) for n, v in all_runs.items()},
+        "reference_fallbacks": {n: int(sum(r.reference_fallbacks for r in v)) for n, v in all_runs.items()},
+        "failed_steps": {n: int(sum(r.failed_steps for r in v)) for n, v in all_runs.items()},
+        "clipped_steps": {n: int(sum(r.clipped_steps for r in v)) for n, v in all_runs.items()},
         "seed": seed,
         "mode": sizes.mode,
         "n_initial": sizes.n_initial,

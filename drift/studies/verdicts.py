@@ -22,6 +22,7 @@ the numbers that decide those claims:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,7 @@ __all__ = [
     "run_verdict",
     "run_summary",
     "disturbance_rejected",
+    "threshold_verdict",
 ]
 
 
@@ -191,3 +193,60 @@ def disturbance_rejected(run: Any, k_start: int) -> bool:
     bool
     """
     return bool(run.converged and run.constraints_ok and np.all(run.step_success[k_start:]))
+
+
+def threshold_verdict(
+    values: Sequence[float], threshold: float, above: bool, unit: str = "", min_runs: int = 3
+) -> dict[str, Any]:
+    """Whether repeated measurements lie above (or below) a threshold, or the spread leaves it open.
+
+    The verdict is given only when the interquartile range of the values lies
+    wholly on one side of the threshold; otherwise it is inconclusive (also with
+    fewer than ``min_runs`` values).  Used for the timing claims ("the mean solve
+    time exceeds T_s"), whose values are the per-run means of repeated closed loops.
+
+    Parameters
+    ----------
+    values : sequence of float
+        One measurement per run (e.g. mean solve time per step of each run, ms).
+    threshold : float
+        The threshold (same unit).
+    above : bool
+        The claim: the values exceed the threshold (True) or stay below it (False).
+    unit : str
+        Unit shown in the text.
+    min_runs : int
+        Fewest runs for a verdict, >= 2.
+
+    Returns
+    -------
+    dict
+        ``{"holds": True | False | None, "shown": text with the median and the IQR, "median", "q1", "q3",
+        "runs", "threshold"}``; ``holds`` is None (inconclusive) when the IQR contains the threshold.
+
+    Raises
+    ------
+    ValueError
+        No finite values, or ``min_runs`` < 2.
+    """
+    v = np.asarray(values, dtype=float).ravel()
+    if v.size == 0 or not np.all(np.isfinite(v)):
+        raise ValueError(f"values must be finite numbers, got {values!r}")
+    if min_runs < 2:
+        raise ValueError(f"min_runs must be >= 2, got {min_runs!r}")
+    q1, med, q3 = (float(x) for x in np.percentile(v, [25, 50, 75]))
+    if v.size < min_runs or q1 <= threshold <= q3:
+        holds = None
+    else:
+        holds = bool((q1 > threshold) if above else (q3 < threshold))
+    u = f" {unit}" if unit else ""
+    shown = f"median {med:.4g}{u}, IQR [{q1:.4g}, {q3:.4g}]{u} over {v.size} runs (threshold {threshold:g}{u})"
+    return {
+        "holds": holds,
+        "shown": shown,
+        "median": med,
+        "q1": q1,
+        "q3": q3,
+        "runs": int(v.size),
+        "threshold": float(threshold),
+    }

@@ -22,6 +22,9 @@ Modules
 
 from .constraints import Box, input_box, state_box
 from .equilibria import (
+    EQUILIBRIUM_INPUTS,
+    EQUILIBRIUM_KINDS,
+    FRONT_BRANCHES,
     Equilibrium,
     EquilibriumKind,
     classify,
@@ -57,12 +60,15 @@ from .tire import (
     slip_angles,
     steering_from_front_force,
 )
-from .transformed import TransformedSystem
+from .transformed import DISCRETIZATIONS, ZOH_SUBSTEPS, Discretization, TransformedSystem
 
 __all__ = [
     "Box",
     "input_box",
     "state_box",
+    "EQUILIBRIUM_INPUTS",
+    "EQUILIBRIUM_KINDS",
+    "FRONT_BRANCHES",
     "Equilibrium",
     "EquilibriumKind",
     "classify",
@@ -100,5 +106,8 @@ __all__ = [
     "rear_lateral_force_limit",
     "slip_angles",
     "steering_from_front_force",
+    "DISCRETIZATIONS",
+    "ZOH_SUBSTEPS",
+    "Discretization",
     "TransformedSystem",
 ]

@@ -13,6 +13,23 @@ only on the rising branch of the Magic Formula, |alpha_f| <= alpha_peak.  A
 root with the front tire past its peak cannot be written as an equilibrium
 (x^eq, u^eq) of (6); :func:`find_equilibria` drops such roots unless
 ``front_branch="any"`` is passed.
+
+Input limits.  An equilibrium of (6) is an admissible operating point only if
+its input lies in U (12a): |F_yf^eq| <= mu F_zf (4a) and |F_xr^eq| <= mu F_zr
+(4b).  (4a) holds for every root, since the Magic Formula (2a) never exceeds
+its peak |D_sf| = mu F_zf.  (4b) does not: F_xr^eq is whatever balances the
+longitudinal equation of (1), and it exceeds mu F_zr for some roots far past
+the front peak: with ``rear_limit="none"`` and ``front_branch="any"`` at
+v_x = 20 m/s, one root at each whole degree of delta_f in [-20, -15] and
+[14, 21] deg.  (With the friction-circle
+readings of (4c) a rear tire driving at |F_xr| >= mu F_zr has no lateral force
+left, which removes such roots.)  :attr:`Equilibrium.admissible` records
+whether u^eq lies in U; :func:`find_equilibria` keeps only admissible roots
+unless ``inputs="any"`` is passed.  For the equilibria the project uses (the
+sweep of Fig. 2, delta_f in [-8, 8] deg at v_x = 20 m/s, and delta_f = -10 deg
+at 20 and 30 m/s, for every reading of (4c) and either front branch) every
+root is admissible (the largest |F_xr^eq| is 0.86 mu F_zr), so the default
+changes none of them.
 """
 
 from __future__ import annotations
@@ -25,11 +42,14 @@ import casadi as ca
 import numpy as np
 import scipy.optimize as so
 
-from .constraints import Box, state_box
+from .constraints import Box, input_box, state_box
 from .model import VehicleModel
 from .tire import peak_slip_angle, slip_angles
 
 __all__ = [
+    "EQUILIBRIUM_KINDS",
+    "EQUILIBRIUM_INPUTS",
+    "FRONT_BRANCHES",
     "Equilibrium",
     "EquilibriumKind",
     "classify",
@@ -40,6 +60,15 @@ __all__ = [
 ]
 
 EquilibriumKind = Literal["stable", "saddle", "unstable"]
+EQUILIBRIUM_KINDS: tuple[str, ...] = ("stable", "saddle", "unstable")
+"""The kinds of :func:`classify`, the choices of ``kind`` in :func:`find_equilibrium`."""
+
+FRONT_BRANCHES: tuple[str, ...] = ("invertible", "any")
+"""Choices of ``front_branch`` in :func:`find_equilibria`: roots with the front tire on the invertible
+branch of (5) only, or every root of (1)."""
+
+EQUILIBRIUM_INPUTS: tuple[str, ...] = ("admissible", "any")
+"""Choices of ``inputs`` in :func:`find_equilibria`: roots whose u^eq lies in U (12a) only, or every root."""
 
 
 def classify(eigenvalues: Sequence[complex], tol: float = 1e-9) -> EquilibriumKind:
@@ -129,6 +158,9 @@ class Equilibrium:
         Infinity norm of F(x, u) at the equilibrium (m/s^2, rad/s^2).
     front_slip : float
         Front slip angle alpha_f (rad).
+    admissible : bool
+        Whether u^eq lies in U (12a): |F_yf| <= mu F_zf (4a) and |F_xr| <= mu F_zr (4b), without
+        tolerance (see the module docstring; (4a) holds for every root).
     """
 
     delta: float
@@ -140,6 +172,7 @@ class Equilibrium:
     kind: EquilibriumKind
     residual: float
     front_slip: float
+    admissible: bool
 
     def as_dict(self) -> dict:
         """JSON-friendly summary (degrees for delta_f, SI otherwise).
@@ -148,7 +181,7 @@ class Equilibrium:
         -------
         dict
             Keys ``"delta_deg"`` (deg), ``"vx"`` (m/s), ``"x"``, ``"u"`` (lists of float),
-            ``"kind"``, ``"eigenvalues_real"`` (real parts, 1/s) and ``"residual"``.
+            ``"kind"``, ``"eigenvalues_real"`` (real parts, 1/s), ``"residual"`` and ``"admissible"``.
         """
         return {
             "delta_deg": float(np.rad2deg(self.delta)),
@@ -158,6 +191,7 @@ class Equilibrium:
             "kind": self.kind,
             "eigenvalues_real": [float(v) for v in np.real(self.eigenvalues)],
             "residual": self.residual,
+            "admissible": self.admissible,
         }
 
 
@@ -184,10 +218,15 @@ def find_equilibria(
     box: Box | None = None,
     *,
     front_branch: Literal["invertible", "any"] = "invertible",
+    inputs: Literal["admissible", "any"] = "admissible",
     grid: tuple[int, int] = (241, 121),
     tol: float = 1e-9,
 ) -> list[Equilibrium]:
     """All equilibria of the car at steering delta_f (rad) and speed v_x (m/s), eq. (7).
+
+    By default an equilibrium is a root of (1) that is an equilibrium (x^eq, u^eq) of system (6)
+    with u^eq in U (12a): front tire on the invertible branch of (5) and |F_xr^eq| <= mu F_zr (4b)
+    (module docstring).  ``front_branch="any"`` and ``inputs="any"`` drop either condition.
 
     Parameters
     ----------
@@ -201,11 +240,18 @@ def find_equilibria(
         State domain searched, X of (12b) by default.
     front_branch : {"invertible", "any"}
         Keep only roots whose front tire is on the invertible branch of (5)
-        (the equilibria of system (6)), or every root of (1).
+        (the equilibria of system (6)), or every root of (1) (:data:`FRONT_BRANCHES`).
+        Default ``"invertible"``.
+    inputs : {"admissible", "any"}
+        Keep only roots whose input u^eq = [F_yf^eq, F_xr^eq] lies in U (12a), i.e. satisfies the
+        friction limits (4a) and (4b), or also those with |F_xr^eq| > mu F_zr
+        (:data:`EQUILIBRIUM_INPUTS`); :attr:`Equilibrium.admissible` tells them apart.
+        Default ``"admissible"``.
     grid : (int, int)
-        Grid resolution in (v_y, gamma) for the sign-change search.
+        Grid resolution (n_vy, n_gamma) in (v_y, gamma) for the sign-change search, two integers >= 2.
+        Default (241, 121): steps of 1/6 m/s and 1/60 rad/s over X (12b).
     tol : float
-        Residual tolerance (m/s^2, rad/s^2) for accepting a root.
+        Residual tolerance (m/s^2, rad/s^2) for accepting a root, a finite number > 0.  Default 1e-9.
 
     Returns
     -------
@@ -215,10 +261,17 @@ def find_equilibria(
     Raises
     ------
     ValueError
-        ``delta`` is not finite, ``vx`` is not > 0, or ``vx`` is outside the
-        v_x bounds of ``box``.
+        ``delta`` is not finite, ``vx`` is not > 0, ``vx`` is outside the
+        v_x bounds of ``box``, ``front_branch`` or ``inputs`` is not one of its
+        choices, ``grid`` is not two integers >= 2, or ``tol`` is not a finite number > 0.
     """
     box = state_box() if box is None else box
+    _check_choice("front_branch", front_branch, FRONT_BRANCHES)
+    _check_choice("inputs", inputs, EQUILIBRIUM_INPUTS)
+    grid = _check_grid(grid)
+    real = isinstance(tol, (int, float, np.integer, np.floating)) and not isinstance(tol, bool)
+    if not (real and np.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be a finite number > 0 (m/s^2, rad/s^2), got {tol!r}")
     if not np.isfinite(delta):
         raise ValueError(f"steering angle delta_f = {delta!r} rad is not finite")
     if not vx > 0:
@@ -254,6 +307,7 @@ def find_equilibria(
         roots.append(z)
 
     alpha_peak = peak_slip_angle(model.params.B_sf, model.params.C_sf)
+    U = input_box(model.params)
     out: list[Equilibrium] = []
     for vy, r in sorted(roots, key=lambda q: q[0]):
         alpha_f, _ = slip_angles(vy, r, vx, delta, model.params)
@@ -262,11 +316,30 @@ def find_equilibria(
         x = np.array([vy, r, vx])
         Fxr = float(_longitudinal_force(model, np.array(vy), np.array(r), np.array(vx), delta))
         u = np.array([float(model.front_force(x, delta)), Fxr])
+        admissible = bool(U.contains(u))  # u^eq in U (12a): (4a) and (4b)
+        if inputs == "admissible" and not admissible:
+            continue
         A, B = jacobians(model, x, u)
         eig = np.linalg.eigvals(A)
         res = float(np.max(np.abs(model.car_rates(x, delta, Fxr))))
-        out.append(Equilibrium(float(delta), x, u, A, B, eig, classify(eig), res, float(alpha_f)))
+        out.append(Equilibrium(float(delta), x, u, A, B, eig, classify(eig), res, float(alpha_f), admissible))
     return out
+
+
+def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+
+
+def _check_grid(grid: object) -> tuple[int, int]:
+    """``grid`` as two ints >= 2 (n_vy, n_gamma), else a ValueError naming it."""
+    try:
+        values = tuple(grid)  # type: ignore[arg-type]
+    except TypeError:
+        values = ()
+    if len(values) != 2 or any(isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 for n in values):
+        raise ValueError(f"grid must be two integers >= 2 (n_vy, n_gamma), got {grid!r}")
+    return int(values[0]), int(values[1])
 
 
 def find_equilibrium(
@@ -298,7 +371,7 @@ def find_equilibrium(
         [v_y (m/s), gamma (rad/s)]; among several equilibria, return the one
         nearest it (Euclidean distance).
     **kwargs
-        Passed on to :func:`find_equilibria` (``box``, ``front_branch``, ``grid``, ``tol``).
+        Passed on to :func:`find_equilibria` (``box``, ``front_branch``, ``inputs``, ``grid``, ``tol``).
 
     Returns
     -------
@@ -308,9 +381,11 @@ def find_equilibrium(
     Raises
     ------
     ValueError
-        No equilibrium (of ``kind``) is found, several are found and ``near``
-        is not given, or :func:`find_equilibria` rejects the arguments.
+        ``kind`` is not one of :data:`EQUILIBRIUM_KINDS`, no equilibrium (of ``kind``) is found,
+        several are found and ``near`` is not given, or :func:`find_equilibria` rejects the arguments.
     """
+    if kind is not None:
+        _check_choice("kind", kind, EQUILIBRIUM_KINDS)
     found = find_equilibria(model, delta, vx, **kwargs)
     if kind is not None:
         found = [e for e in found if e.kind == kind]
@@ -342,7 +417,7 @@ def equilibrium_sweep(model: VehicleModel, deltas: Sequence[float], vx: float, *
     vx : float
         Longitudinal velocity v_x^eq (m/s).
     **kwargs
-        Passed on to :func:`find_equilibria` (``box``, ``front_branch``, ``grid``, ``tol``).
+        Passed on to :func:`find_equilibria` (``box``, ``front_branch``, ``inputs``, ``grid``, ``tol``).
 
     Returns
     -------

@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 import re
 import threading
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -24,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ...control.base import Controller, ControlResult
+from ...control.validation import finite_tuple
 from ...errors import DomainError
 from ...scenarios import NMPC_REFERENCE, reference_system
 from ...simulation import ClosedLoopResult, Plant, perturbed_plant, simulate
@@ -125,16 +127,21 @@ class SuccessCriterion:
         Number of last samples judged (samples of T_s), >= 1.
     constraint_tol : float
         Allowed violation of Delta X (17b) and Delta U (17a) (N or SI state units), >= 0.
+    abs_tol : (float, float, float)
+        Smallest tolerance of each component (m/s, rad/s, m/s), >= 0: the tolerance is
+        max(rel_tol |x_ref_i|, abs_tol_i).  With the default 0, a reference component equal
+        to 0 makes :meth:`tolerance` raise instead of demanding an exact 0.
 
     Raises
     ------
     ValueError
-        ``rel_tol`` <= 0, ``window`` < 1 or ``constraint_tol`` < 0.
+        ``rel_tol`` <= 0, ``window`` < 1, ``constraint_tol`` < 0 or ``abs_tol`` not three numbers >= 0.
     """
 
     rel_tol: float = 0.05
     window: int = 50
     constraint_tol: float = 1e-6
+    abs_tol: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not self.rel_tol > 0:
@@ -143,6 +150,10 @@ class SuccessCriterion:
             raise ValueError(f"window must be >= 1, got {self.window!r}")
         if not self.constraint_tol >= 0:
             raise ValueError(f"constraint_tol must be >= 0, got {self.constraint_tol!r}")
+        abs_tol = finite_tuple(self.abs_tol, 3, "SuccessCriterion.abs_tol")
+        if min(abs_tol) < 0:
+            raise ValueError(f"SuccessCriterion.abs_tol must be >= 0, got {self.abs_tol!r}")
+        object.__setattr__(self, "abs_tol", abs_tol)
 
     def tolerance(self, x_ref: Sequence[float]) -> np.ndarray:
         """Per-component tolerance rel_tol |x_ref| (m/s, rad/s, m/s).
@@ -155,9 +166,18 @@ class SuccessCriterion:
         Returns
         -------
         ndarray (3,)
-            rel_tol |x_ref_i| (m/s, rad/s, m/s).
+            max(rel_tol |x_ref_i|, abs_tol_i) (m/s, rad/s, m/s).
+
+        Raises
+        ------
+        ValueError
+            A component's tolerance is 0 (a reference component 0 and no ``abs_tol`` for it).
         """
-        return self.rel_tol * np.abs(np.asarray(x_ref, dtype=float))
+        tol = np.maximum(self.rel_tol * np.abs(np.asarray(x_ref, dtype=float)), self.abs_tol)
+        zero = [name for name, t in zip(("v_y", "gamma", "v_x"), tol) if not t > 0]
+        if zero:
+            raise ValueError(f"success tolerance of {zero} is 0 for x_ref = {list(x_ref)}; give abs_tol for it")
+        return tol
 
 
 @dataclass(frozen=True)
@@ -186,6 +206,16 @@ class RunResult:
         ``max_constraint_violation`` <= ``constraint_tol``.
     solver_failures : int
         Steps whose solve failed (the controller's fallback input was applied).
+    reference_fallbacks : int
+        Steps where a fast path failed and its reference path answered.
+    failed_steps : int
+        ``solver_failures`` plus the step at which the plant left its domain (if it did).
+    clipped_steps : int
+        Steps whose commanded input the plant saturated at its friction limits (4a), (4b).
+    fallbacks : tuple of (str, int)
+        How often each fallback input was applied (name, count), sorted by name.
+    statuses : tuple of (str, int)
+        How often each solver status occurred (status, count), sorted by status.
     terminated : str
         ``""`` if all steps ran, else why the run stopped (plant domain, stop rule of the case, or
         controller error).
@@ -198,9 +228,13 @@ class RunResult:
     dx : ndarray (n + 1, 3)
         State deviations x - x_ref (m/s, rad/s, m/s), from dx(0); n <= ``case.n_steps``.
     du : ndarray (n, 2)
-        Applied input deviations u - u_ref (N).
+        Commanded input deviations u - u_ref (N).
+    du_applied : ndarray (n, 2)
+        Input deviations the plant received, saturated at its friction limits (N).
     step_success : ndarray (n,) of bool
         Whether each step's solve succeeded.
+    reference_fallback : ndarray (n,) of bool
+        Steps answered by the reference path.
     solve_time : ndarray (n,)
         Wall time of each controller call (s).
     from_cache : bool
@@ -215,13 +249,20 @@ class RunResult:
     converged: bool
     constraints_ok: bool
     solver_failures: int
+    reference_fallbacks: int
+    failed_steps: int
+    clipped_steps: int
+    fallbacks: tuple[tuple[str, int], ...]
+    statuses: tuple[tuple[str, int], ...]
     terminated: str
     steady_state_error: tuple[float, float, float]
     max_constraint_violation: float
     reason: str
     dx: np.ndarray = field(compare=False, repr=False)
     du: np.ndarray = field(compare=False, repr=False)
+    du_applied: np.ndarray = field(compare=False, repr=False)
     step_success: np.ndarray = field(compare=False, repr=False)
+    reference_fallback: np.ndarray = field(compare=False, repr=False)
     solve_time: np.ndarray = field(compare=False, repr=False)
     from_cache: bool = field(default=False, compare=False)
 
@@ -267,7 +308,8 @@ class RunResult:
         Returns
         -------
         ClosedLoopResult
-            Statuses, fallbacks and iterations are not kept by a run and are blank.
+            Per-step statuses, fallback names and iterations are not kept by a run (their counts are,
+            in :attr:`statuses` and :attr:`fallbacks`) and are blank.
         """
         n = len(self.du)
         return ClosedLoopResult(
@@ -281,6 +323,8 @@ class RunResult:
             iterations=np.zeros(n, dtype=int),
             terminated=self.terminated,
             system=system,
+            reference_fallback=self.reference_fallback,
+            du_applied=self.du_applied,
         )
 
     def summary(self) -> dict:
@@ -293,7 +337,8 @@ class RunResult:
         -------
         dict
             ``steady_state_error`` (list of 3 floats), ``success``, ``stabilized``, ``settled``,
-            ``converged``, ``constraints_ok``, ``solver_failures``, ``terminated``,
+            ``converged``, ``constraints_ok``, ``solver_failures``, ``reference_fallbacks``,
+            ``failed_steps``, ``clipped_steps``, ``fallbacks`` (name -> count), ``terminated``,
             ``max_constraint_violation`` and ``reason``.
         """
         return {
@@ -304,6 +349,10 @@ class RunResult:
             "converged": self.converged,
             "constraints_ok": self.constraints_ok,
             "solver_failures": self.solver_failures,
+            "reference_fallbacks": self.reference_fallbacks,
+            "failed_steps": self.failed_steps,
+            "clipped_steps": self.clipped_steps,
+            "fallbacks": dict(self.fallbacks),
             "terminated": self.terminated,
             "max_constraint_violation": self.max_constraint_violation,
             "reason": self.reason,
@@ -321,19 +370,35 @@ class RunResult:
                 "converged",
                 "constraints_ok",
                 "solver_failures",
+                "reference_fallbacks",
+                "failed_steps",
+                "clipped_steps",
                 "terminated",
                 "max_constraint_violation",
                 "reason",
             )
-        } | {"steady_state_error": list(self.steady_state_error)}
+        } | {
+            "steady_state_error": list(self.steady_state_error),
+            "fallbacks": [list(p) for p in self.fallbacks],
+            "statuses": [list(p) for p in self.statuses],
+        }
 
     def _arrays(self) -> dict[str, np.ndarray]:
-        return {"dx": self.dx, "du": self.du, "step_success": self.step_success, "solve_time": self.solve_time}
+        return {
+            "dx": self.dx,
+            "du": self.du,
+            "du_applied": self.du_applied,
+            "step_success": self.step_success,
+            "reference_fallback": self.reference_fallback,
+            "solve_time": self.solve_time,
+        }
 
     @classmethod
     def _from_cache(cls, case: RunCase, header: dict, arrays: dict[str, np.ndarray]) -> RunResult:
         h = dict(header)
         h["steady_state_error"] = tuple(h["steady_state_error"])
+        h["fallbacks"] = tuple((str(k), int(v)) for k, v in h["fallbacks"])
+        h["statuses"] = tuple((str(k), int(v)) for k, v in h["statuses"])
         return cls(case=case, **h, **arrays, from_cache=True)
 
 
@@ -441,15 +506,27 @@ def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion
         converged=converged,
         constraints_ok=constraints_ok,
         solver_failures=failures,
+        reference_fallbacks=result.reference_fallbacks,
+        failed_steps=result.failed_steps,
+        clipped_steps=result.clipped_steps,
+        fallbacks=_counts(result.fallback),
+        statuses=_counts(result.status),
         terminated=terminated,
         steady_state_error=sse,
         max_constraint_violation=violation,
         reason="; ".join(reasons),
         dx=result.dx,
         du=result.du,
+        du_applied=result.du_applied,
         step_success=result.step_success,
+        reference_fallback=result.reference_fallback,
         solve_time=result.solve_time,
     )
+
+
+def _counts(names) -> tuple[tuple[str, int], ...]:
+    """(name, count) of the non-empty names, sorted by name."""
+    return tuple(sorted(Counter(n for n in names if n).items()))
 
 
 class _Watched:

@@ -1,13 +1,4 @@
-"""Which reading of the rear friction circle (4c) reproduces Section 2 best.
-
-The paper says that (4c) "is used to calculate the maximum lateral force of
-the rear tire" without saying how (see :mod:`drift.vehicle.tire` for the readings).
-This module scores a reading against what the paper prints for it: the
-reference equilibria (36) and (43), and Fig. 2's count of equilibria, "three
-for delta_f in [-3, 3] deg, otherwise only one" (v_x = 20 m/s).  The printed
-numbers are read from ``paper/claims.json`` (:func:`paper_references`), so
-they are typed in one place only.
-"""
+"""The readings of the rear friction circle (4c), scored against the references (36), (43) and Fig. 2's count."""
 
 from __future__ import annotations
 
@@ -16,12 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenarios import NMPC_REFERENCE
-from ..vehicle.equilibria import find_equilibria, find_equilibrium
-from ..vehicle.model import VehicleModel
+from ...scenarios import (
+    NMPC_REFERENCE,
+)
+from ...vehicle.equilibria import find_equilibria, find_equilibrium
+from ...vehicle.model import VehicleModel
 
 __all__ = [
     "REFERENCE_STEERING",
+    "Target",
     "paper_references",
     "reference_record",
     "equilibrium_counts",
@@ -31,6 +25,7 @@ __all__ = [
     "score_reading",
     "best_reading",
 ]
+
 
 REFERENCE_STEERING = NMPC_REFERENCE[0]
 """Steering angle delta_f^ref of (36) and (43) (rad), :data:`drift.scenarios.NMPC_REFERENCE`."""
@@ -246,6 +241,8 @@ def score_reading(
 
 def best_reading(scores: Mapping[str, ReadingScore]) -> str | None:
     """The reading with the lowest mean relative error among those that satisfy the count claim (None if none does).
+
+    A score, not the rule: the default reading of (4c) is fixed by :data:`REAR_LIMIT_RULE`.
 
     Parameters
     ----------

@@ -1,0 +1,90 @@
+"""The closed loop's plant is physical: commanded forces enter (1) only up to the tires' friction limits (4a), (4b)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drift.control.base import ControlResult, LinearFeedback
+from drift.scenarios import NMPC_REFERENCE, reference_system
+from drift.simulation import applied_input, perturbed_plant, simulate
+from drift.vehicle.params import PAPER_PARAMS
+
+
+class ConstantInput:
+    """Commands the same input deviation at every step."""
+
+    def __init__(self, du):
+        self.du = np.asarray(du, dtype=float)
+
+    def reset(self) -> None:
+        pass
+
+    def solve(self, dx):
+        return ControlResult(du=self.du.copy(), success=True, status="constant", solve_time=0.0)
+
+
+@pytest.fixture(scope="module")
+def system():
+    return reference_system(NMPC_REFERENCE)
+
+
+def test_applied_input_is_the_friction_box():
+    p = PAPER_PARAMS
+    limit = np.array([p.mu * p.m * p.g * p.lr / (p.lf + p.lr), p.mu * p.m * p.g * p.lf / (p.lf + p.lr)])
+    u = np.array([[2.5 * limit[0], -3.0 * limit[1]], [0.5 * limit[0], 0.2 * limit[1]]])
+    out = applied_input(u, p)
+    np.testing.assert_allclose(out[0], [limit[0], -limit[1]], rtol=1e-15)
+    np.testing.assert_array_equal(out[1], u[1])  # inside U (12a): untouched, bit for bit
+
+
+def test_a_command_beyond_the_tires_is_saturated_and_recorded(system):
+    p = system.model.params
+    du = np.array([3.0 * p.Fyf_max, 0.0])  # u_ref + du is far beyond mu F_zf in F_yf
+    run = simulate(system, ConstantInput(du), [0.0, 0.0, 0.0], 3)
+    assert run.clipped_steps == 3 and run.input_clipped.all()
+    np.testing.assert_array_equal(run.du, np.tile(du, (3, 1)))  # what the controller commanded
+    np.testing.assert_allclose(run.u_applied[:, 0], p.Fyf_max)  # what the tires gave
+    # the state follows the saturated input, computed here step by step from the model
+    x = system.x_ref.copy()
+    for _ in range(3):
+        x = system.model.step(x, np.array([p.Fyf_max, system.u_ref[1]]), system.Ts)
+    np.testing.assert_allclose(run.x[-1], x, rtol=0, atol=1e-12)
+    assert run.summary()["clipped_steps"] == 3
+
+
+def test_inside_the_limits_nothing_changes(system):
+    run = simulate(system, ConstantInput([10.0, -20.0]), [0.1, 0.0, 0.1], 5)
+    assert run.clipped_steps == 0
+    np.testing.assert_array_equal(run.du_applied, run.du)
+    x = system.x_ref + np.array([0.1, 0.0, 0.1])
+    for _ in range(5):
+        x = system.model.step(x, system.u_ref + np.array([10.0, -20.0]), system.Ts)
+    np.testing.assert_array_equal(run.x[-1], x)
+
+
+def test_a_perturbed_plant_saturates_at_its_own_friction(system):
+    plant = perturbed_plant(system, d_mu=-0.05)
+    p = plant.model.params
+    du = np.array([p.Fyf_max - system.u_ref[0] + 50.0, 0.0])  # 50 N above the plant's limit, inside the nominal one
+    assert system.u_ref[0] + du[0] < system.model.params.Fyf_max
+    run = simulate(system, ConstantInput(du), [0.0, 0.0, 0.0], 2, plant=plant)
+    assert run.clipped_steps == 2
+    np.testing.assert_allclose(run.u_applied[:, 0], p.Fyf_max)
+
+
+def test_a_large_lqr_start_is_no_longer_helped_by_impossible_forces(system):
+    # the unconstrained LQR asks for more front force than the tires have from a large initial state
+    from drift.control.terminal import lqr_terminal
+    from drift.scenarios import PAPER_Q, PAPER_R
+
+    K = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R).K
+    run = simulate(system, LinearFeedback(K), [-3.0, 0.4, -4.0], 100)
+    assert np.max(np.abs(run.u[:, 0])) > 1.5 * system.model.params.Fyf_max  # commanded
+    assert np.max(np.abs(run.u_applied[:, 0])) <= system.model.params.Fyf_max * (1 + 1e-12)  # applied
+    assert run.clipped_steps > 0 and run.max_constraint_violation() > 0  # judged on what was commanded
+
+
+def test_the_step_where_the_plant_leaves_its_domain_counts_as_failed(system):
+    run = simulate(system, ConstantInput([0.0, -4e4]), [0.0, 0.0, 0.0], 4000)  # brakes until v_x <= 0
+    assert run.terminated and run.solver_failures == 0 and run.failed_steps == 1
