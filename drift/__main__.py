@@ -6,6 +6,8 @@ Commands
     Write ``paper/REPRODUCTION.md`` from the claims and the results (:func:`drift.report.main`).
 ``bench``
     Run the solve-time benchmark (:func:`drift.bench.cli.main`).
+``simulate``
+    Run one closed loop of a controller in a variant (:func:`drift.cli.simulate_main`).
 
 ``python -m drift <command> --help`` lists a command's options.
 """
@@ -20,6 +22,7 @@ __all__ = ["COMMANDS", "main"]
 COMMANDS = {
     "report": "write paper/REPRODUCTION.md from paper/claims.json and figures/results.json",
     "bench": "time the real-time controllers against their peers",
+    "simulate": "run one closed loop of a controller (paper, soft or offset_free) on a perturbed plant",
 }
 """Command -> one-line description."""
 
@@ -48,6 +51,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .report import main as run
     elif command == "bench":
         from .bench.cli import main as run
+    elif command == "simulate":
+        from .cli import simulate_main as run
     else:
         print(f"python -m drift: unknown command {command!r}; choose from {sorted(COMMANDS)}", file=sys.stderr)
         return 2

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .control.base import Controller
+from .control.base import SLACK_TOL, Controller
 from .control.validation import finite_tuple
 from .errors import DomainError
 from .vehicle.model import SAMPLE_TIME, VehicleModel
@@ -74,6 +74,9 @@ class ClosedLoopResult:
     du_applied : ndarray (n, 2), optional
         Input deviations the plant received (N): ``du`` saturated at the
         plant's friction limits (4a), (4b); equal to ``du`` if not given.
+    slack : ndarray (n,), optional
+        Each step's :attr:`~drift.control.base.ControlResult.slack` (0 for hard constraints); zeros if not
+        given.
     """
 
     Ts: float
@@ -89,6 +92,7 @@ class ClosedLoopResult:
     solver_time: np.ndarray | None = None
     reference_fallback: np.ndarray | None = None
     du_applied: np.ndarray | None = None
+    slack: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.solve_time)
@@ -98,6 +102,13 @@ class ClosedLoopResult:
             self.reference_fallback = np.zeros(n, dtype=bool)
         if self.du_applied is None:
             self.du_applied = np.asarray(self.du, dtype=float).copy()
+        if self.slack is None:
+            self.slack = np.zeros(n)
+
+    @property
+    def slack_steps(self) -> int:
+        """Number of steps whose plan used a soft constraint's slack (above :data:`~drift.control.base.SLACK_TOL`)."""
+        return int(np.sum(np.asarray(self.slack) > SLACK_TOL))
 
     @property
     def input_clipped(self) -> np.ndarray:
@@ -201,7 +212,7 @@ class ClosedLoopResult:
         dict
             ``converged``, ``final_error``, ``max_constraint_violation`` (of
             the commanded inputs), ``solver_failures``, ``reference_fallbacks``,
-            ``failed_steps``, ``clipped_steps``, ``steps``, ``terminated``.
+            ``failed_steps``, ``clipped_steps``, ``slack_steps``, ``steps``, ``terminated``.
         """
         return {
             "converged": self.converged(**converged_kwargs),
@@ -211,6 +222,7 @@ class ClosedLoopResult:
             "reference_fallbacks": self.reference_fallbacks,
             "failed_steps": self.failed_steps,
             "clipped_steps": self.clipped_steps,
+            "slack_steps": self.slack_steps,
             "steps": int(len(self.du)),
             "terminated": self.terminated,
         }
@@ -401,7 +413,7 @@ def simulate(
     plant = system if plant is None else plant
     controller.reset()
     dxs, dus, ok, status, fallback, times, iters = [dx0], [], [], [], [], [], []
-    inner, ref_fb, applied = [], [], []
+    inner, ref_fb, applied, slack = [], [], [], []
     terminated = ""
     for k in range(n_steps):
         res = controller.solve(dxs[-1])
@@ -430,6 +442,7 @@ def simulate(
         times.append(res.solve_time)
         inner.append(res.solve_time if res.solver_time is None else res.solver_time)
         ref_fb.append(bool(res.reference_fallback))
+        slack.append(float(res.slack))
         iters.append(res.iterations)
         dxs.append(x_next - system.x_ref)
     return ClosedLoopResult(
@@ -446,4 +459,5 @@ def simulate(
         solver_time=np.array(inner, dtype=float),
         reference_fallback=np.array(ref_fb, dtype=bool),
         du_applied=np.array(applied).reshape(-1, 2),
+        slack=np.array(slack, dtype=float),
     )

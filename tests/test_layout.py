@@ -11,7 +11,8 @@ what a test happens to have imported.  The layers, from the bottom:
 4. ``drift.scenarios``
 5. ``drift.studies``, ``drift.bench``, ``drift.report``
 6. ``drift.plots``
-7. ``drift`` (the package itself) and ``drift.__main__``
+7. ``drift`` (the package itself) and ``drift.cli`` (the ``simulate`` command, which draws)
+8. ``drift.__main__`` (dispatches the commands)
 
 A module may import its own unit (a subpackage or a top-level module) and any
 unit of a lower layer; two different units of the same layer do not import
@@ -44,7 +45,8 @@ LAYERS = {
     "report": 5,
     "plots": 6,
     "": 7,
-    "__main__": 7,
+    "cli": 7,
+    "__main__": 8,
 }
 """Unit (second part of a dotted name; "" for the package itself) -> layer."""
 

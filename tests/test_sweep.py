@@ -16,7 +16,7 @@ from drift.studies.sweep import (
     SuccessCriterion,
     build_controller,
     evaluate,
-    nominal_system,
+    monte_carlo_cases,
     paper_cases,
     random_cases,
     random_initial_states,
@@ -159,6 +159,30 @@ def test_random_draws_are_prefix_stable_and_seeded():
     x = random_initial_states(4, seed=3, half_width=(1.0, 0.1, 2.0))
     assert x.shape == (4, 3) and np.all(np.abs(x) <= [1.0, 0.1, 2.0])
     np.testing.assert_array_equal(x, random_initial_states(4, seed=3, half_width=(1.0, 0.1, 2.0)))
+
+
+def test_monte_carlo_cases_cover_their_ranges_and_are_prefix_stable():
+    cases = monte_carlo_cases(400, seed=5, mu_nominal=0.8, n_steps=20)
+    assert cases[:10] == monte_carlo_cases(10, seed=5, mu_nominal=0.8, n_steps=20)
+    mu = np.array([c.d_mu for c in cases]) + 0.8
+    dC = np.array([c.d_Cx for c in cases])
+    assert np.all((mu >= 0.5) & (mu <= 1.0)) and np.all((dC >= -0.3) & (dC <= 0.3))
+    assert all(c.d_Cx == c.d_Cy for c in cases)  # Delta C_x = Delta C_y, as in the paper's cases
+    # uniform draws: 400 samples put about a quarter in each quarter of the range (binomial sd ~ 9)
+    counts = np.histogram(mu, bins=4, range=(0.5, 1.0))[0]
+    assert np.all(np.abs(counts - 100) < 40)
+    pulses = np.array([c.disturbance.value for c in cases])
+    starts = np.array([c.disturbance.k_start for c in cases])
+    assert np.all(np.abs(pulses) <= 0.02) and np.all((starts >= 30) & (starts <= 80))
+    assert all(c.disturbance.k_end - c.disturbance.k_start == 10 for c in cases)  # 11 steps, as (47)
+    d = cases[0].disturbance.function(cases[0].seed, 20)
+    np.testing.assert_array_equal(d(cases[0].disturbance.k_start), pulses[0])
+    with pytest.raises(ValueError, match="mu_range"):
+        monte_carlo_cases(2, seed=0, mu_nominal=0.8, mu_range=(1.0, 0.5))
+    with pytest.raises(ValueError, match="pulse_length"):
+        monte_carlo_cases(2, seed=0, mu_nominal=0.8, pulse_length=0)
+    with pytest.raises(ValueError, match="mu_nominal"):
+        monte_carlo_cases(2, seed=0, mu_nominal=0.0)
 
 
 def test_roa_cases_order():
@@ -318,7 +342,12 @@ def test_sweep_sizes_and_env(monkeypatch):
     assert sweep_sizes().mode == "quick"
     monkeypatch.setenv("DRIFT_SWEEP", "full")
     full = sweep_sizes()
-    assert full.mode == "full" and full.mu_grid[0] == 0.5 and full.mu_grid[-1] == 1.0 and 0.75 in full.mu_grid
+    assert full.mode == "full" and full.mu_edges[0] == 0.5 and full.mu_edges[-1] == 1.0
+    assert full.dC_edges[0] == -0.3 and full.dC_edges[-1] == 0.3
+    assert all(b > a for a, b in zip(full.mu_edges, full.mu_edges[1:], strict=False))
+    assert full.n_runs > sweep_sizes("quick").n_runs
+    quick = sweep_sizes("quick")
+    assert quick.n_runs >= 200 and quick.roa_shape[0] * quick.roa_shape[1] >= 225
     monkeypatch.setenv("DRIFT_SWEEP", "huge")
     with pytest.raises(ValueError, match="huge"):
         sweep_sizes()
@@ -331,7 +360,6 @@ def test_rates_roa_codes_and_claims():
         ROA_SUCCESS,
         case_summaries,
         claim_holds,
-        rates_on_grid,
         roa_codes,
     )
 
@@ -339,9 +367,6 @@ def test_rates_roa_codes_and_claims():
     res = run_sweep(LQR, cases, n_jobs=1, cache_dir=False, progress=False)
     ok, offset = res.runs
     assert ok.success and not offset.success
-    assert rates_on_grid(res, "d_mu", [0.70, 0.75], offset=0.75) == [0.0, 1.0]
-    with pytest.raises(ValueError, match="no runs"):
-        rates_on_grid(res, "d_mu", [0.9], offset=0.75)
     codes = roa_codes(res, (1, 2))
     assert codes[0, 0] == ROA_SUCCESS and codes[0, 1] in (ROA_CONVERGED, ROA_FAILED)
     rows = case_summaries(res, reference_system(NMPC_REFERENCE).x_ref)
@@ -355,20 +380,53 @@ def test_progress_bar_path_runs(capsys):
 
 
 def test_sweep_summary_counts_and_rates():
-    from drift.studies.robustness import SweepSizes, sweep_summary, uncertainty_sweep_cases
+    from dataclasses import replace as dreplace
 
-    sizes = SweepSizes("quick", (0.7, 0.75), (0.0, 0.1), 1, (0.2, 0.02, 0.2), 60, (2, 2), (1.0, 0.1), 60)
-    cases = uncertainty_sweep_cases(sizes, seed=3)
-    sweeps = {"lqr": {k: run_sweep(LQR, v, n_jobs=1, cache_dir=False, progress=False) for k, v in cases.items()}}
-    x_ref = nominal_system(LQR).x_ref
-    s = sweep_summary(sweeps, sizes, 3, SuccessCriterion(), {"20mps": x_ref})
-    assert s["n_runs"] == 4 and s["runs_per_controller"] == 4
-    assert len(s["success_by_mu"]["lqr"]) == 2 and len(s["settled_by_dC"]["lqr"]) == 2
+    from drift.studies.robustness import monte_carlo_sweep_cases, sweep_sizes, sweep_summary
+
+    sizes = dreplace(sweep_sizes("quick"), n_runs=6, sweep_steps=60, initial_half_width=(0.2, 0.02, 0.2))
+    cases = monte_carlo_sweep_cases(sizes, seed=3)
+    assert len(cases) == 6 and all(c.stop_outside_state_set for c in cases)
+    crit = SuccessCriterion()
+    sweeps = {"lqr": run_sweep(LQR, cases, criterion=crit, n_jobs=1, cache_dir=False, progress=False)}
+    s = sweep_summary(sweeps, sizes, 3, {"lqr": crit})
+    assert s["n_runs"] == 6 and s["runs_per_controller"] == 6
+    assert len(s["success_by_mu"]["lqr"]) == len(sizes.mu_edges) - 1
+    assert sum(b["n"] for b in s["settled_by_dC"]["lqr"]) == 6  # every run in exactly one bin
     for outcome in ("success", "stabilized", "settled"):
-        assert 0.0 <= s[f"{outcome}_rate"]["lqr"] <= 1.0
-    # success is stabilized without solver failures, so its rate cannot be larger
-    assert s["success_rate"]["lqr"] <= s["stabilized_rate"]["lqr"]
+        r = s[f"{outcome}_rate"]["lqr"]
+        assert r["n"] == 6 and 0.0 <= r["low"] <= r["high"] <= 1.0
+    # success is stabilized without solver failures, so its count cannot be larger
+    assert s["success_rate"]["lqr"]["successes"] <= s["stabilized_rate"]["lqr"]["successes"]
     assert not any("time" in k for k in s)  # no solve times: results.json must not change between reruns
+    with pytest.raises(ValueError, match="criterion"):
+        sweep_summary(sweeps, sizes, 3, {})
+
+
+def test_tracked_criterion_judges_the_tracked_outputs(nmpc_system):
+    # v_x off by 5 %, v_y scaled with it so that beta = atan(v_y / v_x) is exact, gamma exact: the state
+    # criterion fails (5 % > 1 %) while the criterion on (beta, gamma) passes
+    x_ref = nmpc_system.x_ref
+    dx = np.zeros((120, 3))
+    dx[:, 2], dx[:, 0] = 0.05 * x_ref[2], 0.05 * x_ref[0]
+    run = ClosedLoopResult(
+        0.01,
+        dx,
+        np.zeros((119, 2)),
+        np.ones(119, bool),
+        [""] * 119,
+        [""] * 119,
+        np.zeros(119),
+        np.zeros(119, int),
+        system=nmpc_system,
+    )
+    case = RunCase((0.0, 0.0, 0.0), n_steps=119)
+    on_states = evaluate(run, case, "x", SuccessCriterion(rel_tol=0.01))
+    on_tracked = evaluate(run, case, "x", SuccessCriterion(rel_tol=0.01, tracked=("beta", "gamma")))
+    assert not on_states.converged and on_tracked.converged and on_tracked.success
+    assert "tracked outputs" in evaluate(run, case, "x", SuccessCriterion(rel_tol=1e-6, tracked=("beta", "vx"))).reason
+    with pytest.raises(ValueError):
+        SuccessCriterion(tracked=("beta",))
 
 
 def test_paper_specs_build_the_real_time_solvers():

@@ -17,11 +17,21 @@ Modules
 :mod:`~drift.control.arb_function`
     :class:`ArbFunction`: CasADi SX functions evaluated in arb ball arithmetic (python-flint).
 :mod:`~drift.control.nmpc`
-    :class:`NMPC`: Problem 1 (18)-(19) with CasADi and IPOPT (:class:`IpoptSettings`).
+    :class:`NMPC`: Problem 1 (18)-(19) with CasADi and IPOPT, hard or soft constraints, a steady-state target.
+:mod:`~drift.control.nmpc_nlp`
+    The NLP of Problem 1 as IPOPT sees it (:func:`problem1_nlp`).
+:mod:`~drift.control.ipopt_settings`
+    IPOPT's options (:class:`IpoptSettings`) and its "acceptable" status.
+:mod:`~drift.control.soft_constraints`
+    Soft state and terminal constraints: relative units, slacks, multipliers.
+:mod:`~drift.control.offset_free`
+    Offset-free MPC: disturbance observer, steady-state target, :class:`OffsetFreeMPC` around any MPC.
 :mod:`~drift.control.sqp`
     :class:`SQPNMPC`: the real-time path of Problem 1 (:class:`SQPSettings`).
 :mod:`~drift.control.sqp_functions`
     The CasADi functions of one SQP iteration.
+:mod:`~drift.control.sqp_slack_qp`
+    The SQP's condensed QP with slack variables (:class:`SlackQP`).
 :mod:`~drift.control.daqp_solver`
     DAQP, the dense QP solver of both real-time paths.
 :mod:`~drift.control.codegen`
@@ -37,7 +47,18 @@ from .arb_function import (
     lower_double,
     upper_double,
 )
-from .base import INPUT_UNIT, Controller, ControlResult, LinearFeedback, ZeroController
+from .base import (
+    CONSTRAINT_MODES,
+    INPUT_UNIT,
+    SLACK_TOL,
+    ConstraintMode,
+    Controller,
+    ControlResult,
+    LinearFeedback,
+    SoftPenalty,
+    Target,
+    ZeroController,
+)
 from .certificate import (
     CERTIFICATE_METHOD,
     PROOF_METHOD,
@@ -52,9 +73,39 @@ from .certificate import (
 from .codegen import DEFAULT_FLAGS, CompiledFunction, NumericFunction, codegen_dir, compile_function
 from .daqp_solver import DAQP_EXITFLAGS, DAQP_INF, DAQP_OPTIMAL, DenseQPSolution, daqp_status, solve_dense_qp
 from .decrease_bounds import DecreaseFunctions, origin_cube, taylor_box_bound
-from .nmpc import IPOPT_ACCEPTABLE, NMPC, IpoptSettings
+from .ipopt_settings import IPOPT_ACCEPTABLE, IpoptSettings
+from .nmpc import NMPC, require_target
+from .nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, Problem1NLP, problem1_nlp
+from .offset_free import (
+    DRIFT_TRACKED,
+    TARGET_FLAGS,
+    TRACKABLE_OUTPUTS,
+    Detectability,
+    DisturbanceObserver,
+    ObserverEstimate,
+    ObserverGain,
+    ObserverTuning,
+    OffsetFreeHistory,
+    OffsetFreeMPC,
+    Prediction,
+    SteadyStateTarget,
+    TargetController,
+    TargetMargin,
+    TargetSettings,
+    TargetSolution,
+    TightenedAlpha,
+    augmented_model,
+    design_observer_gain,
+    detectability,
+    require_tracked,
+    tightened_alpha,
+    tightened_boxes,
+    tracked_outputs,
+)
+from .soft_constraints import box_centre_width, box_slacks, relative_box_multipliers, require_constraints
 from .sqp import PROBLEM1_SOLVERS, SQPNMPC, Problem1Solver, SQPOutcome, SQPSettings, problem1_controller
 from .sqp_functions import MERIT_TERMS, MeritTerms, cholesky_sx, problem_functions
+from .sqp_slack_qp import SlackQP
 from .terminal import (
     Controllability,
     TerminalIngredients,
@@ -97,6 +148,11 @@ __all__ = [
     "origin_cube",
     "taylor_box_bound",
     "INPUT_UNIT",
+    "CONSTRAINT_MODES",
+    "ConstraintMode",
+    "SLACK_TOL",
+    "SoftPenalty",
+    "Target",
     "ControlResult",
     "Controller",
     "LinearFeedback",
@@ -115,6 +171,40 @@ __all__ = [
     "IPOPT_ACCEPTABLE",
     "NMPC",
     "IpoptSettings",
+    "require_target",
+    "NLP_INPUT_SCALE",
+    "NLP_STATE_SCALE",
+    "Problem1NLP",
+    "problem1_nlp",
+    "box_centre_width",
+    "box_slacks",
+    "relative_box_multipliers",
+    "require_constraints",
+    "SlackQP",
+    "DRIFT_TRACKED",
+    "TARGET_FLAGS",
+    "TRACKABLE_OUTPUTS",
+    "Detectability",
+    "DisturbanceObserver",
+    "ObserverEstimate",
+    "ObserverGain",
+    "ObserverTuning",
+    "OffsetFreeHistory",
+    "OffsetFreeMPC",
+    "Prediction",
+    "SteadyStateTarget",
+    "TargetController",
+    "TargetMargin",
+    "TargetSettings",
+    "TargetSolution",
+    "TightenedAlpha",
+    "augmented_model",
+    "design_observer_gain",
+    "detectability",
+    "require_tracked",
+    "tightened_alpha",
+    "tightened_boxes",
+    "tracked_outputs",
     "PROBLEM1_SOLVERS",
     "SQPNMPC",
     "Problem1Solver",

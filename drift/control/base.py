@@ -14,16 +14,154 @@ weights R (1e-5 per N^2) and the state weights have comparable magnitudes;
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
 
 import numpy as np
 
-__all__ = ["INPUT_UNIT", "ControlResult", "Controller", "LinearFeedback", "ZeroController"]
+__all__ = [
+    "INPUT_UNIT",
+    "CONSTRAINT_MODES",
+    "ConstraintMode",
+    "SLACK_TOL",
+    "ControlResult",
+    "Controller",
+    "LinearFeedback",
+    "SoftPenalty",
+    "Target",
+    "ZeroController",
+]
 
 INPUT_UNIT = 1e3
 """Newtons per internal input unit (kN), the scale of the input variables of every solver."""
+
+ConstraintMode = Literal["hard", "soft"]
+"""How an MPC imposes its state and terminal constraints: as the paper does (``"hard"``), or relaxed by
+slack variables with an exact l1 penalty (``"soft"``, :class:`SoftPenalty`).  Input constraints are always
+hard: they are the tires' friction limits."""
+
+CONSTRAINT_MODES: tuple[str, ...] = ("hard", "soft")
+"""The values of :data:`ConstraintMode`."""
+
+SLACK_TOL = 1e-6
+"""A step "ran with nonzero slack" when :attr:`ControlResult.slack` exceeds this (relative units, see there)."""
+
+
+@dataclass(frozen=True)
+class SoftPenalty:
+    """Weights of the exact l1 penalty on the slack variables of soft state and terminal constraints.
+
+    The soft problem adds ``state * sum(s_x) + terminal * sum(s_f)`` to the cost, where s_x >= 0 relaxes each
+    row of the state box (18e)/(33e) and s_f >= 0 the terminal constraint ((18f) or the rows of X_f (33f)).
+    Each slack is measured in the relative units of its constraint: a state-box row in units of its
+    half-width, the ellipsoid (18f) in units of alpha (V(dx_N)/alpha <= 1 + s_f), a row of X_f in units of
+    its right-hand side.  With weights above the largest multiplier (in the same units) of the hard problem
+    the penalty is exact: wherever the hard problem is feasible the soft one has the same solution.
+
+    Attributes
+    ----------
+    state : float
+        Weight per unit slack of a state-box row (cost units), > 0 and finite.
+    terminal : float
+        Weight per unit slack of the terminal constraint (cost units), > 0 and finite.
+
+    Raises
+    ------
+    ValueError
+        A weight that is not a finite number > 0.
+    """
+
+    state: float
+    terminal: float
+
+    def __post_init__(self) -> None:
+        for name in ("state", "terminal"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (math.isfinite(v) and v > 0):
+                raise ValueError(f"SoftPenalty.{name} must be a finite number > 0, got {v!r}")
+            object.__setattr__(self, name, float(v))
+
+    @classmethod
+    def from_multipliers(cls, state: float, terminal: float, factor: float = 2.0, floor: float = 1.0) -> SoftPenalty:
+        """Exact-penalty weights ``factor * max(multiplier, floor)`` from the hard problem's largest multipliers.
+
+        Parameters
+        ----------
+        state, terminal : float
+            Largest absolute multiplier found for the state-box rows and for the terminal constraint, in the
+            relative units of :class:`SoftPenalty` (>= 0).
+        factor : float
+            Safety factor > 1 (the penalty is exact for weights strictly above the multipliers).  Default: 2.
+        floor : float
+            Smallest multiplier assumed (cost units), > 0, so that a constraint never active on the samples
+            still gets a positive weight.  Default: 1.
+
+        Returns
+        -------
+        SoftPenalty
+
+        Raises
+        ------
+        ValueError
+            ``factor`` <= 1, ``floor`` <= 0, or a multiplier that is negative or not finite.
+        """
+        if not (math.isfinite(factor) and factor > 1):
+            raise ValueError(f"factor must be a finite number > 1, got {factor!r}")
+        if not (math.isfinite(floor) and floor > 0):
+            raise ValueError(f"floor must be a finite number > 0, got {floor!r}")
+        for name, v in (("state", state), ("terminal", terminal)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"the largest {name} multiplier must be finite and >= 0, got {v!r}")
+        return cls(factor * max(float(state), floor), factor * max(float(terminal), floor))
+
+
+@dataclass(frozen=True)
+class Target:
+    """A steady-state target of offset-free MPC, in the controller's deviation coordinates.
+
+    The prediction model becomes dx(k+1) = f(dx(k), du(k)) + d with the estimated constant disturbance d;
+    (dx, du) is a steady state of that model, dx = f(dx, du) + d, and the MPC regulates to it: stage cost
+    (dx - dx_s)'Q(dx - dx_s) + (du - du_s)'R(du - du_s), terminal penalty and constraint centred on dx_s.
+    The state and input boxes stay those of the design reference.  ``Target()`` (all zeros) is the paper's
+    problem.
+
+    Attributes
+    ----------
+    dx : ndarray (3,)
+        Target state deviation dx_s (m/s, rad/s, m/s).
+    du : ndarray (2,)
+        Target input deviation du_s (N).
+    d : ndarray (3,)
+        Additive disturbance of the prediction model per step (m/s, rad/s, m/s).
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes or non-finite entries.
+    """
+
+    dx: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    du: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    d: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        for name, n in (("dx", 3), ("du", 2), ("d", 3)):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (n,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"Target.{name} must be a finite vector of {n} entries, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, v)
+
+    @property
+    def vector(self) -> np.ndarray:
+        """[dx_s; du_s; d] (8,), the parameter vector of the solvers."""
+        return np.concatenate([self.dx, self.du, self.d])
+
+    @property
+    def is_zero(self) -> bool:
+        """True for the paper's problem (no target shift, no disturbance)."""
+        return not (np.any(self.dx) or np.any(self.du) or np.any(self.d))
 
 
 @dataclass(frozen=True)
@@ -58,6 +196,10 @@ class ControlResult:
         True if a fast solver path failed and this result came from the
         controller's reference path instead (see :mod:`drift.control.sqp` and
         :mod:`drift.koopman.daqp_mpc`); counted by :func:`drift.simulation.simulate`.
+    slack : float
+        Largest slack of the returned plan's soft constraints (:data:`ConstraintMode` ``"soft"``), in the
+        relative units of :class:`SoftPenalty`; 0 for hard constraints.  A step with ``slack`` above
+        :data:`SLACK_TOL` is counted by :func:`drift.simulation.simulate` (``slack_steps``).
     """
 
     du: np.ndarray
@@ -71,6 +213,7 @@ class ControlResult:
     cost: float = float("inf")
     solver_time: float | None = None
     reference_fallback: bool = False
+    slack: float = 0.0
 
     @classmethod
     def failed(

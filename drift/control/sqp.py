@@ -30,18 +30,34 @@ its own answer.  Each SQP iteration
 
 It stops when the step is below ``step_tol`` (kN on inputs, m/s and rad/s on
 states) and the new point satisfies the dynamics, Delta X and (18f) to
-``feasibility_tol``.  Each solve is warm-started from the previous solution
-shifted by one step (the last input K dx(N), as the reference does), with
-the previous multipliers.  Every constant of the method is a field of
-:class:`SQPSettings`.
+``feasibility_tol`` (soft constraints: the dynamics only).  Each solve is
+warm-started from the previous solution shifted by one step (the last input
+K (dx(N) - dx_s) + dU_s saturated, K dx(N) for the paper's zero target, as the
+reference does), with the previous multipliers.  Every constant of the method
+is a field of :class:`SQPSettings`.
+
+The SQP follows its reference's extensions (:mod:`drift.control.nmpc`):
+
+* a :class:`~drift.control.base.Target` (``solve(dx, target)``) enters the
+  compiled functions as their parameter theta (:mod:`drift.control.sqp_functions`);
+  theta = 0 is the paper's problem with the same arithmetic;
+* with soft constraints (the reference's ``constraints="soft"``) the QP gets the
+  slack variables, y = [dU; s], rows a'dU - h s <= hi and a'dU + h s >= lo, and
+  the penalty weights as linear term (:class:`~drift.control.sqp_slack_qp.SlackQP`,
+  which also says why its small slack regularization keeps the penalty exact);
+  the l1 merit function is then the soft objective: J + w_x (relative box
+  violations) + w_f (terminal violation) + rho |defects|_1, the box and
+  terminal terms priced at the penalty weights, the defects at the adaptive
+  rho; a measured state outside Delta X is solved like any other.
 
 Failure policy: if the SQP does not converge in ``max_iter`` iterations, a QP
 is infeasible, the line search fails, or a value is not finite, the step is
 solved by the reference IPOPT NMPC, warm-started from the last plan; the
 result has ``reference_fallback=True`` and the status says why
 (``"sqp:<reason> -> ipopt:<status>"``).  If IPOPT fails too, the reference's
-documented fallback input is applied (``success=False``).  A measured state
-outside Delta X goes to the reference directly (it reports the failure).
+documented fallback input is applied (``success=False``).  With hard
+constraints a measured state outside Delta X goes to the reference directly
+(it reports the failure).
 """
 
 from __future__ import annotations
@@ -53,11 +69,13 @@ from typing import Literal
 
 import numpy as np
 
-from .base import INPUT_UNIT, ControlResult
+from .base import INPUT_UNIT, ControlResult, Target
 from .codegen import NumericFunction, compile_function
 from .daqp_solver import DenseQPSolution, solve_dense_qp
-from .nmpc import NMPC
+from .nmpc import NMPC, require_target
+from .soft_constraints import box_centre_width, box_slacks
 from .sqp_functions import MeritTerms, problem_functions
+from .sqp_slack_qp import SlackQP
 from .validation import deviation_vector
 
 __all__ = ["PROBLEM1_SOLVERS", "Problem1Solver", "SQPSettings", "SQPNMPC", "SQPOutcome", "problem1_controller"]
@@ -98,7 +116,10 @@ class SQPSettings:
     armijo: float = 1e-4
     """Sufficient-decrease constant of the line search, phi(t) <= phi(0) + armijo t D, in (0, 0.5).  Default: 1e-4."""
     merit_slack: float = 1e-12
-    """Relative slack on the merit comparison (rounding of phi(0)), >= 0.  Default: 1e-12."""
+    """Slack on the merit comparison for the rounding of phi(0): ``merit_slack * max(|phi(0)|, 1)`` (cost
+    units), >= 0.  The floor of 1 matters at an equilibrium, where phi(0) is tiny and the rounding of the
+    two evaluations of the merit (linearization and trial point) would otherwise reject converged steps.
+    Default: 1e-12."""
     penalty_growth: float = 1.5
     """Penalty parameters rho of the merit function are at least ``penalty_growth`` times the largest
     multiplier of their constraints plus ``penalty_offset``, > 1.  Default: 1.5."""
@@ -111,10 +132,21 @@ class SQPSettings:
     compiled: bool = True
     """Evaluate the iteration's functions as compiled C (:mod:`drift.control.codegen`); False uses CasADi's
     interpreter (same answers, slower).  Default: True."""
+    slack_regularization: float = 1e-2
+    """Soft constraints only: diagonal of the slack block of the QP's Hessian (cost units per squared unit of
+    relative slack), > 0; DAQP needs a positive definite Hessian (:mod:`drift.control.sqp_slack_qp`).
+    Default: 1e-2 (measured: 1e-6 makes DAQP report cycling on some QPs of the paper's scenario, 1e-4 to 1 do not)."""
 
     def __post_init__(self) -> None:
         ints = {"max_iter": 1, "max_backtracks": 1, "qp_iter_limit": 1}
-        positive = ("step_tol", "feasibility_tol", "hessian_floor", "penalty_offset", "qp_primal_tol")
+        positive = (
+            "step_tol",
+            "feasibility_tol",
+            "hessian_floor",
+            "penalty_offset",
+            "qp_primal_tol",
+            "slack_regularization",
+        )
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name == "compiled":
@@ -175,8 +207,9 @@ class SQPNMPC:
     ----------
     reference : NMPC
         The problem (and the fallback solver).  Its prediction model, horizon,
-        weights, terminal ingredients, alpha and the input margin of its NLP
-        are used as they are.
+        weights, terminal ingredients, alpha, the input margin of its NLP and
+        its constraint mode (hard, or soft with its penalty) are used as they
+        are.
     settings : SQPSettings
         The constants of the method (iterations, tolerances, line search, QP).
 
@@ -208,6 +241,11 @@ class SQPNMPC:
         )
         self.has_terminal = reference.terminal is not None
         self._alpha = reference.alpha if self.has_terminal else 1.0
+        self.soft = reference.constraints == "soft"
+        self._slack_qp = None
+        if self.soft:
+            h = np.tile(box_centre_width(reference.state_box)[1], N - 1)
+            self._slack_qp = SlackQP(2 * N, h, self.has_terminal, reference.penalty, st.slack_regularization)
         U = reference.input_box
         self._lbU, self._ubU = np.tile(U.lb / _KN, N), np.tile(U.ub / _KN, N)
         self._n_state_rows = 3 * (N - 1)
@@ -225,12 +263,14 @@ class SQPNMPC:
         self._lam = np.zeros((self.N, 3))
         self._mu = 0.0
         self._age = 0
+        self._target = Target()
+        self._theta = self._target.vector
         self.reference.reset()
 
     def _shifted_guess(self, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         X, U, ref = self._X, self._U, self.reference
-        u_last = ref.saturate(ref.K @ X[-1]) / _KN if self.has_terminal else U[-1]
-        x_last = self._f(X[-1], u_last).dx_next
+        u_last = ref.feedback(X[-1], self._target) / _KN if self.has_terminal else U[-1]
+        x_last = self._f(X[-1], u_last).dx_next + self._target.d
         if not np.all(np.isfinite(x_last)):
             x_last = X[-1]
         self._lam = np.vstack([self._lam[1:], self._lam[-1]])
@@ -258,14 +298,21 @@ class SQPNMPC:
             S = np.vstack([S, np.sqrt(1.0 + self._mu) * (self._LP.T @ G[3 * (N - 1) :])])
         return S, np.matmul(L, L.transpose(0, 2, 1))
 
+    def _phi(self, m: MeritTerms, rho: np.ndarray) -> float:
+        """The l1 merit function at a point: cost + rho . (defects, box term, terminal violation)."""
+        box = m.box_slack if self.soft else m.box_l1
+        return m.cost + rho[0] * m.defect_l1 + rho[1] * box + rho[2] * m.terminal_violation
+
     def _iterate(self, X: np.ndarray, U: np.ndarray) -> SQPOutcome:
         """Run the SQP from (X (N+1, 3), U (N, 2) in kN)."""
-        N, n, ns, st = self.N, 2 * self.N, self._n_state_rows, self.settings
+        N, n, ns, st, soft, th = self.N, 2 * self.N, self._n_state_rows, self.settings, self.soft, self._theta
         rho = np.ones(3)
+        if soft:  # the box and terminal terms of the soft objective, priced at the penalty weights
+            rho[1:] = self.reference.penalty.state, self.reference.penalty.terminal
         lin = None
         for it in range(1, st.max_iter + 1):
             if lin is None:
-                lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), np.array([self._mu]))
+                lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), np.array([self._mu]), th)
             blocks = lin.blocks
             if not (np.isfinite(lin.G.sum()) and np.isfinite(blocks.sum()) and np.isfinite(lin.hi.sum())):
                 return SQPOutcome(False, "non_finite_model", it, X, U)
@@ -277,30 +324,47 @@ class SQPNMPC:
             q = Haug[:n, n] + lin.q[:n]
             A = lin.A.reshape(n, -1).T
             Uf = U.ravel()
-            qp = self._solve_qp(
-                np.ascontiguousarray(Haug[:n, :n]),
-                q,
-                np.ascontiguousarray(A),
-                np.concatenate([self._ubU - Uf, lin.hi]),
-                np.concatenate([self._lbU - Uf, lin.lo]),
-            )
-            if not qp.optimal:
-                return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
-            dU = qp.x
-            nu = qp.lam[n : n + ns]
-            mu_new = max(0.0, float(qp.lam[-1])) / self._alpha if self.has_terminal else 0.0
-            rec = self._recover(X.ravel(), lin.G, dU, nu, np.array([mu_new]), np.array([self._mu]), lin.jac, blocks)
+            m0 = _merit(lin.merit)
+            if soft:
+                s_k = box_slacks(X[1:N], self.reference.state_box).ravel()
+                if self.has_terminal:
+                    s_k = np.append(s_k, m0.terminal_violation)
+                qp = self._solve_qp(
+                    *self._slack_qp.assemble(Haug[:n, :n], q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k)
+                )
+                if not qp.optimal:
+                    return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
+                dU, nu, lam_t, slacks = self._slack_qp.split(qp.x, qp.lam)
+            else:
+                qp = self._solve_qp(
+                    np.ascontiguousarray(Haug[:n, :n]),
+                    q,
+                    np.ascontiguousarray(A),
+                    np.concatenate([self._ubU - Uf, lin.hi]),
+                    np.concatenate([self._lbU - Uf, lin.lo]),
+                )
+                if not qp.optimal:
+                    return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
+                dU, nu, lam_t = qp.x, qp.lam[n : n + ns], float(qp.lam[-1])
+            mu_new = max(0.0, lam_t) / self._alpha if self.has_terminal else 0.0
+            rec = self._recover(X.ravel(), lin.G, dU, nu, np.array([mu_new]), np.array([self._mu]), lin.jac, blocks, th)
             dX, lam_new = rec.dX.reshape(N, 3), rec.lam.reshape(N, 3)
             # line search on the l1 merit function J + rho . (defects, Delta X violation, (18f) violation)
-            m0 = _merit(lin.merit)
-            rho = np.maximum(
-                rho,
-                st.penalty_growth * np.array([np.abs(lam_new).max(), np.abs(nu).max(initial=0.0), mu_new * self._alpha])
-                + st.penalty_offset,
-            )
-            viol0 = rho[0] * m0.defect_l1 + rho[1] * m0.box_l1 + rho[2] * m0.terminal_violation
+            if soft:  # only the defects' price adapts; the slack terms are part of the objective
+                rho[0] = max(rho[0], st.penalty_growth * np.abs(lam_new).max() + st.penalty_offset)
+                viol0 = rho[0] * m0.defect_l1 + rho[1] * m0.box_slack + rho[2] * m0.terminal_violation
+                # directional derivative: the slack terms go from their value to the QP's slacks (convexity)
+                slope = min(float(q @ dU) + float(self._slack_qp.weights @ slacks) - viol0, 0.0)
+            else:
+                rho = np.maximum(
+                    rho,
+                    st.penalty_growth
+                    * np.array([np.abs(lam_new).max(), np.abs(nu).max(initial=0.0), mu_new * self._alpha])
+                    + st.penalty_offset,
+                )
+                viol0 = rho[0] * m0.defect_l1 + rho[1] * m0.box_l1 + rho[2] * m0.terminal_violation
+                slope = min(float(q @ dU) - viol0, 0.0)
             phi0 = m0.cost + viol0
-            slope = min(float(q @ dU) - viol0, 0.0)
             small = np.max(np.abs(dU)) <= st.step_tol and np.max(np.abs(dX)) <= st.step_tol
             step, lam_prev, mu_prev = 1.0, self._lam.copy(), self._mu
             for _ in range(st.max_backtracks):
@@ -310,21 +374,20 @@ class SQPNMPC:
                 self._lam = lam_prev + step * (lam_new - lam_prev)
                 self._mu = mu_prev + step * (mu_new - mu_prev)
                 if small and step == 1.0:  # converged unless the point is infeasible: merit only
-                    lin, mt = None, self._merit(Xt.ravel(), Ut.ravel()).merit
+                    lin, mt = None, self._merit(Xt.ravel(), Ut.ravel(), th).merit
                 else:
-                    lin = self._lin(Xt.ravel(), Ut.ravel(), self._lam.ravel(), np.array([self._mu]))
+                    lin = self._lin(Xt.ravel(), Ut.ravel(), self._lam.ravel(), np.array([self._mu]), th)
                     mt = lin.merit
                 if np.isfinite(mt.sum()):
-                    m = _merit(mt)
-                    phit = m.cost + rho[0] * m.defect_l1 + rho[1] * m.box_l1 + rho[2] * m.terminal_violation
-                    if phit <= phi0 + st.armijo * step * slope + st.merit_slack * abs(phi0):
+                    phit = self._phi(_merit(mt), rho)
+                    if phit <= phi0 + st.armijo * step * slope + st.merit_slack * max(abs(phi0), 1.0):
                         break
                 if step == 1.0:  # second-order correction: the trial inputs simulated from dx_0
-                    roll = self._rollout(X[0], Ut.ravel())
+                    roll = self._rollout(X[0], Ut.ravel(), th)
                     if np.isfinite(roll.merit.sum()):
                         r = _merit(roll.merit)
-                        phir = r.cost + rho[1] * r.box_l1 + rho[2] * r.terminal_violation
-                        if phir <= phi0 + st.armijo * slope + st.merit_slack * abs(phi0):
+                        phir = r.cost + rho[1] * (r.box_slack if soft else r.box_l1) + rho[2] * r.terminal_violation
+                        if phir <= phi0 + st.armijo * slope + st.merit_slack * max(abs(phi0), 1.0):
                             Xt = roll.X.reshape(N + 1, 3).copy()
                             lin = None
                             mt = roll.merit
@@ -336,18 +399,22 @@ class SQPNMPC:
                 return SQPOutcome(False, "line_search_failed", it, X, U)
             X, U = Xt, Ut
             m, tol = _merit(mt), st.feasibility_tol
-            if small and step == 1.0 and m.defect_max <= tol and m.box_l1 <= tol and m.terminal_violation <= tol:
+            feasible = soft or (m.box_l1 <= tol and m.terminal_violation <= tol)
+            if small and step == 1.0 and m.defect_max <= tol and feasible:
                 return SQPOutcome(True, "converged", it, X, U)
         return SQPOutcome(False, "max_iter", st.max_iter, X, U)
 
     # ------------------------------------------------------------ interface
-    def solve(self, dx: np.ndarray) -> ControlResult:
+    def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
         """Solve Problem 1 for the measured deviation dx(k) (m/s, rad/s, m/s).
 
         Parameters
         ----------
         dx : ndarray (3,)
             Measured deviation x - x_ref (m/s, rad/s, m/s).
+        target : Target, optional
+            Steady-state target and model disturbance, as in :meth:`drift.control.nmpc.NMPC.solve`;
+            ``None`` is ``Target()``, the paper's problem.
 
         Returns
         -------
@@ -356,21 +423,26 @@ class SQPNMPC:
             iterations, ``solver_time`` is the time of the SQP iterations
             (function evaluations, condensing, DAQP) and ``solve_time`` the
             wall time of the call.  ``reference_fallback`` is True if the
-            reference IPOPT answered (see the module docstring).
+            reference IPOPT answered (see the module docstring).  ``cost``
+            includes the penalty of soft constraints and ``slack`` is the
+            reference's :meth:`~drift.control.nmpc.NMPC.plan_slack` of the plan.
 
         Raises
         ------
         ValueError
-            dx is not a finite 3-vector.
+            dx is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
         """
         t_start = time.perf_counter()
         dx = deviation_vector(dx)
-        if not bool(self.reference.state_box.contains(dx)):
+        self._target = target = require_target(target)
+        self._theta = target.vector
+        ref = self.reference
+        if not self.soft and not bool(ref.state_box.contains(dx)):
             return self._from_reference(dx, "initial_state_outside_state_set", 0, 0.0, t_start)
         if self._X is not None:
             X, U = self._shifted_guess(dx)
         else:
-            dxs, dus = self.reference.initial_guess(dx)
+            dxs, dus = ref.initial_guess(dx, target)
             X, U = dxs, dus / _KN
             self._lam[:] = 0.0
             self._mu = 0.0
@@ -382,7 +454,11 @@ class SQPNMPC:
         X, U = out.X, out.U
         self._X, self._U, self._age = X, U, 0
         du_pred = U * _KN
-        cost = float(dx @ self.reference.Q @ dx) + float(_merit(self._merit(X.ravel(), U.ravel()).merit).cost)
+        m = _merit(self._merit(X.ravel(), U.ravel(), self._theta).merit)
+        e0 = dx - target.dx
+        cost = float(e0 @ ref.Q @ e0) + float(m.cost)
+        if self.soft:
+            cost += ref.penalty.state * m.box_slack + (ref.penalty.terminal * m.terminal_violation)
         return ControlResult(
             du=du_pred[0].copy(),
             success=True,
@@ -393,6 +469,7 @@ class SQPNMPC:
             dx_pred=X.copy(),
             du_pred=du_pred,
             cost=cost,
+            slack=ref.plan_slack(X, target),
         )
 
     def _from_reference(self, dx: np.ndarray, reason: str, iters: int, t_sqp: float, t_start: float) -> ControlResult:
@@ -400,7 +477,7 @@ class SQPNMPC:
         ref = self.reference
         if self._X is not None:
             ref.set_plan(self._X, self._U * _KN, age=self._age)
-        res = ref.solve(dx)
+        res = ref.solve(dx, self._target)
         self._age += 1
         if res.success:
             self._X, self._U, self._age = res.dx_pred.copy(), res.du_pred / _KN, 0
@@ -421,6 +498,7 @@ class SQPNMPC:
             cost=res.cost,
             solver_time=inner,
             reference_fallback=reason != "initial_state_outside_state_set",
+            slack=res.slack,
         )
 
     def __repr__(self) -> str:

@@ -4,6 +4,10 @@
 linearization and condensing of the multiple-shooting QP, the recovery of the
 state step and the dynamics multipliers, the merit terms of the line search,
 the rollout used by its second-order correction and the prediction map itself.
+Every function but ``step`` takes the parameter theta = [dx_s; dU_s; d] (8,) of a
+:class:`~drift.control.base.Target` (``Target.vector``, dU_s in N): the model is
+f~(dx, dU) + d, the costs and (18f) are centred on (dx_s, dU_s); theta = 0 is the
+paper's problem, with the same arithmetic (x - 0 and x + 0 are exact).
 The stage sensitivities are SX functions mapped over the horizon; the
 condensing is flat SX, so that its generated C code only touches structural
 nonzeros.  Inputs are in kN (:data:`~drift.control.base.INPUT_UNIT`), states
@@ -21,10 +25,11 @@ import numpy as np
 from .base import INPUT_UNIT
 from .daqp_solver import DAQP_INF
 from .nmpc import NMPC
+from .soft_constraints import box_centre_width
 
 __all__ = ["MERIT_TERMS", "MeritTerms", "cholesky_sx", "problem_functions"]
 
-MERIT_TERMS = ("cost", "defect_l1", "box_l1", "terminal_violation", "defect_max")
+MERIT_TERMS = ("cost", "defect_l1", "box_l1", "terminal_violation", "defect_max", "box_slack")
 """Entries of the ``merit`` output of the functions of :func:`problem_functions`, in order."""
 
 
@@ -34,15 +39,20 @@ class MeritTerms(NamedTuple):
     Attributes
     ----------
     cost : float
-        Cost J of (19) without the stage-0 state term.
+        Cost J of (19) without the stage-0 state term (centred on the target).
     defect_l1 : float
         l1 norm of the defects of (18b) (m/s, rad/s).
     box_l1 : float
         l1 violation of Delta X (18e) at tau = k+1..k+N-1.
     terminal_violation : float
-        max(0, V(dx_N) - alpha) / alpha of (18f) (0 without terminal ingredients).
+        max(0, V(dx_N - dx_s) - alpha) / alpha of (18f) (0 without terminal ingredients), the slack s_f
+        that a soft (18f) needs.
     defect_max : float
         Largest defect of (18b).
+    box_slack : float
+        l1 violation of Delta X at tau = k+1..k+N-1 in units of the half-widths, sum of
+        max(0, |dx_i - c_i| / h_i - 1): the slacks that a soft (18e) needs
+        (:mod:`drift.control.soft_constraints`).
     """
 
     cost: float
@@ -50,6 +60,7 @@ class MeritTerms(NamedTuple):
     box_l1: float
     terminal_violation: float
     defect_max: float
+    box_slack: float
 
 
 def cholesky_sx(H: ca.SX, floor: float) -> ca.SX:
@@ -86,9 +97,10 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
     """CasADi functions of one SQP iteration of Problem 1 (inputs in kN, states as in (15)).
 
     X is 3 x (N+1) (dx_0..dx_N), U 2 x N, lam 3 x N (lam_k multiplies the
-    defect x_{k+1} - f~(x_k, u_k)), mu the multiplier of (18f) per unit of V.
+    defect x_{k+1} - f~(x_k, u_k) - d), mu the multiplier of (18f) per unit of V,
+    theta the target [dx_s; dU_s; d] (8,) (module docstring).
 
-    * ``linearize`` (X, U, lam, mu): the condensing matrix G
+    * ``linearize`` (X, U, lam, mu, theta): the condensing matrix G
       (dx_1..dx_N = G [dU; 1]); the general rows of the condensed QP (Delta X
       at tau = k+1..k+N-1, linearized (18f) scaled by 1/alpha) and their
       bounds; the square root S of the condensed Hessian (H = S'S, rows
@@ -96,14 +108,14 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
       pivot of a block's factorization is below ``hessian_floor``, see
       :func:`cholesky_sx`); the condensed gradient;
       the stage Jacobians [A_k B_k] and blocks; the merit terms at (X, U);
-    * ``recover`` (X, G, dU, nu, mu_t, mu, jac, blocks): the state step and
+    * ``recover`` (X, G, dU, nu, mu_t, mu, jac, blocks, theta): the state step and
       the dynamics multipliers of the QP solution (backward recursion of its
       KKT conditions);
-    * ``merit`` (X, U): cost J, l1 norm of the defects of (18b), l1
-      violation of Delta X, terminal violation max(0, V - alpha)/alpha, and
-      the largest defect;
-    * ``step``: f~ itself, for the shifted warm start;
-    * ``rollout`` (dx_0, U): the states of U simulated from dx_0 and their
+    * ``merit`` (X, U, theta): cost J, l1 norm of the defects of (18b), l1
+      violation of Delta X, terminal violation max(0, V - alpha)/alpha, the
+      largest defect and the relative l1 violation of Delta X (:class:`MeritTerms`);
+    * ``step``: f~ itself (without d), for the shifted warm start;
+    * ``rollout`` (dx_0, U, theta): the states of U simulated from dx_0 and their
       merit terms (the second-order correction of the line search).
 
     Parameters
@@ -135,6 +147,7 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
     LP = ca.DM(np.linalg.cholesky(2.0 * nmpc.terminal.P)) if has_term else ca.DM.zeros(3, 3)
     alpha = float(nmpc.alpha) if has_term else 1.0
     lbX, ubX = ca.DM(nmpc.state_box.lb), ca.DM(nmpc.state_box.ub)
+    cX, hX = (ca.DM(v) for v in _centre_width(nmpc))
     H0 = ca.diagcat(2 * Q, 2 * R)
     # stage functions, SX, mapped over the horizon
     x, v, lam = ca.SX.sym("dx", 3), ca.SX.sym("du_kN", 2), ca.SX.sym("lam", 3)
@@ -153,20 +166,27 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
     # condensing, merit terms and recovery: SX (flat, sparse-aware C); the stage map stays a call
     Xs, Us, mu = ca.SX.sym("X", 3, N + 1), ca.SX.sym("U", 2, N), ca.SX.sym("mu")
     Fs, Js, Lbs = ca.SX.sym("F", 3, N), ca.SX.sym("jac", 3, 5 * N), ca.SX.sym("L", 5, 5 * N)
+    th = ca.SX.sym("theta", 8)
+    x_t, v_t, d_t = th[:3], th[3:5] / INPUT_UNIT, th[5:]
+    Ex, Eu = Xs - ca.repmat(x_t, 1, N + 1), Us - ca.repmat(v_t, 1, N)  # deviations from the target
+    Fd = Fs + ca.repmat(d_t, 1, N)  # f~ + d
 
     def merit_terms(F):
-        J = ca.sumsqr(ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.Q).T), Xs[:, 1:N])) + ca.sumsqr(
-            ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.R * INPUT_UNIT**2).T), Us)
+        J = ca.sumsqr(ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.Q).T), Ex[:, 1:N])) + ca.sumsqr(
+            ca.mtimes(ca.DM(np.linalg.cholesky(nmpc.R * INPUT_UNIT**2).T), Eu)
         )
         tv = ca.SX(0)
         if has_term:
-            VN = ca.bilin(P, Xs[:, N], Xs[:, N])
+            VN = ca.bilin(P, Ex[:, N], Ex[:, N])
             J += VN
             tv = ca.fmax(0, VN - alpha) / alpha
         Xi = Xs[:, 1:N]
         box = ca.sum1(ca.sum2(ca.fmax(Xi - ca.repmat(ubX, 1, N - 1), 0) + ca.fmax(ca.repmat(lbX, 1, N - 1) - Xi, 0)))
+        rel = ca.fmax(ca.fabs(Xi - ca.repmat(cX, 1, N - 1)) / ca.repmat(hX, 1, N - 1) - 1, 0)
         defect = F - Xs[:, 1:]
-        return ca.vertcat(J, ca.sum1(ca.sum2(ca.fabs(defect))), box, tv, ca.mmax(ca.fabs(defect)))
+        return ca.vertcat(
+            J, ca.sum1(ca.sum2(ca.fabs(defect))), box, tv, ca.mmax(ca.fabs(defect)), ca.sum1(ca.sum2(rel))
+        )
 
     G = [ca.SX(3, n + 1)]
     S, qaug = [], ca.SX(n + 1, 1)
@@ -176,12 +196,12 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
         E_k[:, 2 * k : 2 * k + 2] = ca.DM.eye(2)
         Lt = Lbs[:, 5 * k : 5 * k + 5].T
         S.append(ca.mtimes(Lt[:, :3], G[k]) + ca.mtimes(Lt[:, 3:], E_k) if k else ca.mtimes(Lt[:, 3:], E_k))
-        qaug += ca.mtimes(E_k.T, 2 * ca.mtimes(R, Us[:, k])) + (
-            ca.mtimes(G[k].T, 2 * ca.mtimes(Q, Xs[:, k])) if k else 0
+        qaug += ca.mtimes(E_k.T, 2 * ca.mtimes(R, Eu[:, k])) + (
+            ca.mtimes(G[k].T, 2 * ca.mtimes(Q, Ex[:, k])) if k else 0
         )
-        G.append(ca.mtimes(A_k, G[k]) + ca.mtimes(B_k, E_k) + ca.horzcat(ca.SX(3, n), Fs[:, k] - Xs[:, k + 1]))
-    xN = Xs[:, N]
-    gN = 2 * ca.mtimes(P, xN)
+        G.append(ca.mtimes(A_k, G[k]) + ca.mtimes(B_k, E_k) + ca.horzcat(ca.SX(3, n), Fd[:, k] - Xs[:, k + 1]))
+    eN = Ex[:, N]
+    gN = 2 * ca.mtimes(P, eN)
     Gst = ca.vertcat(*G[1:])  # 3N x (2N+1)
     rows = [Gst[: 3 * (N - 1), :n]]
     x_lin = ca.vec(Xs[:, 1:N]) + Gst[: 3 * (N - 1), n]
@@ -190,14 +210,14 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
     if has_term:
         S.append(ca.sqrt(1 + mu) * ca.mtimes(LP.T, G[N]))
         qaug += ca.mtimes(G[N].T, gN)
-        VN = ca.bilin(P, xN, xN)
+        VN = ca.bilin(P, eN, eN)
         rows.append(ca.mtimes(gN.T, G[N][:, :n]) / alpha)
         lo.append(ca.SX(-DAQP_INF))
         hi.append((alpha - VN - ca.mtimes(gN.T, G[N][:, n])) / alpha)
     d = ca.densify
     condense = ca.Function(
         "condense",
-        [Fs, Js, Lbs, Xs, Us, mu],
+        [Fs, Js, Lbs, Xs, Us, mu, th],
         [
             d(Gst),
             d(ca.vertcat(*rows)),
@@ -205,31 +225,39 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
             d(ca.vertcat(*hi)),
             d(ca.vertcat(*S)),
             d(qaug),
-            merit_terms(Fs),
+            merit_terms(Fd),
         ],
     )
     Xm, Um, Lm, mum = ca.MX.sym("X", 3, N + 1), ca.MX.sym("U", 2, N), ca.MX.sym("lam", 3, N), ca.MX.sym("mu")
+    thm = ca.MX.sym("theta", 8)
     F, Jac, Hb, Lb = stage_map(Xm[:, :N], Um, Lm)
-    Gm, Am, lom, him, Sm, qm, mm = condense(F, Jac, Lb, Xm, Um, mum)
+    Gm, Am, lom, him, Sm, qm, mm = condense(F, Jac, Lb, Xm, Um, mum, thm)
     linearize = ca.Function(
         "drift_nmpc_linearize",
-        [Xm, Um, Lm, mum],
+        [Xm, Um, Lm, mum, thm],
         [Gm, Am, lom, him, Sm, qm, Jac, Hb, mm],
-        ["X", "U", "lam", "mu"],
+        ["X", "U", "lam", "mu", "theta"],
         ["G", "A", "lo", "hi", "S", "q", "jac", "blocks", "merit"],
     )
-    merit_sx = ca.Function("merit_terms", [Fs, Xs, Us], [merit_terms(Fs)])
-    merit = ca.Function("drift_nmpc_merit", [Xm, Um], [merit_sx(dyn_map(Xm[:, :N], Um), Xm, Um)], ["X", "U"], ["merit"])
+    merit_sx = ca.Function("merit_terms", [Fs, Xs, Us, th], [merit_terms(Fs)])  # Fs: f~ + d here
+    dmap = dyn_map(Xm[:, :N], Um) + ca.repmat(thm[5:], 1, N)
+    merit = ca.Function(
+        "drift_nmpc_merit", [Xm, Um, thm], [merit_sx(dmap, Xm, Um, thm)], ["X", "U", "theta"], ["merit"]
+    )
     # rollout of the inputs from dx_0 (the second-order correction of the line search) and its merit terms
     x0m, xs_roll = ca.MX.sym("dx0", 3), []
     xk = x0m
     for k in range(N):
         xs_roll.append(xk)
-        xk = step(xk, Um[:, k])
+        xk = step(xk, Um[:, k]) + thm[5:]
     xs_roll.append(xk)
     Xr = ca.horzcat(*xs_roll)
     rollout = ca.Function(
-        "drift_nmpc_rollout", [x0m, Um], [Xr, merit_sx(Xr[:, 1:], Xr, Um)], ["dx0", "U"], ["X", "merit"]
+        "drift_nmpc_rollout",
+        [x0m, Um, thm],
+        [Xr, merit_sx(Xr[:, 1:], Xr, Um, thm)],
+        ["dx0", "U", "theta"],
+        ["X", "merit"],
     )
     # state step and multipliers of the QP solution
     Gi, dU = ca.SX.sym("G", 3 * N, n + 1), ca.SX.sym("dU", n)
@@ -243,13 +271,22 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
     for k in range(N - 1, 0, -1):
         Hz = ca.mtimes(HI[:, 5 * k : 5 * k + 5], ca.vertcat(dX[:, k - 1], dUm[:, k]))
         lam_out[k - 1] = (
-            Hz[:3] + 2 * ca.mtimes(Q, Xs[:, k]) + ca.mtimes(Js[:, 5 * k : 5 * k + 3].T, lam_out[k]) + nu[:, k - 1]
+            Hz[:3] + 2 * ca.mtimes(Q, Ex[:, k]) + ca.mtimes(Js[:, 5 * k : 5 * k + 3].T, lam_out[k]) + nu[:, k - 1]
         )
     recover = ca.Function(
         "drift_nmpc_recover",
-        [Xs, Gi, dU, nu, mu_t, mu, Js, HI],
+        [Xs, Gi, dU, nu, mu_t, mu, Js, HI, th],
         [d(dX), d(ca.horzcat(*lam_out))],
-        ["X", "G", "dU", "nu", "mu_trial", "mu", "jac", "blocks"],
+        ["X", "G", "dU", "nu", "mu_trial", "mu", "jac", "blocks", "theta"],
         ["dX", "lam"],
     )
     return {"linearize": linearize, "recover": recover, "merit": merit, "step": step, "rollout": rollout}
+
+
+def _centre_width(nmpc: NMPC) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half-width of Delta X (relative units of the soft rows); ones if the box has no finite width."""
+    box = nmpc.state_box
+    try:
+        return box_centre_width(box)
+    except ValueError:  # a hard problem on an unbounded box: the relative term is not used
+        return np.zeros(3), np.ones(3)

@@ -2,24 +2,34 @@
 
 :class:`DaqpKoopmanMPC` solves the condensed QP (35) of a reference
 :class:`drift.koopman.mpc.KoopmanMPC` (its ``qp``, built by
-:func:`drift.koopman.qp.condensed_qp`) with the dense dual active-set solver
+:func:`drift.koopman.qp.condensed_qp`, soft by :func:`drift.koopman.soft.soften` if the
+reference's constraints are) with the dense dual active-set solver
 DAQP (Arnstroem, Bemporad & Axehill, 2022).  Everything that does not depend on
 the measured deviation dx(k) is computed once, in
 :func:`drift.koopman.qp.daqp_form`.  A step then costs one matrix-vector
 product for all dx-dependent data ([f; bounds] = R [dx; 1], into a
-preallocated buffer that DAQP reads), one ``daqp.Model.update`` (DAQP's
-``update_ldp``), one ``daqp.Model.solve`` and one product for the prediction
-X = S_x dx + S_u U of (26).  The workspace keeps the active set of the last
-solve, and the next solve starts from it (warm start).
+preallocated buffer that DAQP reads; a steady-state target adds one product
+R_t t), one ``daqp.Model.update`` (DAQP's ``update_ldp``), one ``daqp.Model.solve``
+and one product for the prediction X = S_x dx + S_u U (+ S_d d) of (26).  The
+workspace keeps the active set of the last solve, and the next solve starts from
+it (warm start).
 
 Reliability: DAQP's answer is used only if its exit flag is 1 (optimal) and
 the solution is finite.  Otherwise the step is solved by the reference
 (usually Problem 3 with Clarabel), which also holds the plan of the documented
 fallback input; the result says so (``reference_fallback=True``, status
-``"daqp:<exit flag> -> <reference solver>:<status>"``).  A state outside
-Delta X_D goes to the reference directly, which reports the failure
-(``"infeasible_initial_state"``) and applies its fallback.  This is the way
-:class:`drift.control.sqp.SQPNMPC` holds its IPOPT reference.
+``"daqp:<exit flag> -> <reference solver>:<status>"``).  With hard constraints a
+state outside Delta X_D goes to the reference directly, which reports the failure
+(``"infeasible_initial_state"``) and applies its fallback; with soft ones it is
+solved like any other.  This is the way :class:`drift.control.sqp.SQPNMPC` holds
+its IPOPT reference.
+
+Soft constraints: the slacks are the last entries of DAQP's variable, with simple bounds 0 <= s and
+a small Hessian block (:mod:`drift.koopman.soft`), so a step has the same structure, on a larger QP.
+The unconstrained optimum of the slacks is far below 0 (-1/rho), so a cold start takes about one
+iteration per slack to put their bounds in the working set; warm starts keep them there.  The
+reported cost is then recomputed from the plan (DAQP's own objective value cancels that large
+unconstrained optimum and loses ~1e-4 in absolute accuracy); the hard path uses DAQP's value.
 
 Timing: ``ControlResult.solve_time`` is the wall time of
 :meth:`DaqpKoopmanMPC.solve` up to the construction of its result;
@@ -42,10 +52,11 @@ from typing import Any
 import daqp
 import numpy as np
 
-from ..control.base import ControlResult
+from ..control.base import ControlResult, SoftPenalty, Target
 from ..control.daqp_solver import DAQP_OPTIMAL, daqp_status
 from .mpc import KoopmanMPC
 from .qp import daqp_form
+from .soft import calibrate_penalty
 
 __all__ = ["DaqpKoopmanMPC"]
 
@@ -56,7 +67,7 @@ class DaqpKoopmanMPC:
     Parameters
     ----------
     reference : KoopmanMPC
-        The problem (its ``qp``, sets and fallback gain) and the solver of the
+        The problem (its ``qp``, sets, constraint mode and fallback gain) and the solver of the
         steps DAQP cannot answer; ``KoopmanMPC(..., solver="clarabel")`` solves
         the same Problem 3.
     warm_start : bool
@@ -84,28 +95,36 @@ class DaqpKoopmanMPC:
         if not isinstance(warm_start, (bool, np.bool_)):
             raise ValueError(f"warm_start must be a bool, got {warm_start!r}")
         self.reference = reference
+        self.constraints = reference.constraints
+        self._hard = reference.penalty is None
         self.horizon = N = reference.horizon
         self.qp = reference.qp
         self.warm_start = bool(warm_start)
         self.form = form = daqp_form(self.qp)
-        n, m = len(form.lb), len(form.lower_0)
-        # z = [dx; 1; V] holds the step's data; [f | lb, lower | ub, upper] = R z[:4]
+        n, m, nu = len(form.lb), len(form.lower_0), self.qp.n_inputs
+        self._nu = nu
+        self._hard_form_cost = self.qp.n_slack == 0  # DAQP's fval is accurate for the hard QP (see solve)
+        self._D = np.concatenate([np.full(nu, form.scale), np.ones(self.qp.n_slack)])  # z = D V
+        # z = [dx; 1; V] holds the step's data; [f | lb, lower | ub, upper] = R z[:4] (+ R_t t with a target)
         self._z = np.zeros(4 + n)
         self._z[3] = 1.0
         self._zx, self._zx1, self._zV = self._z[:3], self._z[:4], self._z[4:]
         R = np.zeros((n + 2 * (n + m), 4))
-        R[:n, :3] = form.f_x
+        R[:n, :3], R[:n, 3] = form.f_x, form.f_0
         R[n:, 3] = np.concatenate([form.lb, form.lower_0, form.ub, form.upper_0])
         R[2 * n : 2 * n + m, :3] = form.lower_x
         R[3 * n + m :, :3] = form.upper_x
         self._R = R
+        R_t = np.zeros((n + 2 * (n + m), form.f_t.shape[1]))
+        R_t[:n], R_t[2 * n : 2 * n + m], R_t[3 * n + m :] = form.f_t, form.lower_t, form.upper_t
+        self._R_t = R_t
         self._rhs = R @ self._zx1  # DAQP reads f and the bounds from these views of one buffer
         self._f, self._blower, self._bupper = self._rhs[:n], self._rhs[n : 2 * n + m], self._rhs[2 * n + m :]
         self._cold_sense = np.zeros(n + m, dtype=np.intc)
-        # W z = [dx(k); dx(k+1); ...; dx(k+N)] of (26) = [dx; S_x dx + S_u U]
+        # W z = [dx(k); dx(k+1); ...; dx(k+N)] of (26) = [dx; S_x dx + S_u U]  (+ S_d d with a target)
         W = np.zeros((3 * (N + 1), 4 + n))
         W[:3, :3] = np.eye(3)
-        W[3:, :3], W[3:, 4:] = self.qp.S_x, self.qp.S_u * form.scale
+        W[3:, :3], W[3:, 4 : 4 + nu] = self.qp.S_x, self.qp.S_u * form.scale
         self._W = W
         self._cost_x = tuple(tuple(float(v) for v in row) for row in self.qp.cost_x)
         self._xlo, self._xhi = tuple(reference.state_set.lower), tuple(reference.state_set.upper)
@@ -132,22 +151,26 @@ class DaqpKoopmanMPC:
         """DAQP's current settings."""
         return dict(self._model.settings)
 
-    def solve(self, dx: np.ndarray) -> ControlResult:
-        """First input du*(k) (N) of the optimal plan of (35) for the measured deviation, or the fallback.
+    def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
+        """First input du*(k) (N) of the optimal plan of (35) for the measured deviation and target, or the fallback.
 
         Parameters
         ----------
         dx : ndarray (3,)
             Measured deviation (m/s, rad/s, m/s).
+        target : Target, optional
+            Steady-state target and model disturbance (offset-free MPC); None or ``Target()``:
+            the paper's problem.
 
         Returns
         -------
         ControlResult
+            ``slack`` is the largest slack of the plan (0 for hard constraints).
 
         Raises
         ------
         ValueError
-            ``dx`` does not have 3 entries or is not finite.
+            ``dx`` does not have 3 entries or is not finite, or ``target`` is not a Target.
         """
         t0 = time.perf_counter()
         if not (type(dx) is np.ndarray and dx.shape == (3,)):
@@ -158,30 +181,42 @@ class DaqpKoopmanMPC:
         x0, x1, x2 = self._zx.tolist()
         if not math.isfinite(x0 + x1 + x2):
             raise ValueError(f"state deviation dx must be finite, got {self._zx}")
+        if target is not None:
+            if not isinstance(target, Target):
+                raise ValueError(f"target must be a drift.control.base.Target or None, got {type(target).__name__}")
+            target = None if target.is_zero else target
         (lo0, lo1, lo2), (hi0, hi1, hi2) = self._xlo, self._xhi
-        if not (lo0 <= x0 <= hi0 and lo1 <= x1 <= hi1 and lo2 <= x2 <= hi2):
-            res = self.reference.solve(self._zx.copy())  # reports the failure and applies the fallback
+        if not (lo0 <= x0 <= hi0 and lo1 <= x1 <= hi1 and lo2 <= x2 <= hi2) and self._hard:
+            res = self.reference.solve(self._zx.copy(), target)  # reports the failure and applies the fallback
             return dataclasses.replace(res, solve_time=time.perf_counter() - t0)
         np.matmul(self._R, self._zx1, out=self._rhs)
+        if target is not None:
+            self._rhs += self._R_t @ target.vector
         if self._cold or not self.warm_start:
             self._model.update(f=self._f, blower=self._blower, bupper=self._bupper, sense=self._cold_sense)
         else:
             self._model.update(f=self._f, blower=self._blower, bupper=self._bupper)
         V, fval, flag, info = self._model.solve()
         if flag != DAQP_OPTIMAL:
-            return self._from_reference(daqp_status(flag), t0)
+            return self._from_reference(daqp_status(flag), t0, target)
         if not (math.isfinite(V.dot(V)) and math.isfinite(fval)):
-            return self._from_reference("non_finite_solution", t0)
+            return self._from_reference("non_finite_solution", t0, target)
         self._zV[...] = V
-        (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self._cost_x
-        cost = (
-            fval
-            + x0 * (c00 * x0 + c01 * x1 + c02 * x2)
-            + x1 * (c10 * x0 + c11 * x1 + c12 * x2)
-            + x2 * (c20 * x0 + c21 * x1 + c22 * x2)
-        )  # (34a) = 0.5 V'HV + f'V + dx' cost_x dx
-        plan = (V * self.form.scale).reshape(self.horizon, 2)
+        if self._hard_form_cost and target is None:
+            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self._cost_x
+            cost = (
+                fval
+                + x0 * (c00 * x0 + c01 * x1 + c02 * x2)
+                + x1 * (c10 * x0 + c11 * x1 + c12 * x2)
+                + x2 * (c20 * x0 + c21 * x1 + c22 * x2)
+            )  # (34a) = 0.5 V'HV + f'V + dx' cost_x dx (+ the penalty of soft constraints)
+        else:  # DAQP's fval of a soft QP cancels the large unconstrained slack optimum -1/rho: recompute it
+            cost = self.qp.cost(self._zV * self._D, self._zx, target)
+        nu = self._nu
+        plan = (V[:nu] * self.form.scale).reshape(self.horizon, 2)
         pred = (self._W @ self._z).reshape(self.horizon + 1, 3)
+        if target is not None:
+            pred[1:] += (self.qp.S_d @ target.d).reshape(self.horizon, 3)
         self.reference.set_plan(plan, 0)
         self._cold = False
         return ControlResult(
@@ -194,18 +229,69 @@ class DaqpKoopmanMPC:
             du_pred=plan,
             cost=cost,
             solver_time=info["solve_time"],
+            slack=max(float(V[nu:].max()), 0.0) if len(V) > nu else 0.0,
         )
 
-    def _from_reference(self, daqp_reason: str, t0: float) -> ControlResult:
+    def _from_reference(self, daqp_reason: str, t0: float, target: Target | None) -> ControlResult:
         """Solve the step with the reference after a DAQP failure (its fallback if that fails too)."""
         self._cold = True  # the active set of a failed solve is no start for the next one
-        res = self.reference.solve(self._zx.copy())
+        res = self.reference.solve(self._zx.copy(), target)
         return dataclasses.replace(
             res,
             status=f"daqp:{daqp_reason} -> {self.reference.solver}:{res.status}",
             solve_time=time.perf_counter() - t0,
             reference_fallback=True,
         )
+
+    def exact_penalty(
+        self, states: np.ndarray, factor: float = 2.0, floor: float = 1.0, target: Target | None = None
+    ) -> SoftPenalty:
+        """Weights of an exact l1 penalty from DAQP's multipliers of this hard controller's Problem 3.
+
+        As :meth:`drift.koopman.mpc.KoopmanMPC.exact_penalty`, with DAQP's ``lam`` (each state solved
+        from a cold start) instead of Clarabel's dual; states where DAQP reports no optimum are skipped.
+        The warm start is forgotten afterwards.
+
+        Parameters
+        ----------
+        states : ndarray (M, 3)
+            Measured deviations to calibrate on (m/s, rad/s, m/s).
+        factor : float
+            Safety factor > 1 of :meth:`~drift.control.base.SoftPenalty.from_multipliers`.  Default: 2.
+        floor : float
+            Smallest multiplier assumed (cost units), > 0.  Default: 1.
+        target : Target, optional
+            The target the multipliers are computed for; None for the paper's problem.
+
+        Returns
+        -------
+        SoftPenalty
+
+        Raises
+        ------
+        ValueError
+            A soft controller, ``states`` not a finite (M, 3) array, no state with an optimum, or bad
+            ``factor``, ``floor``.
+        """
+        if not self._hard:
+            raise ValueError("exact_penalty needs the hard controller (constraints='hard'); this one is soft")
+        t = None if target is None or target.is_zero else target.vector
+
+        def multipliers_at(dx: np.ndarray) -> np.ndarray | None:
+            if not self.reference.state_set.contains(dx):
+                return None
+            self._zx[...] = dx
+            np.matmul(self._R, self._zx1, out=self._rhs)
+            if t is not None:
+                self._rhs += self._R_t @ t
+            self._model.update(f=self._f, blower=self._blower, bupper=self._bupper, sense=self._cold_sense)
+            _, _, flag, info = self._model.solve()
+            return self.form.row_multipliers(info["lam"]) if flag == DAQP_OPTIMAL else None
+
+        try:
+            return calibrate_penalty(self.qp, multipliers_at, states, factor, floor)
+        finally:
+            self._cold = True
 
     def __repr__(self) -> str:
         return f"DaqpKoopmanMPC(N={self.horizon}, reference={self.reference!r}, warm_start={self.warm_start})"

@@ -2,14 +2,20 @@
 
 :func:`condensed_qp` eliminates the predicted states of Problem 2 with the
 linear model (26) and returns the matrices H_QP, G_QP, C_QP, b_QP of (35) as a
-:class:`CondensedQP`.  :func:`daqp_form` rewrites it once for the dense
+:class:`CondensedQP`.  For offset-free MPC the same matrices serve a steady-state
+target (:class:`~drift.control.base.Target`): the linear term and the right-hand
+sides are affine in theta = [dx; dx_s; du_s; d] (11,), G(theta) = G_x dx + G_t t and
+b(theta) = b_0 + b_x dx + b_t t with t = ``target.vector``; for ``Target()`` (the paper)
+only the dx terms remain.  :func:`drift.koopman.soft.soften` adds slack variables to the
+state and terminal rows.  :func:`daqp_form` rewrites a QP once for the dense
 active-set solver DAQP (:class:`DaqpQP`):
 
 * the decision variable is V = U / :data:`~drift.control.base.INPUT_UNIT` (kN),
-  so that the Hessian 2 s^2 H_QP and the linear term f = -s G_x dx are well scaled;
-* the input box (33d) becomes DAQP's simple bounds lb <= V <= ub (constant);
-* the other rows of C_QP U >= b_QP(dx) (state box (33e) at k+1..k+N-1 and the
-  terminal set X_f (33f)) are normalized to unit length, and opposite rows
+  so that the Hessian 2 s^2 H_QP and the linear term f = -s G are well scaled
+  (slack variables, already dimensionless, are not scaled);
+* the input box (33d) (and slack >= 0) becomes DAQP's simple bounds lb <= V <= ub (constant);
+* the other rows of C_QP U >= b_QP (state box (33e) at k+1..k+N-1 and the
+  terminal set X_f (33f)) are normalized to unit length in U, and opposite rows
   a'V >= l, -a'V >= l' are merged into one two-sided row l <= a'V <= -l'.
 """
 
@@ -23,112 +29,11 @@ from ..control.base import INPUT_UNIT
 from ..control.daqp_solver import DAQP_INF
 from ..control.validation import require_horizon, require_matrix
 from ..vehicle.constraints import Box
+from .condensed import CondensedQP
+from .prediction import stacked_prediction
 from .terminal_set import Polytope, box_polytope
 
 __all__ = ["CondensedQP", "condensed_qp", "DaqpQP", "daqp_form"]
-
-
-@dataclass(frozen=True)
-class CondensedQP:
-    """Problem 3, eq. (35): minimize U'H U - G(dx)'U subject to C U >= b(dx).
-
-    U stacks the N inputs du(k), ..., du(k+N-1) (N each).  With the stacked
-    prediction X = S_x dx + S_u U of (26) (X = [dx(k+1); ...; dx(k+N)]),
-
-    * H = S_u' Q_bar S_u + R_bar,             (Q_bar = diag(Q,...,Q,P), R_bar = diag(R,...,R))
-    * G(dx) = G_x dx,  G_x = -2 S_u' Q_bar S_x,
-    * C U >= b(dx) = b_0 + b_x dx collects the input box (33d), the state box
-      (33e) at k+1..k+N-1 and the terminal set (33f).
-
-    The constant term dx'(Q + S_x' Q_bar S_x) dx is ``cost_x``; the cost of
-    Problem 2 equals U'HU - G'U + dx' cost_x dx.  The state constraint at
-    tau = k is on dx itself: ``state_set`` is kept to check it.
-
-    With n states, m inputs and horizon N (n = 3, m = 2 in the paper), U has N m entries.
-
-    Attributes
-    ----------
-    H : ndarray (N m, N m)
-        Hessian H_QP of (35a), symmetric (per N^2).
-    G_x : ndarray (N m, n)
-        G_x = -2 S_u' Q_bar S_x, so that G_QP(k+1|k) = G_x dx (35a).
-    C : ndarray (p, N m)
-        Constraint matrix C_QP of (35b): the rows of (33d) for each input, then (33e) at
-        tau = k+1..k+N-1, then (33f) if there is a terminal set.
-    b_0 : ndarray (p,)
-        Constant part of b_QP(k+1|k) (35b).
-    b_x : ndarray (p, n)
-        Dependence of b_QP(k+1|k) on dx, b(dx) = b_0 + b_x dx (zero on the rows of (33d)).
-    S_x : ndarray (N n, n)
-        Free response of (26): [A_D; A_D^2; ...; A_D^N].
-    S_u : ndarray (N n, N m)
-        Forced response of (26), block lower triangular with blocks A_D^(i-1-j) B_D.
-    cost_x : ndarray (n, n)
-        Q + S_x' Q_bar S_x, the weight of the constant term dx' cost_x dx.
-    horizon : int
-        Prediction horizon N >= 1.
-    state_set : Box
-        Delta X_D of (44b) (m/s, rad/s, m/s), for the state constraint at tau = k.
-    """
-
-    H: np.ndarray
-    G_x: np.ndarray
-    C: np.ndarray
-    b_0: np.ndarray
-    b_x: np.ndarray
-    S_x: np.ndarray
-    S_u: np.ndarray
-    cost_x: np.ndarray
-    horizon: int
-    state_set: Box
-
-    def G(self, dx: np.ndarray) -> np.ndarray:
-        """G_QP(k+1|k) of (35a) for the measured deviation dx (3,).
-
-        Parameters
-        ----------
-        dx : array_like (n,)
-            Measured state deviation dx_D(k) (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ndarray (N m,)
-            G_x dx.
-        """
-        return self.G_x @ np.asarray(dx, float)
-
-    def b(self, dx: np.ndarray) -> np.ndarray:
-        """b_QP(k+1|k) of (35b) for the measured deviation dx (3,).
-
-        Parameters
-        ----------
-        dx : array_like (n,)
-            Measured state deviation dx_D(k) (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ndarray (p,)
-            b_0 + b_x dx, the right-hand side of C U >= b.
-        """
-        return self.b_0 + self.b_x @ np.asarray(dx, float)
-
-    def cost(self, U: np.ndarray, dx: np.ndarray) -> float:
-        """Cost (34a) of the stacked input U for the initial deviation dx.
-
-        Parameters
-        ----------
-        U : array_like (N m,) or (N, m)
-            Stacked input deviations du(k), ..., du(k+N-1) (N); flattened row by row.
-        dx : array_like (n,)
-            Initial state deviation dx_D(k) (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        float
-            U'HU - G(dx)'U + dx' cost_x dx.
-        """
-        U, dx = np.asarray(U, float).reshape(-1), np.asarray(dx, float)
-        return float(U @ self.H @ U - self.G(dx) @ U + dx @ self.cost_x @ dx)
 
 
 def condensed_qp(
@@ -161,19 +66,22 @@ def condensed_qp(
     input_set : Box
         Delta U_D of (44a), imposed on every input (33d) (N).
     terminal_set : Polytope, optional
-        X_f of (33f); None drops (33f).
+        X_f of (33f); None drops (33f).  Its right-hand sides must be > 0 (the origin in its
+        interior), since they are the relative units of the rows.
     P : ndarray (n, n), optional
         Terminal weight P_bar of (34c); None drops (34c).
 
     Returns
     -------
     CondensedQP
+        The hard problem, with the target terms ``G_t``, ``b_t``, ``cost_theta`` (n = 3, m = 2 for
+        them: ``Target`` is the vehicle's).
 
     Raises
     ------
     ValueError
         A matrix of the wrong shape or not finite, a horizon < 1, or a terminal
-        set of the wrong dimension.
+        set of the wrong dimension or without the origin in its interior.
     """
     n, m = np.asarray(A_D).shape[0], np.asarray(B_D).shape[1]
     A = require_matrix("A_D", A_D, (n, n))
@@ -182,15 +90,8 @@ def condensed_qp(
     R = require_matrix("R", R, (m, m))
     N = require_horizon(horizon)
     P = np.zeros((n, n)) if P is None else require_matrix("P", P, (n, n))
-    # prediction dx(k+i) = A^i dx + sum_{j<i} A^(i-1-j) B du(k+j), i = 1..N
-    powers = [np.eye(n)]
-    for _ in range(N):
-        powers.append(A @ powers[-1])
-    S_x = np.vstack(powers[1:])
-    S_u = np.zeros((N * n, N * m))
-    for i in range(1, N + 1):
-        for j in range(i):
-            S_u[(i - 1) * n : i * n, j * m : (j + 1) * m] = powers[i - 1 - j] @ B
+    pred = stacked_prediction(A, B, N)
+    S_x, S_u, S_d = pred.S_x, pred.S_u, pred.S_d
     Q_bar = np.kron(np.eye(N), Q)
     Q_bar[-n:, -n:] = P
     R_bar = np.kron(np.eye(N), R)
@@ -198,25 +99,45 @@ def condensed_qp(
     H = 0.5 * (H + H.T)
     G_x = -2.0 * S_u.T @ Q_bar @ S_x
     cost_x = Q + S_x.T @ Q_bar @ S_x
-    # constraints in the form C U >= b_0 + b_x dx
-    rows_C, rows_b0, rows_bx = [], [], []
+    # the target: theta = [dx; dx_s; du_s; d];  X - 1 (x) dx_s = S_u U + E theta,  U - 1 (x) du_s = U - F theta
+    T_x, T_u = np.tile(np.eye(n), (N, 1)), np.tile(np.eye(m), (N, 1))
+    E = np.hstack([S_x, -T_x, np.zeros((N * n, m)), S_d])
+    F = np.hstack([np.zeros((N * m, 2 * n)), T_u, np.zeros((N * m, n))])
+    E_0 = np.hstack([np.eye(n), -np.eye(n), np.zeros((n, m + n))])
+    G_theta = -2.0 * (S_u.T @ Q_bar @ E - R_bar @ F)
+    cost_theta = E_0.T @ Q @ E_0 + E.T @ Q_bar @ E + F.T @ R_bar @ F
+    # constraints in the form C U >= b_0 + b_x dx + b_t t
+    rows_C, rows_b0, rows_bx, rows_bt, units = [], [], [], [], []
     U_poly = box_polytope(input_set)  # Hu du <= bu for each stage
     rows_C.append(-np.kron(np.eye(N), U_poly.H))
     rows_b0.append(-np.tile(U_poly.b, N))
     rows_bx.append(np.zeros((N * len(U_poly.b), n)))
+    rows_bt.append(np.zeros((N * len(U_poly.b), 2 * n + m)))
+    units.append(np.tile(_half_widths(input_set), N))
     X_poly = box_polytope(state_set)
     for i in range(1, N):  # (33e) at tau = k+1 .. k+N-1
-        Si_x, Si_u = S_x[(i - 1) * n : i * n], S_u[(i - 1) * n : i * n]
+        Si_x, Si_u, Si_d = (M[(i - 1) * n : i * n] for M in (S_x, S_u, S_d))
         rows_C.append(-X_poly.H @ Si_u)
         rows_b0.append(-X_poly.b)
         rows_bx.append(X_poly.H @ Si_x)
-    if terminal_set is not None:  # (33f)
+        rows_bt.append(np.hstack([np.zeros((2 * n, n + m)), X_poly.H @ Si_d]))
+        units.append(_half_widths(state_set))
+    n_terminal = 0
+    if terminal_set is not None:  # (33f), centred on dx_s
         if terminal_set.dim != n:
             raise ValueError(f"terminal set has dimension {terminal_set.dim}, expected {n}")
-        SN_x, SN_u = S_x[-n:], S_u[-n:]
-        rows_C.append(-terminal_set.H @ SN_u)
+        if np.any(terminal_set.b <= 0):
+            raise ValueError(
+                f"terminal set must contain the origin in its interior, got min b_i = {terminal_set.b.min()}"
+            )
+        SN_x, SN_u, SN_d = S_x[-n:], S_u[-n:], S_d[-n:]
+        Hf = terminal_set.H
+        rows_C.append(-Hf @ SN_u)
         rows_b0.append(-terminal_set.b)
-        rows_bx.append(terminal_set.H @ SN_x)
+        rows_bx.append(Hf @ SN_x)
+        rows_bt.append(np.hstack([-Hf, np.zeros((len(Hf), m)), Hf @ SN_d]))
+        units.append(terminal_set.b)
+        n_terminal = len(Hf)
     return CondensedQP(
         H=H,
         G_x=G_x,
@@ -228,34 +149,65 @@ def condensed_qp(
         cost_x=cost_x,
         horizon=N,
         state_set=state_set,
+        G_t=G_theta[:, n:],
+        b_t=np.vstack(rows_bt),
+        S_d=S_d,
+        cost_theta=cost_theta,
+        G_0=np.zeros(N * m),
+        n_input_rows=2 * m * N,
+        n_state_rows=2 * n * (N - 1),
+        n_terminal_rows=n_terminal,
+        row_unit=np.concatenate(units),
+        terminal_set=terminal_set,
     )
+
+
+def _half_widths(box: Box) -> np.ndarray:
+    """(ub - lb) / 2 of each row of ``box_polytope(box)`` (upper rows, then lower rows)."""
+    half = 0.5 * (box.ub - box.lb)
+    return np.concatenate([half, half])
 
 
 @dataclass(frozen=True)
 class DaqpQP:
-    """Problem 3 (35) in DAQP's form, in the scaled variable V = U / s (kN).
+    """Problem 3 (35) in DAQP's form, in the scaled variable V = D^-1 z (U in kN, slacks unscaled).
 
-    minimize 0.5 V'H V + f(dx)'V subject to lb <= V <= ub (33d) and
-    lower(dx) <= A V <= upper(dx) ((33e) at k+1..k+N-1, (33f)), with
-    f(dx) = f_x dx, lower(dx) = lower_0 + lower_x dx, upper(dx) = upper_0 + upper_x dx.
-    Its cost equals that of (35) in N: 0.5 V'HV + f'V = U'H_QP U - G_QP'U.
+    minimize 0.5 V'H V + f(theta)'V subject to lb <= V <= ub ((33d), slack >= 0) and
+    lower(theta) <= A V <= upper(theta) ((33e) at k+1..k+N-1, (33f)), with
+    f = f_0 + f_x dx + f_t t, lower = lower_0 + lower_x dx + lower_t t, upper likewise
+    (t = ``Target.vector``, zero for the paper).  Its cost equals that of (35) in N:
+    0.5 V'HV + f'V = z'H_QP z - G_QP'z.
 
     Attributes
     ----------
     H : ndarray (n, n)
-        2 s^2 H_QP (per kN^2).
+        2 D H_QP D (per kN^2 on the inputs), D = diag(s, ..., s, 1, ..., 1).
     f_x : ndarray (n, 3)
-        -s G_x.
+        -D G_x.
     lb, ub : ndarray (n,)
-        Simple bounds on V (kN) from (33d); +-``DAQP_INF`` where there is none.
+        Simple bounds on V (kN) from (33d) (and 0 <= slack); +-``DAQP_INF`` where there is none.
     A : ndarray (m, n)
-        General rows, unit norm.
+        General rows, unit norm in their input entries.
     lower_0, upper_0 : ndarray (m,)
         Constant parts of the row bounds (+-``DAQP_INF`` for a one-sided row).
     lower_x, upper_x : ndarray (m, 3)
         Their dependence on dx.
     scale : float
-        s, newtons per unit of V.
+        s, newtons per unit of V's inputs.
+    f_0 : ndarray (n,)
+        Constant part of f: the penalty weights on the slacks of a soft QP, else zero.
+    f_t : ndarray (n, 8)
+        Dependence of f on the target vector t.
+    lower_t, upper_t : ndarray (m, 8)
+        Dependence of the row bounds on t.
+    row_source : ndarray (m, 2) of int
+        The rows of C_QP behind the lower and the upper bound of each row (-1: none).
+    row_norm : ndarray (m,)
+        The norm of each row of s C_QP (in its input entries) that was divided out.
+    n_rows : int
+        Rows p of C_QP.
+    n_slack : int
+        Slack variables, the last entries of V (0 for the hard problem).
     """
 
     H: np.ndarray
@@ -268,6 +220,38 @@ class DaqpQP:
     upper_0: np.ndarray
     upper_x: np.ndarray
     scale: float
+    f_0: np.ndarray
+    f_t: np.ndarray
+    lower_t: np.ndarray
+    upper_t: np.ndarray
+    row_source: np.ndarray
+    row_norm: np.ndarray
+    n_rows: int
+    n_slack: int
+
+    def row_multipliers(self, lam: np.ndarray) -> np.ndarray:
+        """Multipliers of the rows C_i z >= b_i of the condensed QP from DAQP's ``lam``.
+
+        DAQP's multiplier of a general row is negative when its lower bound is active and positive
+        when its upper bound is; both become the (nonnegative) multiplier of the row of C_QP they
+        came from, per unit of C_i z (cost per unit of the row: e.g. per m/s for a state bound).
+
+        Parameters
+        ----------
+        lam : ndarray (n + m,)
+            DAQP's multipliers (``info["lam"]``): simple bounds first, then the general rows.
+
+        Returns
+        -------
+        ndarray (p,)
+            Zero for the rows that became simple bounds ((33d), slack >= 0).
+        """
+        rows = np.asarray(lam, float)[len(self.lb) :] / self.row_norm
+        out = np.zeros(self.n_rows)
+        lower, upper = rows < 0, (rows > 0) & (self.row_source[:, 1] >= 0)
+        out[self.row_source[lower, 0]] = -rows[lower]
+        out[self.row_source[upper, 1]] = rows[upper]
+        return out
 
 
 def _simple_bounds(C: np.ndarray, b_0: np.ndarray, simple: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -290,62 +274,76 @@ def daqp_form(qp: CondensedQP, scale: float = INPUT_UNIT) -> DaqpQP:
     Parameters
     ----------
     qp : CondensedQP
-        From :func:`condensed_qp`.
+        From :func:`condensed_qp`, or soft from :func:`drift.koopman.soft.soften` (whose slack block of
+        the Hessian makes it positive definite, as DAQP requires).
     scale : float
         s (N per unit of V), default :data:`~drift.control.base.INPUT_UNIT` (kN).
 
     Returns
     -------
     DaqpQP
-        The same problem in V = U / s: Hessian 2 s^2 H_QP, simple bounds from the rows with a single
-        non-zero entry and no dependence on dx (the input box (33d)), the other rows normalized to unit
-        length and opposite ones paired.
+        The same problem in V = D^-1 z: Hessian 2 D H_QP D, simple bounds from the rows with a single
+        non-zero entry and no dependence on dx or the target (the input box (33d), slack >= 0), the
+        other rows normalized to unit length in their inputs and opposite ones paired (rows with
+        slacks are never opposite: their slack entries do not cancel).
 
     Raises
     ------
     ValueError
-        ``scale`` is not positive and finite, or a row of C_QP is zero (a constraint without decision
-        variables).
+        ``scale`` is not positive and finite, or a row of C_QP has no input entries (a constraint
+        without inputs).
     """
     if not (np.isfinite(scale) and scale > 0):
         raise ValueError(f"scale must be positive and finite, got {scale}")
-    s = float(scale)
-    C = s * qp.C
-    simple = (np.count_nonzero(C, axis=1) == 1) & ~np.any(qp.b_x, axis=1)  # the input box (33d)
+    s, nu = float(scale), qp.n_inputs
+    D = np.concatenate([np.full(nu, s), np.ones(qp.n_slack)])
+    C = qp.C * D
+    simple = (np.count_nonzero(C, axis=1) == 1) & ~np.any(qp.b_x, axis=1) & ~np.any(qp.b_t, axis=1)
     lb, ub = _simple_bounds(C, qp.b_0, simple)
-    G, b_0, b_x = C[~simple], qp.b_0[~simple], qp.b_x[~simple]
-    norms = np.linalg.norm(G, axis=1)
+    source = np.flatnonzero(~simple)
+    G, b_0, b_x, b_t = C[~simple], qp.b_0[~simple], qp.b_x[~simple], qp.b_t[~simple]
+    norms = np.linalg.norm(G[:, :nu], axis=1)
     if np.any(norms == 0):
         raise ValueError("the condensed QP has a constraint row without decision variables")
-    G, b_0, b_x = G / norms[:, None], b_0 / norms, b_x / norms[:, None]
+    G, b_0, b_x, b_t = G / norms[:, None], b_0 / norms, b_x / norms[:, None], b_t / norms[:, None]
     # merge opposite rows a'V >= l_i, -a'V >= l_j (both sides of a state bound) into l_i <= a'V <= -l_j
-    rows, lo0, lox, up0, upx, used = [], [], [], [], [], np.zeros(len(b_0), dtype=bool)
+    rows, lo, up, src, local, used = [], [], [], [], [], np.zeros(len(b_0), dtype=bool)
+    theta = np.hstack([b_0[:, None], b_x, b_t])  # [constant | dx | t] of each row's bound
     for i in range(len(b_0)):
         if used[i]:
             continue
         used[i] = True
         opposite = np.flatnonzero(~used & (np.max(np.abs(G + G[i]), axis=1) <= 1e-12))
         rows.append(G[i])
-        lo0.append(b_0[i])
-        lox.append(b_x[i])
+        lo.append(theta[i])
+        local.append(i)
         if len(opposite):
             j = opposite[0]
             used[j] = True
-            up0.append(-b_0[j])
-            upx.append(-b_x[j])
+            up.append(-theta[j])
+            src.append((source[i], source[j]))
         else:
-            up0.append(DAQP_INF)
-            upx.append(np.zeros(3))
-    n = C.shape[1]
+            up.append(np.r_[DAQP_INF, np.zeros(theta.shape[1] - 1)])
+            src.append((source[i], -1))
+    n, nx = C.shape[1], qp.b_x.shape[1]
+    lo, up = np.array(lo).reshape(-1, theta.shape[1]), np.array(up).reshape(-1, theta.shape[1])
     return DaqpQP(
-        H=2.0 * s * s * qp.H,
-        f_x=-s * qp.G_x,
+        H=2.0 * np.outer(D, D) * qp.H,
+        f_x=-D[:, None] * qp.G_x,
         lb=lb,
         ub=ub,
         A=np.array(rows).reshape(-1, n),
-        lower_0=np.array(lo0),
-        lower_x=np.array(lox).reshape(-1, 3),
-        upper_0=np.array(up0),
-        upper_x=np.array(upx).reshape(-1, 3),
+        lower_0=lo[:, 0].copy(),
+        lower_x=lo[:, 1 : 1 + nx].copy(),
+        upper_0=up[:, 0].copy(),
+        upper_x=up[:, 1 : 1 + nx].copy(),
         scale=s,
+        f_0=-D * qp.G_0,
+        f_t=-D[:, None] * qp.G_t,
+        lower_t=lo[:, 1 + nx :].copy(),
+        upper_t=up[:, 1 + nx :].copy(),
+        row_source=np.array(src, dtype=int).reshape(-1, 2),
+        row_norm=norms[np.array(local, dtype=int)],
+        n_rows=len(qp.b_0),
+        n_slack=qp.n_slack,
     )

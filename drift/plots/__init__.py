@@ -58,7 +58,7 @@ from .section2 import (
     plot_equilibrium_markers,
     plot_phase_portrait,
 )
-from .style import COLORS, STYLE, figure_preview, save_figure, use_style
+from .style import COLORS, STYLE, figure_preview, save_figure, save_figure_to, use_style
 from .vehicle_motion import animate_drift, figure_vehicle_postures, plot_vehicle_posture
 
 __all__ = [
@@ -96,6 +96,7 @@ __all__ = [
     "STYLE",
     "figure_preview",
     "save_figure",
+    "save_figure_to",
     "use_style",
     "animate_drift",
     "figure_vehicle_postures",

@@ -37,30 +37,26 @@ CASE_TEXT = {
 
 
 def plot_success_rates(
-    grid: Sequence[float],
-    rates: Mapping[str, Sequence[float]],
+    bins: Mapping[str, Sequence[Mapping]],
     *,
     ax: plt.Axes | None = None,
     xlabel: str = "",
     nominal: float | None = None,
-    settled: Mapping[str, Sequence[float]] | None = None,
 ) -> plt.Axes:
-    """Success rate (-) against a swept parameter, one solid line with filled markers per controller.
+    """Rate (-) in each bin of a swept parameter with its 95 % Wilson interval, one series per controller.
 
     Parameters
     ----------
-    grid : sequence of float
-        The swept values.
-    rates : mapping controller -> sequence of float
-        Success rate at each grid value (-).
+    bins : mapping controller -> sequence of dict
+        :func:`drift.studies.rates.binned_rates` of each controller (keys ``centre``, ``low_edge``,
+        ``high_edge``, ``rate``, ``low``, ``high``, ``n``); the series are offset slightly along x so that
+        their intervals stay apart.
     ax : Axes, optional
         Target axes; a new figure is made if omitted.
     xlabel : str
         Label of the swept parameter.
     nominal : float, optional
         Nominal value, marked by a dotted line.
-    settled : mapping controller -> sequence of float, optional
-        Rate of settled runs (at rest, possibly at an offset), dashed with hollow markers.
 
     Returns
     -------
@@ -68,24 +64,29 @@ def plot_success_rates(
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(4.5, 3.4))
-    markers = ("o", "s", "^", "D")
-    colors = ("black", COLORS["comparison"], "tab:green", "tab:orange")
-    sizes = (10.0, 7.0, 4.5, 3.0)  # decreasing, so that coinciding points stay visible
-    for i, (name, r) in enumerate(rates.items()):
-        c, m, ms = colors[i % 4], markers[i % 4], sizes[i % 4]
-        ax.plot(grid, r, marker=m, color=c, linestyle="-", markersize=ms, label=f"{name}: success")
-        if settled is not None and name in settled:
-            ax.plot(
-                grid,
-                settled[name],
-                marker=m,
-                color=c,
-                linestyle="--",
-                markerfacecolor="none",
-                markersize=ms + 3,
-                linewidth=1.0,
-                label=f"{name}: settled",
-            )
+    markers = ("o", "s", "^", "D", "v", "P")
+    colors = ("black", COLORS["comparison"], "tab:green", "tab:orange", "tab:purple", "tab:brown")
+    n = max(len(bins), 1)
+    for i, (name, rows) in enumerate(bins.items()):
+        rows = [r for r in rows if r["n"] > 0]
+        if not rows:
+            continue
+        width = rows[0]["high_edge"] - rows[0]["low_edge"]
+        x = np.array([r["centre"] for r in rows]) + (i - (n - 1) / 2) * 0.5 * width / n
+        rate = np.array([r["rate"] for r in rows], dtype=float)
+        err = np.array([[r["rate"] - r["low"] for r in rows], [r["high"] - r["rate"] for r in rows]], dtype=float)
+        ax.errorbar(
+            x,
+            rate,
+            yerr=err,
+            marker=markers[i % 6],
+            color=colors[i % 6],
+            linestyle="-",
+            markersize=5,
+            capsize=2,
+            linewidth=1.0,
+            label=name,
+        )
     if nominal is not None:
         ax.axvline(nominal, color=COLORS["reference"], linestyle=":", linewidth=1.0, label="nominal")
     ax.set_xlabel(xlabel)
@@ -206,36 +207,38 @@ def figure_uncertainty_cases(runs: Mapping[str, ClosedLoopResult], x_ref: Sequen
     return fig
 
 
-def figure_sweep_rates(summary: Mapping, labels: Mapping[str, str], mu_nominal: float) -> plt.Figure:
-    """Success and settled rates of every controller against mu (left) and Delta C (right).
+def figure_sweep_rates(
+    summary: Mapping, labels: Mapping[str, str], mu_nominal: float, outcome: str = "success"
+) -> plt.Figure:
+    """Rates of ``outcome`` of every controller in bins of mu (left) and Delta C (right), with 95 % intervals.
 
     Parameters
     ----------
     summary : mapping
-        The record of :func:`drift.studies.robustness.sweep_summary` (``mu_grid``, ``dC_grid``,
-        ``success_by_mu``, ``success_by_dC``, ``settled_by_mu``, ``settled_by_dC``).
+        The record of :func:`drift.studies.robustness.sweep_summary` (``<outcome>_by_mu``,
+        ``<outcome>_by_dC``).
     labels : mapping controller -> str
-        Legend names of the controllers.
+        Legend names of the controllers, in legend order (controllers not in it are left out).
     mu_nominal : float
         Nominal friction coefficient (marked).
+    outcome : {"success", "stabilized", "settled"}
+        The outcome drawn.
 
     Returns
     -------
     Figure
     """
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.0, 3.4), sharey=True)
-    for ax, grid_key, by, xlabel, nominal in (
-        (a1, "mu_grid", "mu", r"road friction $\mu$ (-)", mu_nominal),
-        (a2, "dC_grid", "dC", r"$\Delta C_x = \Delta C_y$ (-)", 0.0),
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.5, 3.6), sharey=True)
+    for ax, by, xlabel, nominal in (
+        (a1, "mu", r"road friction $\mu$ of the plant (-)", mu_nominal),
+        (a2, "dC", r"$\Delta C_x = \Delta C_y$ of the plant (-)", 0.0),
     ):
+        rows = summary[f"{outcome}_by_{by}"]
         plot_success_rates(
-            summary[grid_key],
-            {labels[n]: r for n, r in summary[f"success_by_{by}"].items()},
-            ax=ax,
-            xlabel=xlabel,
-            nominal=nominal,
-            settled={labels[n]: r for n, r in summary[f"settled_by_{by}"].items()},
+            {lab: rows[n] for n, lab in labels.items() if n in rows}, ax=ax, xlabel=xlabel, nominal=nominal
         )
+    a1.set_ylabel(f"{outcome} rate (-)")
+    a2.set_ylabel("")
     a2.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=7)
     return fig
 
@@ -246,7 +249,7 @@ def figure_regions_of_attraction(
     titles: Mapping[str, str],
     stability: Mapping[str, StabilityRegion | None] | None = None,
 ) -> plt.Figure:
-    """Regions of attraction of several controllers side by side, one legend below.
+    """Regions of attraction of several controllers, three panels per row, one legend below.
 
     Parameters
     ----------
@@ -264,8 +267,13 @@ def figure_regions_of_attraction(
     Figure
     """
     n = len(maps)
-    fig, axes = plt.subplots(1, n, figsize=(4.0 * n, 3.8), squeeze=False)
-    for ax, (name, (vy, r, codes, x_ref)) in zip(axes[0], maps.items()):
+    ncol = min(n, 3)
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.0 * ncol, 3.8 * nrow), squeeze=False)
+    flat = list(axes.ravel())
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    for ax, (name, (vy, r, codes, x_ref)) in zip(flat, maps.items()):
         plot_roa(
             vy,
             r,
@@ -277,7 +285,7 @@ def figure_regions_of_attraction(
             stability=None if stability is None else stability.get(name),
         )
     handles: dict = {}
-    for ax in axes[0]:
+    for ax in flat[:n]:
         for h, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, h)
     fig.tight_layout()

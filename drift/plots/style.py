@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 
 from ..results import figures_dir
 
-__all__ = ["use_style", "save_figure", "figure_preview", "STYLE", "COLORS"]
+__all__ = ["use_style", "save_figure", "save_figure_to", "figure_preview", "STYLE", "COLORS"]
 
 STYLE = {
     "figure.dpi": 100,
@@ -49,6 +49,33 @@ def use_style() -> None:
     plt.rcParams.update(STYLE)
 
 
+_METADATA = {
+    "pdf": {"CreationDate": None, "ModDate": None, "Producer": None, "Creator": None},
+    "png": {"Software": None},
+}
+"""Metadata written into saved figures: no dates, no software versions (byte-identical reruns)."""
+
+
+def save_figure_to(fig: plt.Figure, path: str | Path) -> Path:
+    """Save ``fig`` to ``path`` (format from its suffix), without dates or versions in PDF and PNG metadata.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure.
+    path : str or Path
+        The file; its directory is created if missing.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, metadata=_METADATA.get(path.suffix.lstrip(".").lower()), bbox_inches="tight")
+    return path
+
+
 def save_figure(fig: plt.Figure, name: str, directory: Path | None = None) -> list[Path]:
     """Save ``fig`` as ``<name>.pdf`` and ``<name>.png``.
 
@@ -71,15 +98,7 @@ def save_figure(fig: plt.Figure, name: str, directory: Path | None = None) -> li
     """
     directory = figures_dir() if directory is None else Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext, meta in (
-        ("pdf", {"CreationDate": None, "ModDate": None, "Producer": None, "Creator": None}),
-        ("png", {"Software": None}),
-    ):
-        path = directory / f"{name}.{ext}"
-        fig.savefig(path, metadata=meta, bbox_inches="tight")
-        paths.append(path)
-    return paths
+    return [save_figure_to(fig, directory / f"{name}.{ext}") for ext in ("pdf", "png")]
 
 
 def figure_preview(fig: plt.Figure, dpi: int = 60):

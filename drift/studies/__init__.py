@@ -12,12 +12,28 @@ Modules
     Problem 2 against Problem 3 of the Koopman-MPC.
 :mod:`~drift.studies.dmdc_seeds`
     The DMDc validation RMSE over many random data sets.
+:mod:`~drift.studies.dependable`
+    The dependable variants of the controllers on one scenario and on the paper's six cases.
+:mod:`~drift.studies.rates`
+    Outcome rates with 95 % Wilson score intervals, overall and in bins.
 :mod:`~drift.studies.robustness`
     Sweep sizes, case tables, rates and regions of attraction (Section 4 and beyond).
 :mod:`~drift.studies.sweep`
     Closed-loop sweeps, in parallel and cached.
 """
 
+from .dependable import (
+    CONTROLLERS,
+    DEPENDABLE_CASES,
+    SETTLE_WINDOW,
+    ScenarioRun,
+    case_arguments,
+    dependable_record,
+    run_scenario,
+    scenario_controller,
+    scenario_system,
+    settled_errors,
+)
 from .dmdc_seeds import seed_study
 from .feasibility import (
     FeasibilityResult,
@@ -27,6 +43,7 @@ from .feasibility import (
     reachable_terminal_value,
 )
 from .formulations import TIGHT_TOLERANCES, FormulationComparison, compare_formulations
+from .rates import Z_95, Rate, binned_rates, wilson_interval
 from .readings import (
     DISCRETIZATION_FAMILY,
     DISCRETIZATION_RULE,
@@ -69,12 +86,11 @@ from .robustness import (
     SweepSizes,
     case_summaries,
     claim_holds,
-    rates_on_grid,
+    monte_carlo_sweep_cases,
     roa_codes,
     roa_grid,
     sweep_sizes,
     sweep_summary,
-    uncertainty_sweep_cases,
 )
 from .verdicts import (
     disturbance_rejected,
@@ -88,6 +104,20 @@ from .verdicts import (
 )
 
 __all__ = [
+    "CONTROLLERS",
+    "DEPENDABLE_CASES",
+    "SETTLE_WINDOW",
+    "ScenarioRun",
+    "case_arguments",
+    "dependable_record",
+    "run_scenario",
+    "scenario_controller",
+    "scenario_system",
+    "settled_errors",
+    "Z_95",
+    "Rate",
+    "binned_rates",
+    "wilson_interval",
     "seed_study",
     "FeasibilityResult",
     "feasibility_record",
@@ -136,12 +166,11 @@ __all__ = [
     "SweepSizes",
     "case_summaries",
     "claim_holds",
-    "rates_on_grid",
     "roa_codes",
     "roa_grid",
     "sweep_sizes",
     "sweep_summary",
-    "uncertainty_sweep_cases",
+    "monte_carlo_sweep_cases",
     "disturbance_rejected",
     "diverged",
     "input_violation",

@@ -2,16 +2,16 @@
 
 Study-level helpers for notebook 08 built on :mod:`drift.studies.sweep`:
 
-* :class:`SweepSizes` / :func:`sweep_sizes`: the grid sizes of ``make figures``
-  (``"quick"``, about 20 s of sweeping on 2 cores with the real-time solvers of
-  :mod:`drift.studies.sweep.factories`) and of the full study
-  (``"full"``), chosen by the environment variable ``DRIFT_SWEEP``;
-* :func:`uncertainty_sweep_cases`, :func:`roa_grid`: the cases of the sweeps
-  and of the region-of-attraction map;
+* :class:`SweepSizes` / :func:`sweep_sizes`: the sizes of ``make figures``
+  (``"quick"``: 200 Monte-Carlo runs per controller and a 15 x 15 region of
+  attraction, on the real-time solvers of :mod:`drift.studies.sweep.factories`)
+  and of the full study (``"full"``), chosen by the environment variable ``DRIFT_SWEEP``;
+* :func:`monte_carlo_sweep_cases`, :func:`roa_grid`: the Monte-Carlo cases of the
+  sweep and the cases of the region-of-attraction map;
 * :func:`case_summaries` and :func:`claim_holds`: the rows of the uncertainty
   cases (Figs. 9, 10, 16, 17) and the paper's "stabilized near the reference";
-* :func:`rates_on_grid`, :func:`sweep_summary`, :func:`roa_codes`: outcome
-  rates against a swept parameter, the record of the sweep, and the
+* :func:`sweep_summary`, :func:`roa_codes`: the record of the sweep (rates with
+  95 % Wilson intervals, overall and in bins of mu and Delta C) and the
   region-of-attraction map.
 
 The figures are drawn by :mod:`drift.plots.robustness`.
@@ -26,19 +26,20 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..vehicle.params import PAPER_PARAMS
-from .sweep.cases import random_initial_states, roa_cases, uncertainty_grid
+from .rates import binned_rates, wilson_interval
+from .sweep.cases import roa_cases
 from .sweep.parallel import SweepResult
 from .sweep.runs import SuccessCriterion
+from .sweep.sampling import monte_carlo_cases
 
 __all__ = [
     "SweepSizes",
     "sweep_sizes",
     "case_summaries",
     "claim_holds",
-    "rates_on_grid",
     "roa_codes",
     "sweep_summary",
-    "uncertainty_sweep_cases",
+    "monte_carlo_sweep_cases",
     "roa_grid",
     "ROA_SUCCESS",
     "ROA_CONVERGED",
@@ -52,14 +53,16 @@ class SweepSizes:
 
     mode: str
     """``"quick"`` or ``"full"``."""
-    mu_grid: tuple[float, ...]
-    """Plant friction coefficients mu of the sweep (-)."""
-    dC_grid: tuple[float, ...]
-    """Air-resistance deviations Delta C_x = Delta C_y of the sweep (-)."""
-    n_initial: int
-    """Random initial deviations per parameter value."""
+    n_runs: int
+    """Monte-Carlo closed loops per controller (:func:`monte_carlo_sweep_cases`)."""
+    mu_edges: tuple[float, ...]
+    """Edges of the bins of the plant's friction coefficient mu (-); the first and last are its range."""
+    dC_edges: tuple[float, ...]
+    """Edges of the bins of Delta C = Delta C_x = Delta C_y (-); the first and last are its range."""
     initial_half_width: tuple[float, float, float]
     """Half widths of the box the initial deviations are drawn from (m/s, rad/s, m/s)."""
+    pulse_half_width: tuple[float, float, float]
+    """Largest magnitude of each component of the random disturbance pulse (m/s, rad/s, m/s per step)."""
     sweep_steps: int
     """Closed-loop steps of a sweep run (T_s = 0.01 s)."""
     roa_shape: tuple[int, int]
@@ -77,12 +80,11 @@ def _grid(lo: float, hi: float, n: int) -> tuple[float, ...]:
 def sweep_sizes(mode: str | None = None) -> SweepSizes:
     """The ``"quick"`` (default, ``make figures``) or ``"full"`` study sizes.
 
-    ``mode=None`` reads the environment variable ``DRIFT_SWEEP`` (unset means
-    ``"quick"``).  Quick: 6 values of mu in [0.5, 1.0] and 5 of Delta C in
-    [-0.3, 0.3] with two seeded initial states each (22 runs of 1.5 s per
-    controller), and a 5 x 5 map of 1.5 s runs: with the uncertainty cases,
-    about 20 s on 2 cores in all.  Full: 11 and 13 values with 6 initial
-    states each (144 runs of 3 s per controller) and a 15 x 15 map of 3 s runs.
+    ``mode=None`` reads the environment variable ``DRIFT_SWEEP`` (unset means ``"quick"``).  Both draw mu
+    in [0.5, 1.0] and Delta C in [-0.3, 0.3] (rates in bins of 0.1), initial deviations in
+    |dv_y| <= 1 m/s, |dgamma| <= 0.1 rad/s, |dv_x| <= 2 m/s and a pulse of up to twice the magnitude of
+    (47).  Quick: 200 runs of 3 s per controller and a 15 x 15 map of 2 s runs.  Full: 1000 runs of 5 s
+    and a 25 x 25 map of 3 s runs.
 
     Parameters
     ----------
@@ -99,14 +101,17 @@ def sweep_sizes(mode: str | None = None) -> SweepSizes:
         The mode (given or read from ``DRIFT_SWEEP``) is neither ``"quick"`` nor ``"full"``.
     """
     mode = os.environ.get("DRIFT_SWEEP", "quick") if mode is None else mode
+    common = dict(
+        mu_edges=_grid(0.5, 1.0, 6),
+        dC_edges=_grid(-0.3, 0.3, 7),
+        initial_half_width=(1.0, 0.1, 2.0),
+        pulse_half_width=(0.02, 0.02, 0.02),
+        roa_half_width=(4.0, 0.4),
+    )
     if mode == "quick":
-        return SweepSizes(
-            "quick", _grid(0.5, 1.0, 6), _grid(-0.3, 0.3, 5), 2, (1.0, 0.1, 2.0), 150, (5, 5), (4.0, 0.4), 150
-        )
+        return SweepSizes("quick", n_runs=200, sweep_steps=300, roa_shape=(15, 15), roa_steps=200, **common)
     if mode == "full":
-        return SweepSizes(
-            "full", _grid(0.5, 1.0, 11), _grid(-0.3, 0.3, 13), 6, (1.0, 0.1, 2.0), 300, (15, 15), (4.0, 0.4), 300
-        )
+        return SweepSizes("full", n_runs=1000, sweep_steps=500, roa_shape=(25, 25), roa_steps=300, **common)
     raise ValueError(f"sweep mode (DRIFT_SWEEP) must be 'quick' or 'full', got {mode!r}")
 
 
@@ -180,124 +185,88 @@ def claim_holds(rows: Mapping[str, dict], labels: Sequence[str], outcome: str = 
     return all(bool(rows[k][outcome]) for k in labels)
 
 
-def rates_on_grid(
-    result: SweepResult, attribute: str, grid: Sequence[float], offset: float = 0.0, outcome: str = "success"
-) -> list[float]:
-    """Rate of ``outcome`` at each grid value, where a run's value is ``case.<attribute> + offset``.
-
-    E.g. ``rates_on_grid(res, "d_mu", mu_grid, offset=0.75)``.  Runs at other
-    values are ignored; a grid value without runs raises :class:`ValueError`.
-
-    Parameters
-    ----------
-    result : SweepResult
-        The sweep.
-    attribute : str
-        :class:`~drift.studies.sweep.RunCase` attribute swept, e.g. ``"d_mu"`` or ``"d_Cx"``.
-    grid : sequence of float
-        Values of ``case.<attribute> + offset`` at which to report the rate (units of the attribute);
-        values match within 1e-9.
-    offset : float
-        Added to the attribute, e.g. the nominal mu to turn Delta mu into mu (units of the attribute).
-    outcome : {"success", "stabilized", "settled"}
-        The outcome whose rate is reported.
-
-    Returns
-    -------
-    list of float
-        Fraction of the runs at each grid value with ``outcome`` true, in the order of ``grid``.
-
-    Raises
-    ------
-    ValueError
-        A grid value has no runs, or ``outcome`` is not one of the three outcomes.
-    """
-    by = result.rate_by(attribute, outcome)
-    out = []
-    for g in grid:
-        hits = [rate for value, rate in by.items() if abs(value + offset - g) < 1e-9]
-        if not hits:
-            raise ValueError(f"no runs at {attribute} + {offset} = {g}")
-        out.append(hits[0])
-    return out
-
-
 def sweep_summary(
-    sweeps: Mapping[str, Mapping[str, SweepResult]],
+    sweeps: Mapping[str, SweepResult],
     sizes: SweepSizes,
     seed: int,
-    criterion: SuccessCriterion,
-    x_refs: Mapping[str, Sequence[float]],
+    criteria: Mapping[str, SuccessCriterion],
     mu_nominal: float = PAPER_PARAMS.mu,
 ) -> dict:
-    """The record ``robustness.sweep``: outcome rates of each controller, overall and on the grids.
+    """The record ``robustness.sweep``: outcome rates of each controller with 95 % Wilson intervals.
 
     Solve times are left out: they change between reruns.
 
     Parameters
     ----------
-    sweeps : mapping controller -> {"mu": SweepResult, "C": SweepResult}
-        The friction sweep (cases vary ``d_mu``) and the air-resistance sweep
-        (cases vary ``d_Cx`` = ``d_Cy``) of :func:`uncertainty_sweep_cases`.
+    sweeps : mapping controller -> SweepResult
+        The Monte-Carlo sweep of each controller (the cases of :func:`monte_carlo_sweep_cases`).
     sizes : SweepSizes
-        The grids swept.
+        The study's sizes and bins.
     seed : int
-        Base seed of the random initial states (recorded).
-    criterion : SuccessCriterion
-        The success criterion used (recorded with its absolute tolerances).
-    x_refs : mapping name -> x_ref
-        References whose absolute tolerances are recorded (e.g. ``{"20mps": ..., "30mps": ...}``).
+        Base seed of the cases (recorded).
+    criteria : mapping controller -> SuccessCriterion
+        The success criterion each controller was judged with (recorded: ``rel_tol``, ``window``,
+        ``constraint_tol``, ``tracked``).
     mu_nominal : float
-        Nominal road friction mu of Table 1; the mu grid is mu_nominal + d_mu (-).
+        Nominal road friction mu of Table 1; a run's mu is mu_nominal + d_mu (-).
 
     Returns
     -------
     dict
-        JSON-ready: ``"n_runs"``, ``"runs_per_controller"``, the grids ``"mu_grid"``, ``"dC_grid"``,
-        ``"solver_failures"`` per controller, the recorded ``"seed"``, ``"mode"``, ``"n_initial"``,
-        ``"n_steps"``, ``"initial_half_width"`` and ``"tolerance"`` (``rel_tol``, ``window``,
-        ``constraint_tol`` and ``abs_<name>`` of each reference), and for each outcome ``success``,
-        ``stabilized``, ``settled``: ``"<outcome>_rate"`` (over both sweeps), ``"<outcome>_by_mu"``
-        and ``"<outcome>_by_dC"`` (:func:`rates_on_grid`), each keyed by controller.
+        JSON-ready: ``"n_runs"``, ``"runs_per_controller"`` (the smallest over the controllers),
+        ``"seed"``, ``"mode"``, ``"n_steps"``, ``"mu_edges"``, ``"dC_edges"``, ``"initial_half_width"``,
+        ``"pulse_half_width"``, ``"criteria"``; per controller the counts ``"solver_failures"``,
+        ``"reference_fallbacks"``, ``"failed_steps"``, ``"clipped_steps"``, ``"slack_steps"``; and for each
+        outcome ``success``, ``stabilized``, ``settled``: ``"<outcome>_rate"`` (a
+        :meth:`~drift.studies.rates.Rate.as_dict` per controller), ``"<outcome>_by_mu"`` and
+        ``"<outcome>_by_dC"`` (:func:`~drift.studies.rates.binned_rates` per controller).
 
     Raises
     ------
     ValueError
-        A grid value of ``sizes`` has no runs in a sweep (:func:`rates_on_grid`).
+        A controller without a criterion, or a run outside the bins (:func:`binned_rates`).
     """
-    all_runs = {n: s["mu"].runs + s["C"].runs for n, s in sweeps.items()}
+    missing = sorted(set(sweeps) - set(criteria))
+    if missing:
+        raise ValueError(f"no success criterion for {missing}")
+    runs = {n: list(s.runs) for n, s in sweeps.items()}
 
-    def rate(runs, outcome):
-        return float(np.mean([getattr(r, outcome) for r in runs]))
+    def total(attr):
+        return {n: int(sum(getattr(r, attr) for r in v)) for n, v in runs.items()}
 
     out: dict = {
-        "n_runs": sum(len(v) for v in all_runs.values()),
-        "runs_per_controller": len(next(iter(all_runs.values()))),
-        "mu_grid": list(sizes.mu_grid),
-        "dC_grid": list(sizes.dC_grid),
-        "solver_failures": {n: int(sum(r.solver_failures for r in v)) for n, v in all_runs.items()},
-        "reference_fallbacks": {n: int(sum(r.reference_fallbacks for r in v)) for n, v in all_runs.items()},
-        "failed_steps": {n: int(sum(r.failed_steps for r in v)) for n, v in all_runs.items()},
-        "clipped_steps": {n: int(sum(r.clipped_steps for r in v)) for n, v in all_runs.items()},
+        "n_runs": sum(len(v) for v in runs.values()),
+        "runs_per_controller": min((len(v) for v in runs.values()), default=0),
         "seed": seed,
         "mode": sizes.mode,
-        "n_initial": sizes.n_initial,
         "n_steps": sizes.sweep_steps,
+        "mu_edges": list(sizes.mu_edges),
+        "dC_edges": list(sizes.dC_edges),
         "initial_half_width": list(sizes.initial_half_width),
-        "tolerance": {
-            "rel_tol": criterion.rel_tol,
-            "window": criterion.window,
-            "constraint_tol": criterion.constraint_tol,
-            **{f"abs_{k}": criterion.tolerance(x) for k, x in x_refs.items()},
+        "pulse_half_width": list(sizes.pulse_half_width),
+        "criteria": {
+            n: {
+                "rel_tol": c.rel_tol,
+                "window": c.window,
+                "constraint_tol": c.constraint_tol,
+                "tracked": list(c.tracked),
+            }
+            for n, c in criteria.items()
+            if n in runs
+        },
+        **{
+            k: total(k)
+            for k in ("solver_failures", "reference_fallbacks", "failed_steps", "clipped_steps", "slack_steps")
         },
     }
     for outcome in ("success", "stabilized", "settled"):
-        out[f"{outcome}_rate"] = {n: rate(v, outcome) for n, v in all_runs.items()}
+        hits = {n: [bool(getattr(r, outcome)) for r in v] for n, v in runs.items()}
+        out[f"{outcome}_rate"] = {n: wilson_interval(sum(h), len(h)).as_dict() for n, h in hits.items()}
         out[f"{outcome}_by_mu"] = {
-            n: rates_on_grid(s["mu"], "d_mu", sizes.mu_grid, mu_nominal, outcome) for n, s in sweeps.items()
+            n: binned_rates([mu_nominal + r.case.d_mu for r in runs[n]], h, sizes.mu_edges) for n, h in hits.items()
         }
         out[f"{outcome}_by_dC"] = {
-            n: rates_on_grid(s["C"], "d_Cx", sizes.dC_grid, 0.0, outcome) for n, s in sweeps.items()
+            n: binned_rates([r.case.d_Cx for r in runs[n]], h, sizes.dC_edges) for n, h in hits.items()
         }
     return out
 
@@ -334,46 +303,47 @@ def roa_codes(result: SweepResult, shape: tuple[int, int]) -> np.ndarray:
     return np.array(codes, dtype=int).reshape(shape)
 
 
-def uncertainty_sweep_cases(
+def monte_carlo_sweep_cases(
     sizes: SweepSizes, seed: int, mu_nominal: float = PAPER_PARAMS.mu, max_consecutive_failures: int = 50
-) -> dict[str, list]:
-    """Cases of the sweeps ``{"mu": [...], "C": [...]}``: every value of ``sizes.mu_grid``
-    (with Delta C = 0) and of ``sizes.dC_grid`` (with Delta mu = 0), each with the same
-    ``sizes.n_initial`` initial deviations drawn with ``seed``.
+) -> list:
+    """The Monte-Carlo cases of the sweep (:func:`drift.studies.sweep.monte_carlo_cases` with ``sizes``).
 
-    Runs stop early (as failures) after ``max_consecutive_failures`` solver
-    failures in a row or when the state leaves X (12b).
+    Every controller runs the same ``sizes.n_runs`` cases: mu and Delta C uniform over the ranges of the
+    bins, initial deviations uniform in ``sizes.initial_half_width`` and a random pulse of the form of (47)
+    up to ``sizes.pulse_half_width``.  Runs stop early (as failures) after ``max_consecutive_failures``
+    solver failures in a row or when the state leaves X (12b).
 
     Parameters
     ----------
     sizes : SweepSizes
-        Grids, number of initial deviations, their half widths and the steps of a run.
+        Number of runs, ranges, half widths and steps.
     seed : int
-        Seed of the initial deviations (:func:`drift.studies.sweep.random_initial_states`), >= 0.
+        Base seed, >= 0.
     mu_nominal : float
-        Nominal road friction mu (-); the cases use Delta mu = mu - mu_nominal for mu in ``sizes.mu_grid``.
+        Nominal road friction mu (-); each case stores Delta mu = mu - mu_nominal.
     max_consecutive_failures : int
         Solver failures in a row that stop a run, >= 0 (0 never stops).
 
     Returns
     -------
-    dict {"mu": list of RunCase, "C": list of RunCase}
-        The friction sweep and the air-resistance sweep (Delta C_x = Delta C_y).
+    list of RunCase
 
     Raises
     ------
     ValueError
-        ``seed`` or ``max_consecutive_failures`` is negative or not an integer, or a half width is invalid.
+        From :func:`~drift.studies.sweep.monte_carlo_cases` or :class:`~drift.studies.sweep.RunCase`.
     """
-    dx0s = random_initial_states(sizes.n_initial, seed, sizes.initial_half_width)
-    grids = {
-        "mu": uncertainty_grid(dx0s, d_mu=[m - mu_nominal for m in sizes.mu_grid], n_steps=sizes.sweep_steps),
-        "C": uncertainty_grid(dx0s, d_C=sizes.dC_grid, n_steps=sizes.sweep_steps),
-    }
-    return {
-        k: [replace(c, max_consecutive_failures=max_consecutive_failures, stop_outside_state_set=True) for c in v]
-        for k, v in grids.items()
-    }
+    cases = monte_carlo_cases(
+        sizes.n_runs,
+        seed,
+        mu_nominal,
+        mu_range=(sizes.mu_edges[0], sizes.mu_edges[-1]),
+        dC_range=(sizes.dC_edges[0], sizes.dC_edges[-1]),
+        dx0_half_width=sizes.initial_half_width,
+        pulse_half_width=sizes.pulse_half_width,
+        n_steps=sizes.sweep_steps,
+    )
+    return [replace(c, max_consecutive_failures=max_consecutive_failures, stop_outside_state_set=True) for c in cases]
 
 
 def roa_grid(sizes: SweepSizes, x_ref: Sequence[float]) -> tuple[np.ndarray, np.ndarray, list]:

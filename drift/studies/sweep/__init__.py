@@ -3,7 +3,9 @@
 Modules
 -------
 :mod:`~drift.studies.sweep.cases`
-    The runs: :class:`RunCase`, the paper's cases, grids, random samples, region-of-attraction grids.
+    The runs: :class:`RunCase`, the paper's cases, grids, region-of-attraction grids.
+:mod:`~drift.studies.sweep.sampling`
+    Seeded random runs: initial states, Monte-Carlo perturbations and disturbance pulses.
 :mod:`~drift.studies.sweep.runs`
     One run: :class:`ControllerSpec`, :class:`SuccessCriterion`, :func:`run_case`, :class:`RunResult`.
 :mod:`~drift.studies.sweep.parallel`
@@ -24,7 +26,7 @@ from .cache import (
     default_cache_dir,
     input_key,
 )
-from .cases import RunCase, paper_cases, random_cases, random_initial_states, roa_cases, uncertainty_grid
+from .cases import RunCase, paper_cases, roa_cases, uncertainty_grid
 from .factories import (
     KMPC_SPEC,
     LQR_SPEC,
@@ -38,6 +40,7 @@ from .factories import (
 )
 from .parallel import SweepResult, run_sweep
 from .runs import ControllerSpec, RunResult, SuccessCriterion, build_controller, evaluate, nominal_system, run_case
+from .sampling import monte_carlo_cases, random_cases, random_initial_states
 
 __all__ = [
     "code_modules",
@@ -51,6 +54,7 @@ __all__ = [
     "RunCase",
     "paper_cases",
     "random_cases",
+    "monte_carlo_cases",
     "random_initial_states",
     "roa_cases",
     "uncertainty_grid",

@@ -43,9 +43,9 @@ NON_NUMERICAL_PREFIXES: tuple[str, ...] = ("drift.results", "drift.report", "dri
 """``drift`` modules (and packages) that hold file paths, the report or figures only; they never enter
 :func:`code_version`."""
 
-CACHE_FORMAT = 4
+CACHE_FORMAT = 5
 """Version of the entry layout and of the key; part of every key (3: dotted module names of the subpackages;
-4: applied inputs, reference fallbacks, fallback and status counts)."""
+4: applied inputs, reference fallbacks, fallback and status counts; 5: slack steps, tracked criteria)."""
 
 
 def _module_file(package_dir: Path, name: str) -> Path | None:

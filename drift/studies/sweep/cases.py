@@ -2,12 +2,9 @@
 
 A :class:`RunCase` is one closed loop of :func:`drift.studies.sweep.run_sweep`; this
 module builds them: the paper's five uncertainty cases of Figs. 9, 10, 16, 17
-(:func:`paper_cases`), grids over mu and C (:func:`uncertainty_grid`), seeded
-random samples (:func:`random_cases`, :func:`random_initial_states`) and grids of
+(:func:`paper_cases`), grids over mu and C (:func:`uncertainty_grid`) and grids of
 initial states in the v_y-gamma plane for regions of attraction
-(:func:`roa_cases`).  Random draws use one child of
-``numpy.random.SeedSequence(seed).spawn(n)`` per run, so run i does not depend
-on how many runs are drawn or on the order in which they are executed.
+(:func:`roa_cases`).  Seeded random runs are in :mod:`drift.studies.sweep.sampling`.
 """
 
 from __future__ import annotations
@@ -21,7 +18,7 @@ from ...control.validation import finite_tuple
 from ...scenarios import PAPER_CASE_LABELS, PAPER_PERTURBATIONS
 from ...simulation import DisturbanceSpec
 
-__all__ = ["RunCase", "paper_cases", "uncertainty_grid", "random_initial_states", "random_cases", "roa_cases"]
+__all__ = ["RunCase", "paper_cases", "uncertainty_grid", "roa_cases"]
 
 
 @dataclass(frozen=True)
@@ -154,113 +151,6 @@ def uncertainty_grid(
         for c in d_C
         for i, x0 in enumerate(dx0s)
     ]
-
-
-def _children(seed: int, n: int) -> list[np.random.SeedSequence]:
-    if int(seed) != seed or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    if int(n) != n or n < 0:
-        raise ValueError(f"number of draws must be a non-negative integer, got {n!r}")
-    return np.random.SeedSequence(int(seed)).spawn(int(n))
-
-
-def random_initial_states(n: int, seed: int, half_width: Sequence[float] = (2.0, 0.3, 3.0)) -> np.ndarray:
-    """n initial deviations drawn uniformly in the box |dx_i| <= half_width_i (m/s, rad/s, m/s), shape (n, 3).
-
-    Deviation i is drawn from the i-th child of ``SeedSequence(seed)``.
-
-    Parameters
-    ----------
-    n : int
-        Number of deviations, >= 0.
-    seed : int
-        Base seed, >= 0.
-    half_width : 3 floats
-        Half widths of the box (m/s, rad/s, m/s), >= 0.
-
-    Returns
-    -------
-    ndarray (n, 3)
-        Initial deviations dx(0) (m/s, rad/s, m/s).
-
-    Raises
-    ------
-    ValueError
-        ``half_width`` is not 3 finite numbers >= 0, or ``n`` or ``seed`` is not a non-negative integer.
-    """
-    hw = np.asarray(finite_tuple(half_width, 3, "half_width"))
-    if np.any(hw < 0):
-        raise ValueError(f"half_width must be >= 0, got {half_width!r}")
-    return np.array([np.random.default_rng(c).uniform(-hw, hw) for c in _children(seed, n)]).reshape(n, 3)
-
-
-def random_cases(
-    n: int,
-    seed: int,
-    dx0_half_width: Sequence[float] = (2.0, 0.3, 3.0),
-    d_mu: tuple[float, float] = (0.0, 0.0),
-    d_Cx: tuple[float, float] = (0.0, 0.0),
-    d_Cy: tuple[float, float] = (0.0, 0.0),
-    n_steps: int = 300,
-    noise_std: Sequence[float] = (0.0, 0.0, 0.0),
-) -> list[RunCase]:
-    """n Monte-Carlo cases: dx0, Delta mu, Delta C_x, Delta C_y uniform in the given ranges.
-
-    Run i uses the i-th child of ``SeedSequence(seed)`` for its draws and for
-    its disturbance noise (``noise_std`` per step, m/s, rad/s, m/s).
-
-    Parameters
-    ----------
-    n : int
-        Number of cases, >= 0.
-    seed : int
-        Base seed, >= 0.
-    dx0_half_width : 3 floats
-        Half widths of the box of the initial deviations (m/s, rad/s, m/s).
-    d_mu, d_Cx, d_Cy : (float, float)
-        Ranges (low, high), low <= high, of Delta mu, Delta C_x and Delta C_y (-).
-    n_steps : int
-        Closed-loop steps of T_s = 0.01 s of every case.
-    noise_std : 3 floats
-        Standard deviation of the white state noise of eq. (47) (m/s, rad/s, m/s per step), >= 0;
-        all zero: no disturbance.
-
-    Returns
-    -------
-    list of RunCase
-        Labelled ``"random#<i>"``, each with its own ``seed`` drawn from its child seed.
-
-    Raises
-    ------
-    ValueError
-        ``dx0_half_width`` is not 3 finite numbers, a range is not 2 finite numbers with low <= high,
-        ``n`` or ``seed`` is not a non-negative integer, ``noise_std`` is not 3 finite numbers >= 0,
-        or ``n_steps`` is not a positive integer.
-    """
-    hw = np.asarray(finite_tuple(dx0_half_width, 3, "dx0_half_width"))
-    for name, rng_ in (("d_mu", d_mu), ("d_Cx", d_Cx), ("d_Cy", d_Cy)):
-        lo, hi = finite_tuple(rng_, 2, name)
-        if lo > hi:
-            raise ValueError(f"{name} range must be (low, high) with low <= high, got {rng_!r}")
-    noise = DisturbanceSpec(noise_std=tuple(noise_std)) if any(noise_std) else None
-    out = []
-    for i, child in enumerate(_children(seed, n)):
-        g = np.random.default_rng(child)
-        x0 = g.uniform(-hw, hw)
-        m, cx, cy = (float(g.uniform(*r)) for r in (d_mu, d_Cx, d_Cy))
-        out.append(
-            RunCase(
-                tuple(x0),
-                d_mu=m,
-                d_Cx=cx,
-                d_Cy=cy,
-                n_steps=n_steps,
-                disturbance=noise,
-                seed=int(child.generate_state(1)[0]),
-                label=f"random#{i}",
-            )
-        )
-    return out
 
 
 def roa_cases(

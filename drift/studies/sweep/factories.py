@@ -18,12 +18,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ...control.base import LinearFeedback, ZeroController
-from ...control.nmpc import NMPC
-from ...control.sqp import SQPNMPC, Problem1Solver, SQPSettings
+from ...control.base import Controller, LinearFeedback, SoftPenalty, ZeroController
+from ...control.sqp import Problem1Solver, SQPSettings
 from ...control.terminal import lqr_terminal
-from ...koopman.daqp_mpc import DaqpKoopmanMPC
-from ...koopman.mpc import KoopmanMPC, KoopmanSolver
+from ...koopman.mpc import KoopmanSolver
 from ...scenarios import (
     KOOPMAN_REFERENCE,
     NMPC_REFERENCE,
@@ -32,6 +30,9 @@ from ...scenarios import (
     PAPER_KAPPA,
     PAPER_Q,
     PAPER_R,
+    Variant,
+    dependable_kmpc,
+    dependable_nmpc,
     paper_koopman_design,
     paper_nmpc,
 )
@@ -129,8 +130,14 @@ def nmpc_controller(
     terminal: bool = True,
     solver: Problem1Solver = "sqp",
     sqp: SQPSettings = SQPSettings(),
-) -> NMPC | SQPNMPC:
-    """Factory: the NMPC of Problem 1 with the paper's settings, :func:`drift.scenarios.paper_nmpc`.
+    variant: Variant = "paper",
+    penalty: SoftPenalty | None = None,
+) -> Controller:
+    """Factory: the NMPC of Problem 1 with the paper's settings, :func:`drift.scenarios.paper_nmpc`, or a variant.
+
+    With ``variant="soft"`` or ``"offset_free"`` the controller is :func:`drift.scenarios.dependable_nmpc`
+    (its own terminal level and settings; ``horizon``, ``kappa``, ``alpha``, ``terminal`` and ``sqp`` must
+    keep their defaults then).
 
     Parameters
     ----------
@@ -150,11 +157,26 @@ def nmpc_controller(
         on every step it cannot certify; ``"ipopt"`` uses IPOPT on every step.
     sqp : SQPSettings
         The SQP's settings.
+    variant : {"paper", "soft", "offset_free"}
+        The variant (:data:`drift.scenarios.VARIANTS`).
+    penalty : SoftPenalty, optional
+        Exact-penalty weights of the soft variants (calibrated in the worker if omitted).
 
     Returns
     -------
-    NMPC or SQPNMPC
+    Controller
+        NMPC or SQPNMPC for ``"paper"``; the variant's controller otherwise.
+
+    Raises
+    ------
+    ValueError
+        An unknown variant, or a variant other than ``"paper"`` with non-default paper options.
     """
+    if variant != "paper":
+        defaults = (PAPER_HORIZON, PAPER_KAPPA, PAPER_ALPHA, True, SQPSettings())
+        if (horizon, kappa, alpha, bool(terminal), sqp) != defaults:
+            raise ValueError(f"variant {variant!r} fixes its own horizon, kappa, alpha, terminal set and SQP settings")
+        return dependable_nmpc(variant, system, solver=solver, penalty=penalty)
     return paper_nmpc(
         system,
         terminal=bool(terminal),
@@ -167,9 +189,14 @@ def nmpc_controller(
 
 
 def kmpc_controller(
-    system: TransformedSystem, seed: int = 0, terminal: bool = True, solver: KoopmanSolver = "daqp"
-) -> KoopmanMPC | DaqpKoopmanMPC:
-    """Factory: the Koopman-MPC designed from seeded DMDc data at ``system``'s reference.
+    system: TransformedSystem,
+    seed: int = 0,
+    terminal: bool = True,
+    solver: KoopmanSolver = "daqp",
+    variant: Variant = "paper",
+    penalty: SoftPenalty | None = None,
+) -> Controller:
+    """Factory: the Koopman-MPC designed from seeded DMDc data at ``system``'s reference, or a variant.
 
     Parameters
     ----------
@@ -185,12 +212,27 @@ def kmpc_controller(
         fallback; ``"cvxpy"`` solves Problem 2 with cvxpy and Clarabel on every
         step, ``"clarabel"`` Problem 3 with Clarabel.  They have the same
         solution, to solver tolerance.
+    variant : {"paper", "soft", "offset_free"}
+        The variant (:func:`drift.scenarios.dependable_kmpc`); the soft ones keep the terminal ingredients.
+    penalty : SoftPenalty, optional
+        Exact-penalty weights of the soft variants (calibrated in the worker if omitted).
 
     Returns
     -------
-    KoopmanMPC or DaqpKoopmanMPC
+    Controller
+        KoopmanMPC or DaqpKoopmanMPC for ``"paper"``; the variant's controller otherwise.
+
+    Raises
+    ------
+    ValueError
+        An unknown variant, or a soft variant without terminal ingredients.
     """
-    return paper_koopman_design(system, seed=int(seed)).controller(terminal=bool(terminal), solver=solver)
+    design = paper_koopman_design(system, seed=int(seed))
+    if variant != "paper":
+        if not terminal:
+            raise ValueError(f"variant {variant!r} keeps the terminal ingredients (terminal=True)")
+        return dependable_kmpc(variant, design, solver=solver, penalty=penalty)
+    return design.controller(terminal=bool(terminal), solver=solver)
 
 
 NMPC_SPEC = ControllerSpec("nmpc", "drift.studies.sweep.factories:nmpc_controller", reference=NMPC_REFERENCE)

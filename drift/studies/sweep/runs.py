@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ...control.base import Controller, ControlResult
+from ...control.offset_free import require_tracked, tracked_outputs
 from ...control.validation import finite_tuple
 from ...errors import DomainError
 from ...scenarios import NMPC_REFERENCE, reference_system
@@ -131,17 +132,25 @@ class SuccessCriterion:
         Smallest tolerance of each component (m/s, rad/s, m/s), >= 0: the tolerance is
         max(rel_tol |x_ref_i|, abs_tol_i).  With the default 0, a reference component equal
         to 0 makes :meth:`tolerance` raise instead of demanding an exact 0.
+    tracked : tuple of str
+        Empty (the default): (ii) and *settled* are judged on the three states.  Two names of
+        :data:`drift.control.offset_free.TRACKABLE_OUTPUTS` (e.g. ``("beta", "gamma")``): they are judged
+        on those outputs of the absolute state instead, |y_j - y_ref,j| <= rel_tol |y_ref,j| -- the
+        criterion of an offset-free controller, which holds its tracked outputs and lets the third state
+        settle where the perturbed plant puts it.
 
     Raises
     ------
     ValueError
-        ``rel_tol`` <= 0, ``window`` < 1, ``constraint_tol`` < 0 or ``abs_tol`` not three numbers >= 0.
+        ``rel_tol`` <= 0, ``window`` < 1, ``constraint_tol`` < 0, ``abs_tol`` not three numbers >= 0, or
+        ``tracked`` not empty and not two distinct trackable outputs.
     """
 
     rel_tol: float = 0.05
     window: int = 50
     constraint_tol: float = 1e-6
     abs_tol: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tracked: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.rel_tol > 0:
@@ -154,6 +163,8 @@ class SuccessCriterion:
         if min(abs_tol) < 0:
             raise ValueError(f"SuccessCriterion.abs_tol must be >= 0, got {self.abs_tol!r}")
         object.__setattr__(self, "abs_tol", abs_tol)
+        if self.tracked:
+            object.__setattr__(self, "tracked", tuple(require_tracked(self.tracked)))
 
     def tolerance(self, x_ref: Sequence[float]) -> np.ndarray:
         """Per-component tolerance rel_tol |x_ref| (m/s, rad/s, m/s).
@@ -212,6 +223,8 @@ class RunResult:
         ``solver_failures`` plus the step at which the plant left its domain (if it did).
     clipped_steps : int
         Steps whose commanded input the plant saturated at its friction limits (4a), (4b).
+    slack_steps : int
+        Steps whose plan used a soft constraint's slack (:attr:`~drift.simulation.ClosedLoopResult.slack_steps`).
     fallbacks : tuple of (str, int)
         How often each fallback input was applied (name, count), sorted by name.
     statuses : tuple of (str, int)
@@ -252,6 +265,7 @@ class RunResult:
     reference_fallbacks: int
     failed_steps: int
     clipped_steps: int
+    slack_steps: int
     fallbacks: tuple[tuple[str, int], ...]
     statuses: tuple[tuple[str, int], ...]
     terminated: str
@@ -338,7 +352,7 @@ class RunResult:
         dict
             ``steady_state_error`` (list of 3 floats), ``success``, ``stabilized``, ``settled``,
             ``converged``, ``constraints_ok``, ``solver_failures``, ``reference_fallbacks``,
-            ``failed_steps``, ``clipped_steps``, ``fallbacks`` (name -> count), ``terminated``,
+            ``failed_steps``, ``clipped_steps``, ``slack_steps``, ``fallbacks`` (name -> count), ``terminated``,
             ``max_constraint_violation`` and ``reason``.
         """
         return {
@@ -352,6 +366,7 @@ class RunResult:
             "reference_fallbacks": self.reference_fallbacks,
             "failed_steps": self.failed_steps,
             "clipped_steps": self.clipped_steps,
+            "slack_steps": self.slack_steps,
             "fallbacks": dict(self.fallbacks),
             "terminated": self.terminated,
             "max_constraint_violation": self.max_constraint_violation,
@@ -373,6 +388,7 @@ class RunResult:
                 "reference_fallbacks",
                 "failed_steps",
                 "clipped_steps",
+                "slack_steps",
                 "terminated",
                 "max_constraint_violation",
                 "reason",
@@ -480,10 +496,20 @@ def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion
     dx = result.dx
     tail = np.abs(dx[-criterion.window :])
     sse = tuple(float(v) for v in tail.mean(axis=0))
-    tol = criterion.tolerance(result.system.x_ref)
     complete = not result.terminated and len(dx) > criterion.window
-    converged = complete and bool(np.all(tail.max(axis=0) <= tol))
-    settled = complete and bool(np.all(np.ptp(dx[-criterion.window :], axis=0) <= tol))
+    x_ref = result.system.x_ref
+    if criterion.tracked:  # judged on the tracked outputs of the absolute state
+        y = tracked_outputs(x_ref + dx[-criterion.window :], criterion.tracked)
+        y_ref = tracked_outputs(x_ref, criterion.tracked)
+        tol_y = criterion.rel_tol * np.abs(y_ref)
+        converged = complete and bool(np.all(np.abs(y - y_ref).max(axis=0) <= tol_y))
+        settled = complete and bool(np.all(np.ptp(y, axis=0) <= tol_y))
+        what = f"the tracked outputs {list(criterion.tracked)}"
+    else:
+        tol = criterion.tolerance(x_ref)
+        converged = complete and bool(np.all(tail.max(axis=0) <= tol))
+        settled = complete and bool(np.all(np.ptp(dx[-criterion.window :], axis=0) <= tol))
+        what = "|x_ref|"
     violation = result.max_constraint_violation()
     constraints_ok = violation <= criterion.constraint_tol
     failures = result.solver_failures
@@ -492,7 +518,7 @@ def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion
     if terminated:
         reasons.append(terminated)
     elif not converged:
-        reasons.append(f"not within {criterion.rel_tol:.0%} of |x_ref| over the last {criterion.window} samples")
+        reasons.append(f"not within {criterion.rel_tol:.0%} of {what} over the last {criterion.window} samples")
     if not constraints_ok:
         reasons.append(f"constraint violation {violation:.4g}")
     if failures:
@@ -509,6 +535,7 @@ def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion
         reference_fallbacks=result.reference_fallbacks,
         failed_steps=result.failed_steps,
         clipped_steps=result.clipped_steps,
+        slack_steps=result.slack_steps,
         fallbacks=_counts(result.fallback),
         statuses=_counts(result.status),
         terminated=terminated,

@@ -16,15 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from .control.nmpc import NMPC, IpoptSettings
-from .control.sqp import SQPNMPC, Problem1Solver, SQPSettings, problem1_controller
-from .control.terminal import lqr_terminal
-from .koopman.design import KoopmanDesign, design_koopman_mpc
-from .koopman.dmdc import InputMode, SnapshotData, generate_snapshots
-from .simulation import DisturbanceSpec
-from .vehicle.equilibria import find_equilibrium
-from .vehicle.model import VehicleModel
-from .vehicle.transformed import TransformedSystem
+from ..control.nmpc import NMPC, IpoptSettings
+from ..control.sqp import SQPNMPC, Problem1Solver, SQPSettings, problem1_controller
+from ..control.terminal import lqr_terminal
+from ..koopman.design import KoopmanDesign, design_koopman_mpc
+from ..koopman.dmdc import InputMode, SnapshotData, generate_snapshots
+from ..simulation import DisturbanceSpec
+from ..vehicle.equilibria import find_equilibrium
+from ..vehicle.model import VehicleModel
+from ..vehicle.transformed import TransformedSystem
 
 __all__ = [
     "PAPER_Q",

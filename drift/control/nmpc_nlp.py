@@ -1,0 +1,154 @@
+"""The nonlinear program of Problem 1, eqs. (18)-(19), as IPOPT sees it (for :class:`drift.control.nmpc.NMPC`).
+
+Decision vector z = [dx(0..N) / :data:`NLP_STATE_SCALE`; dU(0..N-1) / :data:`NLP_INPUT_SCALE`; slacks] (multiple
+shooting; the slacks only with soft constraints); the constraint vector g = [(18c); (18b) per stage;
+(18f) scaled as V / alpha <= 1 if there are terminal ingredients; the soft rows of (18e)]:
+
+* hard constraints (the paper's): Delta X (17b) on dx(0..N-1) and Delta U (17a) as simple bounds of z;
+* soft constraints (:mod:`drift.control.soft_constraints`): no bounds on the states; for each stage
+  tau = k+1..k+N-1 the rows (dx - c) / h - s <= 1 and (dx - c) / h + s >= -1 with one slack s >= 0 per
+  row, the terminal row V / alpha - s_f <= 1, and the penalty w_x sum(s) + w_f s_f in the cost.
+
+The parameter is dx(k) (3,) for the paper's problem, or [dx(k); dx_s; dU_s; d] (11,) for a steady-state
+target (:class:`~drift.control.base.Target`): the model f~ + d, the costs and (18f) centred on the
+target.  The two are separate NLPs, not one with a zero target, so that the paper's NLP keeps its
+expression graph and hence its iterates to the last bit.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from ..vehicle.constraints import Box
+from .base import INPUT_UNIT, SoftPenalty
+from .soft_constraints import box_centre_width
+from .terminal import TerminalIngredients
+
+__all__ = ["NLP_STATE_SCALE", "NLP_INPUT_SCALE", "Problem1NLP", "problem1_nlp"]
+
+NLP_STATE_SCALE = np.array([1.0, 0.1, 1.0])
+"""State deviations per unit of the NLP's state variables (m/s, rad/s, m/s): IPOPT sees O(1) numbers."""
+
+NLP_INPUT_SCALE = np.array([INPUT_UNIT, INPUT_UNIT])
+"""Input deviations per unit of the NLP's input variables (N)."""
+
+
+class Problem1NLP(NamedTuple):
+    """IPOPT on the NLP of Problem 1 and the bounds of its variables and constraints.
+
+    Attributes
+    ----------
+    solver : casadi.Function
+        CasADi's ``nlpsol`` with the plugin ``"ipopt"``.
+    lbx, ubx : ndarray (n_z,)
+        Bounds of z (scaled units; slacks >= 0).
+    lbg, ubg : ndarray (n_g,)
+        Bounds of g.
+    terminal_row : int
+        Index of (18f) in g (-1 without terminal ingredients).
+    """
+
+    solver: ca.Function
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    terminal_row: int
+
+
+def problem1_nlp(
+    f: ca.Function,
+    Q: np.ndarray,
+    R: np.ndarray,
+    horizon: int,
+    state_box: Box,
+    input_box: Box,
+    options: dict[str, Any],
+    terminal: TerminalIngredients | None = None,
+    alpha: float | None = None,
+    penalty: SoftPenalty | None = None,
+    with_target: bool = False,
+) -> Problem1NLP:
+    """Build the NLP of Problem 1 (module docstring) and its IPOPT solver.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        Prediction map ``(dx (3,), du (2,)) -> dx_next (3,)`` of (15) (m/s, rad/s, m/s; N).
+    Q : ndarray (3, 3)
+        State weight of (19b).
+    R : ndarray (2, 2)
+        Input weight of (19b) (1/N^2).
+    horizon : int
+        N >= 1.
+    state_box : Box
+        Delta X (17b) (m/s, rad/s, m/s).
+    input_box : Box
+        Delta U (17a) of the NLP (N).
+    options : dict
+        CasADi ``nlpsol`` options (:meth:`~drift.control.ipopt_settings.IpoptSettings.casadi_options`).
+    terminal : TerminalIngredients, optional
+        Terminal penalty P (19c); with ``alpha``, the terminal constraint (18f).
+    alpha : float, optional
+        Level of (18f); with ``terminal``.
+    penalty : SoftPenalty, optional
+        Soft state and terminal constraints with these weights; None: hard constraints.
+    with_target : bool
+        The parameter includes a target [dx_s; dU_s; d] (11 entries) instead of dx(k) alone (3).
+
+    Returns
+    -------
+    Problem1NLP
+    """
+    N, soft, has_term = int(horizon), penalty is not None, terminal is not None
+    xs, us = ca.DM(NLP_STATE_SCALE), ca.DM(NLP_INPUT_SCALE)
+    off = 3 * (N + 1)
+    Z = ca.SX.sym("z", off + 2 * N + ((3 * (N - 1) + int(has_term)) if soft else 0))
+    if with_target:
+        p = ca.SX.sym("p", 3 + 8)
+        dx0, x_t, u_t, d = p[:3], p[3:6], p[6:8], p[8:]
+    else:
+        p = dx0 = ca.SX.sym("dx0", 3)
+    X = [xs * Z[3 * k : 3 * k + 3] for k in range(N + 1)]
+    U = [us * Z[off + 2 * k : off + 2 * k + 2] for k in range(N)]
+    S = Z[off + 2 * N :]  # slacks: Delta X rows of stages 1..N-1, then (18f)
+    Qd, Rd = ca.DM(Q), ca.DM(R)
+    J = 0
+    g = [(X[0] - dx0) / xs]  # (18c)
+    for k in range(N):
+        ex, eu = (X[k] - x_t, U[k] - u_t) if with_target else (X[k], U[k])
+        J += ca.bilin(Qd, ex, ex) + ca.bilin(Rd, eu, eu)  # (19b)
+        g.append(((f(X[k], U[k]) + d if with_target else f(X[k], U[k])) - X[k + 1]) / xs)  # (18b)
+    lbg = [0.0] * (3 * (N + 1))
+    ubg = [0.0] * (3 * (N + 1))
+    if has_term:
+        P, eN = ca.DM(terminal.P), (X[N] - x_t if with_target else X[N])
+        J += ca.bilin(P, eN, eN)  # (19c)
+        g.append(ca.bilin(P, eN, eN) / alpha - (S[-1] if soft else 0))  # (18f), scaled to <= 1 (+ s_f)
+        lbg.append(-ca.inf)
+        ubg.append(1.0)
+    if soft:  # (18e) at tau = k+1..k+N-1 in units of the half-widths: |dx - c| / h <= 1 + s
+        c, h = (ca.DM(v) for v in box_centre_width(state_box))
+        for k in range(1, N):
+            r, s = (X[k] - c) / h, S[3 * (k - 1) : 3 * k]
+            g += [r - s, r + s]
+            lbg += [-ca.inf] * 3 + [-1.0] * 3
+            ubg += [1.0] * 3 + [ca.inf] * 3
+        J += penalty.state * ca.sum1(S[: 3 * (N - 1)])
+        if has_term:
+            J += penalty.terminal * S[-1]
+    solver = ca.nlpsol("nmpc", "ipopt", {"x": Z, "p": p, "f": J, "g": ca.vertcat(*g)}, options)
+    lbx = np.full(Z.shape[0], -np.inf)
+    ubx = np.full(Z.shape[0], np.inf)
+    if not soft:
+        for k in range(N):  # (18e) for tau = k..k+N-1
+            lbx[3 * k : 3 * k + 3] = state_box.lb / NLP_STATE_SCALE
+            ubx[3 * k : 3 * k + 3] = state_box.ub / NLP_STATE_SCALE
+    for k in range(N):  # (18d)
+        lbx[off + 2 * k : off + 2 * k + 2] = input_box.lb / NLP_INPUT_SCALE
+        ubx[off + 2 * k : off + 2 * k + 2] = input_box.ub / NLP_INPUT_SCALE
+    lbx[off + 2 * N :] = 0.0  # slacks >= 0
+    return Problem1NLP(solver, lbx, ubx, np.array(lbg), np.array(ubg), off if has_term else -1)

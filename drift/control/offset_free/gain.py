@@ -1,0 +1,301 @@
+"""The augmented disturbance model of offset-free MPC, its detectability and its steady-state Kalman gain.
+
+The prediction model dx(k+1) = f(dx(k), du(k)) is augmented with a constant disturbance d (Pannocchia &
+Rawlings 2003; Maeder, Borrelli & Morari 2009):
+
+    [dx; d](k+1) = [[A, B_d], [0, I]] [dx; d](k) + [B; 0] du(k),    y(k) = [C, 0] [dx; d](k),
+
+with (A, B) the linearization of f at the design reference (eq. (22) for the NMPC's model, (A_D, B_D) of
+(26) for the Koopman-MPC's).  The full state is measured (C = I, B_d = I by default); the simulation has no
+measurement noise, but the gain is designed as if there were (:class:`ObserverTuning`) with python-control's
+``dlqe``, imported only inside :func:`design_observer_gain` (``import drift`` does not load python-control).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..validation import finite_tuple, require_matrix
+
+__all__ = [
+    "ObserverTuning",
+    "Detectability",
+    "augmented_model",
+    "detectability",
+    "ObserverGain",
+    "design_observer_gain",
+]
+
+
+def _positive(values: tuple[float, ...], what: str, allow_zero: bool = False) -> tuple[float, ...]:
+    bad = [v for v in values if (v < 0 if allow_zero else v <= 0)]
+    if bad:
+        raise ValueError(f"{what} must be {'>= 0' if allow_zero else '> 0'} in every component, got {values}")
+    return values
+
+
+@dataclass(frozen=True)
+class ObserverTuning:
+    """Noise levels the disturbance observer is designed for (standard deviations per sample).
+
+    Only the ratios of the process to the measurement levels shape the gain.  The defaults put the slowest
+    pole of the estimator error at 0.955 per sample at both references (36) and (43), a time constant of
+    about 22 samples (0.22 s): several times faster than the closed loops settle (about 1-2 s in the
+    runs of Figs. 4-6 and 12-14), and slow enough that the designed sensor noise leaves a stationary
+    standard deviation of d^ of 8.4e-4 m/s (8.4e-5 rad/s) per sample, below the size of the disturbance a
+    friction change of 0.05 makes (about 2e-3 m/s per sample).  A faster observer (a larger
+    ``disturbance_std``) removes the offset sooner and passes more noise into the target.
+
+    Attributes
+    ----------
+    measurement_std : tuple of 3 floats
+        sigma_v of the measured [v_y, gamma, v_x] (m/s, rad/s, m/s), > 0.  Default (0.05, 0.005, 0.05): a
+        GNSS/INS velocity and a yaw-rate gyro (0.3 deg/s); the same size as the project's convergence
+        tolerances (:meth:`drift.simulation.ClosedLoopResult.converged`).
+    state_std : tuple of 3 floats
+        sigma_w of the model error that is not constant, a white noise on each state per sample (m/s,
+        rad/s, m/s), >= 0.  Default 5 % of ``measurement_std``.
+    disturbance_std : tuple of 3 floats
+        sigma_d of the random walk d(k+1) = d(k) + w_d(k) the constant disturbance is modelled by (m/s,
+        rad/s, m/s per sample), > 0 (with 0 the disturbance would never be estimated and the Riccati
+        equation has no stabilizing solution).  Default 0.3 % of ``measurement_std``.
+
+    Raises
+    ------
+    ValueError
+        A level that is not 3 finite numbers of the right sign.
+    """
+
+    measurement_std: tuple[float, ...] = (0.05, 0.005, 0.05)
+    state_std: tuple[float, ...] = (2.5e-3, 2.5e-4, 2.5e-3)
+    disturbance_std: tuple[float, ...] = (1.5e-4, 1.5e-5, 1.5e-4)
+
+    def __post_init__(self) -> None:
+        for name, zero in (("measurement_std", False), ("state_std", True), ("disturbance_std", False)):
+            v = _positive(finite_tuple(getattr(self, name), 3, f"ObserverTuning.{name}"), name, zero)
+            object.__setattr__(self, name, v)
+
+    @property
+    def process_covariance(self) -> np.ndarray:
+        """QN = diag(sigma_w^2, sigma_d^2) (6, 6) of the augmented state [dx; d]."""
+        return np.diag(np.square(np.r_[self.state_std, self.disturbance_std]))
+
+    @property
+    def measurement_covariance(self) -> np.ndarray:
+        """RN = diag(sigma_v^2) (3, 3) of the measurement."""
+        return np.diag(np.square(self.measurement_std))
+
+
+def augmented_model(A: np.ndarray, C: np.ndarray | None = None, B_d: np.ndarray | None = None) -> tuple:
+    """The augmented pair (A_aug, C_aug) = ([[A, B_d], [0, I]], [C, 0]) of the disturbance model.
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        State matrix of the linearized prediction model (e.g. A^ of (22), or A_D of (26)).
+    C : ndarray (p, n), optional
+        Measured outputs y = C dx; the identity (full state) by default.
+    B_d : ndarray (n, n_d), optional
+        How the disturbance enters the state; the identity (an additive d on every state) by default.
+
+    Returns
+    -------
+    A_aug : ndarray (n + n_d, n + n_d)
+    C_aug : ndarray (p, n + n_d)
+
+    Raises
+    ------
+    ValueError
+        Non-square or non-finite ``A``, or ``C``, ``B_d`` of the wrong shape.
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0] if A.ndim == 2 else -1
+    A = require_matrix("A", A, (n, n))
+    C = np.eye(n) if C is None else np.asarray(C, dtype=float)
+    C = require_matrix("C", C, (C.shape[0] if C.ndim == 2 else -1, n))
+    B_d = np.eye(n) if B_d is None else np.asarray(B_d, dtype=float)
+    B_d = require_matrix("B_d", B_d, (n, B_d.shape[1] if B_d.ndim == 2 else -1))
+    nd = B_d.shape[1]
+    A_aug = np.block([[A, B_d], [np.zeros((nd, n)), np.eye(nd)]])
+    return A_aug, np.hstack([C, np.zeros((C.shape[0], nd))])
+
+
+def _rank(M: np.ndarray) -> int:
+    """Numerical rank with numpy's ``matrix_rank`` tolerance (max(shape) eps sigma_max)."""
+    return int(np.linalg.matrix_rank(M))
+
+
+@dataclass(frozen=True)
+class Detectability:
+    """Detectability of the augmented pair (A_aug, C_aug) (Pannocchia & Rawlings 2003, Lemma 1).
+
+    The pair is detectable if and only if (A, C) is detectable and rank [A - I, B_d; C, 0] = n + n_d; with
+    B_d = I and C = I that rank is 6 for every A.
+
+    Attributes
+    ----------
+    rank : int
+        Rank of [A - I, B_d; C, 0].
+    required : int
+        n + n_d.
+    undetectable_modes : tuple of complex
+        Eigenvalues of A with |lambda| >= 1 that C does not see (PBH test).
+    """
+
+    rank: int
+    required: int
+    undetectable_modes: tuple[complex, ...]
+
+    @property
+    def detectable(self) -> bool:
+        """Both conditions hold."""
+        return self.rank == self.required and not self.undetectable_modes
+
+    @property
+    def text(self) -> str:
+        """The test in words, for error messages and reports."""
+        modes = ", ".join(f"{m:.4g}" for m in self.undetectable_modes) or "none"
+        return (
+            f"rank [A - I, B_d; C, 0] = {self.rank} of {self.required} needed; unstable modes of A unseen by C: {modes}"
+        )
+
+
+def detectability(A: np.ndarray, C: np.ndarray | None = None, B_d: np.ndarray | None = None) -> Detectability:
+    """Test the detectability of the augmented disturbance model (:func:`augmented_model`).
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        State matrix of the linearized prediction model.
+    C : ndarray (p, n), optional
+        Measured outputs; the identity by default.
+    B_d : ndarray (n, n_d), optional
+        Disturbance input matrix; the identity by default.
+
+    Returns
+    -------
+    Detectability
+        Never raises for a failed test; :func:`design_observer_gain` does.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes (:func:`augmented_model`).
+    """
+    A_aug, C_aug = augmented_model(A, C, B_d)
+    n = np.asarray(A).shape[0]
+    A, C, B_d = A_aug[:n, :n], C_aug[:, :n], A_aug[:n, n:]
+    nd = B_d.shape[1]
+    M = np.block([[A - np.eye(n), B_d], [C, np.zeros((C.shape[0], nd))]])
+    lam = np.linalg.eigvals(A)
+    unseen = tuple(complex(v) for v in lam if abs(v) >= 1 - 1e-12 and _rank(np.vstack([v * np.eye(n) - A, C])) < n)
+    return Detectability(_rank(M), n + nd, unseen)
+
+
+@dataclass(frozen=True)
+class ObserverGain:
+    """Steady-state Kalman gain of the augmented model, from :func:`control.dlqe`.
+
+    Attributes
+    ----------
+    A_aug : ndarray (n + n_d, n + n_d)
+        Augmented state matrix.
+    C_aug : ndarray (p, n + n_d)
+        Augmented output matrix.
+    L : ndarray (n + n_d, p)
+        Predictor-form gain of :func:`control.dlqe`, L = A_aug P C'(C P C' + RN)^-1.
+    L_filter : ndarray (n + n_d, p)
+        Filter-form gain P C'(C P C' + RN)^-1 that the observer applies (A_aug L_filter = L).
+    P : ndarray (n + n_d, n + n_d)
+        Stationary a-priori error covariance (the Riccati solution of :func:`control.dlqe`).
+    tuning : ObserverTuning
+        The noise levels of the design.
+    n : int
+        Number of states n (the first n augmented states; the other n_d are the disturbance).
+    """
+
+    A_aug: np.ndarray
+    C_aug: np.ndarray
+    L: np.ndarray
+    L_filter: np.ndarray
+    P: np.ndarray
+    tuning: ObserverTuning
+    n: int
+
+    @property
+    def B_d(self) -> np.ndarray:
+        """Disturbance input matrix B_d (n, n_d)."""
+        return self.A_aug[: self.n, self.n :]
+
+    @property
+    def C(self) -> np.ndarray:
+        """Measured outputs C (p, n)."""
+        return self.C_aug[:, : self.n]
+
+    @property
+    def error_matrix(self) -> np.ndarray:
+        """(I - L_filter C_aug) A_aug, the error dynamics of the filter-form estimate."""
+        return (np.eye(self.A_aug.shape[0]) - self.L_filter @ self.C_aug) @ self.A_aug
+
+    @property
+    def spectral_radius(self) -> float:
+        """Largest |eigenvalue| of :attr:`error_matrix` (< 1: the estimation error decays)."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.error_matrix))))
+
+
+def design_observer_gain(
+    A: np.ndarray,
+    tuning: ObserverTuning | None = None,
+    C: np.ndarray | None = None,
+    B_d: np.ndarray | None = None,
+) -> ObserverGain:
+    """Steady-state Kalman gain of the augmented disturbance model with python-control's ``dlqe``.
+
+    The process noise enters every augmented state (G = I) with covariance
+    :attr:`ObserverTuning.process_covariance`; the measurement noise has
+    :attr:`ObserverTuning.measurement_covariance`.  python-control is imported here only.
+
+    Parameters
+    ----------
+    A : ndarray (3, 3)
+        State matrix of the linearized prediction model at the design reference (A^ of (22) or A_D of (26)).
+    tuning : ObserverTuning, optional
+        Noise levels; ``ObserverTuning()`` (the documented defaults) by default.
+    C : ndarray (p, 3), optional
+        Measured outputs; the identity (full state) by default.  The gain needs p = 3.
+    B_d : ndarray (3, n_d), optional
+        Disturbance input matrix; the identity by default.  The gain needs n_d = 3.
+
+    Returns
+    -------
+    ObserverGain
+
+    Raises
+    ------
+    ValueError
+        Bad shapes (p or n_d other than 3), or the augmented pair is not detectable (:func:`detectability`,
+        whose text the message carries), or the Riccati equation has no stabilizing solution.
+    """
+    import control  # heavy: imported only where the gain is designed
+
+    tuning = ObserverTuning() if tuning is None else tuning
+    A = require_matrix("A", A, (3, 3))
+    test = detectability(A, C, B_d)
+    if not test.detectable:
+        raise ValueError(f"the augmented disturbance model is not detectable: {test.text}")
+    A_aug, C_aug = augmented_model(A, C, B_d)
+    if C_aug.shape != (3, 6):
+        raise ValueError(
+            f"the observer is designed for 3 measured outputs, 3 states and 3 disturbances (the noise levels of "
+            f"ObserverTuning), got C {C_aug.shape[0]}x3 and B_d 3x{C_aug.shape[1] - 3}"
+        )
+    QN, RN = tuning.process_covariance, tuning.measurement_covariance
+    try:
+        L, P, _ = control.dlqe(A_aug, np.eye(6), C_aug, QN, RN)
+    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as err:
+        raise ValueError(f"no stationary Kalman gain for the augmented model with {tuning}: {err}") from err
+    L, P = np.asarray(L, dtype=float), np.asarray(P, dtype=float)
+    L_filter = P @ C_aug.T @ np.linalg.inv(C_aug @ P @ C_aug.T + RN)
+    return ObserverGain(A_aug, C_aug, L, L_filter, P, tuning, 3)

@@ -1,0 +1,154 @@
+"""The condensed QP of the SQP (:mod:`drift.control.sqp`) with soft state and terminal constraints.
+
+With :data:`~drift.control.base.ConstraintMode` ``"soft"`` the decision vector of the QP is
+y = [dU (2N, kN); s (3(N-1) slacks of the rows of Delta X at tau = k+1..k+N-1, then s_f of (18f))], the
+slacks in the relative units of :mod:`drift.control.soft_constraints`.  A two-sided row lo <= a'dU <= hi of
+the hard QP (state units) becomes two one-sided rows
+
+    a'dU - h s <= hi,    a'dU + h s >= lo,
+
+with h the row's half-width; the linearized terminal row (already scaled by 1/alpha) becomes
+a'dU - s_f <= hi.  The slacks are simple bounds s >= 0 and their linear term is the penalty weight
+(:class:`~drift.control.base.SoftPenalty`, cost units per unit slack, the units of the QP's cost).
+
+Regularization.  DAQP needs a positive definite Hessian and the slacks enter the cost linearly, so the
+slack block of the Hessian is ``reg * I`` (a Hessian modification, like the SQP's ``hessian_floor``), taken
+proximal around the slacks s_k that the current iterate needs: the QP minimises
+w's + reg/2 |s - s_k|^2.  Exactness survives: at a converged point the step vanishes, s = s_k, and the
+KKT conditions are those of the soft NLP, unbiased by ``reg``; and where the linearized hard constraints
+hold with multipliers nu, the directional derivative of the slack terms at s = 0 (s_k = 0 there) is the
+weight w, which exceeds |h nu| when w is an exact-penalty weight, so the optimal slack stays 0 and the
+QP's solution is the hard QP's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import SoftPenalty
+from .daqp_solver import DAQP_INF
+
+__all__ = ["SlackQP"]
+
+
+class SlackQP:
+    """Assembles the soft condensed QP from the hard one and splits its solution.
+
+    Parameters
+    ----------
+    n : int
+        Number of input variables 2N.
+    half_widths : ndarray (3(N-1),)
+        Half-width h of each state row of the hard QP, in its order (m/s, rad/s, m/s).
+    has_terminal : bool
+        Whether the hard QP ends with the linearized terminal row (18f).
+    penalty : SoftPenalty
+        Weights of the slacks (cost units per unit slack).
+    regularization : float
+        Diagonal of the slack block of the Hessian (cost units per squared unit slack), > 0.
+
+    Raises
+    ------
+    ValueError
+        ``half_widths`` not finite and > 0, or ``regularization`` not > 0.
+    """
+
+    def __init__(
+        self, n: int, half_widths: np.ndarray, has_terminal: bool, penalty: SoftPenalty, regularization: float
+    ) -> None:
+        h = np.asarray(half_widths, dtype=float).ravel()
+        if not np.all(np.isfinite(h) & (h > 0)):
+            raise ValueError(f"half_widths must be finite and > 0, got {half_widths!r}")
+        if not regularization > 0:
+            raise ValueError(f"regularization must be > 0, got {regularization!r}")
+        self.n, self.ns, self.nt = n, len(h), int(has_terminal)
+        ns, nt = self.ns, self.nt
+        self.m = m = ns + nt  # slacks
+        self.reg = float(regularization)
+        self._A = np.zeros((2 * ns + nt, n + m))
+        self._A[:ns, n : n + ns] = -np.diag(h)
+        self._A[ns : 2 * ns, n : n + ns] = np.diag(h)
+        if nt:
+            self._A[2 * ns, n + ns] = -1.0
+        self._H = np.zeros((n + m, n + m))
+        self._H[n:, n:] = self.reg * np.eye(m)
+        self._w = np.concatenate([np.full(ns, penalty.state), np.full(nt, penalty.terminal)])
+        inf_s, inf_r = np.full(m, DAQP_INF), np.full(ns, DAQP_INF)
+        self._bu_fixed, self._bl_fixed = (inf_s, inf_r), (np.zeros(m), -inf_r)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Penalty weight of each slack (m,): the state weight per box row, then the terminal weight."""
+        return self._w
+
+    def assemble(
+        self,
+        H: np.ndarray,
+        q: np.ndarray,
+        A: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        lbu: np.ndarray,
+        ubu: np.ndarray,
+        s_k: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The soft QP (H, f, A, bupper, blower) in :func:`~drift.control.daqp_solver.solve_dense_qp`'s form.
+
+        Parameters
+        ----------
+        H : ndarray (n, n)
+            Condensed Hessian of the hard QP (inputs in kN).
+        q : ndarray (n,)
+            Its linear term.
+        A : ndarray (3(N-1) [+1], n)
+            Its general rows: the state rows, then the terminal row if any.
+        lo, hi : ndarray (3(N-1) [+1],)
+            Their bounds (state units; the terminal row per unit alpha, ``lo`` = -inf there).
+        lbu, ubu : ndarray (n,)
+            Simple bounds of dU (kN).
+        s_k : ndarray (3(N-1) [+1],)
+            Slacks that the current iterate needs (relative units), the centre of the regularization.
+
+        Returns
+        -------
+        H, f, A, bupper, blower : ndarray
+            The QP in y = [dU; s] (the arrays are buffers reused by the next call).
+        """
+        n, ns, nt = self.n, self.ns, self.nt
+        self._H[:n, :n] = H
+        self._A[:ns, :n] = A[:ns]
+        self._A[ns : 2 * ns, :n] = A[:ns]
+        if nt:
+            self._A[2 * ns, :n] = A[ns]
+        f = np.concatenate([q, self._w - self.reg * s_k])
+        inf_s, inf_r = self._bu_fixed
+        zeros_s, minus_inf_r = self._bl_fixed
+        bu = np.concatenate([ubu, inf_s, hi[:ns], inf_r, hi[ns:]])
+        bl = np.concatenate([lbu, zeros_s, minus_inf_r, lo[:ns], lo[ns:]])
+        return self._H, f, self._A, bu, bl
+
+    def split(self, x: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """The input step, the state-row and terminal multipliers, and the slacks of a soft QP solution.
+
+        Parameters
+        ----------
+        x : ndarray (n + m,)
+            DAQP's primal solution [dU; s].
+        lam : ndarray (n + m + 2 ns + nt,)
+            DAQP's multipliers: simple bounds, then the rows of A.
+
+        Returns
+        -------
+        dU : ndarray (n,)
+            Input step (kN).
+        nu : ndarray (3(N-1),)
+            Multiplier of each state row (the sum of its two one-sided rows; > 0 at the upper bound), as the
+            hard QP's.
+        lam_terminal : float
+            Multiplier of the terminal row (0 without one).
+        s : ndarray (m,)
+            The slacks (relative units).
+        """
+        n, ns, r = self.n, self.ns, self.n + self.m
+        nu = lam[r : r + ns] + lam[r + ns : r + 2 * ns]
+        return x[:n], nu, float(lam[-1]) if self.nt else 0.0, x[n:]

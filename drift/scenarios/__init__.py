@@ -1,0 +1,92 @@
+"""The paper's simulation settings (Section 4) and the controllers built from them, with the dependable variants.
+
+Modules
+-------
+:mod:`~drift.scenarios.paper`
+    The numbers the paper uses as inputs (weights, horizon, alpha, references, initial states, DMDc data,
+    uncertainty cases, the disturbance (47)) and the paper's controllers built from them.
+:mod:`~drift.scenarios.dependable`
+    The variants beside them: soft constraints with an exact penalty, and offset-free tracking.
+"""
+
+from .dependable import (
+    DEPENDABLE_IPOPT,
+    DEPENDABLE_SQP,
+    PENALTY_SEED,
+    PROBE_WEIGHT,
+    PROVED_ALPHA,
+    TARGET_MARGIN_FRACTIONS,
+    VARIANTS,
+    Variant,
+    border_states,
+    dependable_kmpc,
+    dependable_nmpc,
+    kmpc_penalty,
+    nmpc_penalty,
+    target_margin,
+)
+from .paper import (
+    DMDC_INPUT_BOX,
+    DMDC_RANK_PAPER,
+    DMDC_SNAPSHOTS,
+    DMDC_STATE_BOX,
+    DMDC_TRAJECTORIES,
+    DMDC_VALIDATION_DX0,
+    DMDC_VALIDATION_STEPS,
+    KOOPMAN_DX0,
+    KOOPMAN_REFERENCE,
+    NMPC_DX0,
+    NMPC_REFERENCE,
+    PAPER_ALPHA,
+    PAPER_CASE_LABELS,
+    PAPER_DISTURBANCE,
+    PAPER_HORIZON,
+    PAPER_KAPPA,
+    PAPER_PERTURBATIONS,
+    PAPER_Q,
+    PAPER_R,
+    paper_koopman_data,
+    paper_koopman_design,
+    paper_nmpc,
+    reference_system,
+)
+
+__all__ = [
+    "DEPENDABLE_IPOPT",
+    "DEPENDABLE_SQP",
+    "PENALTY_SEED",
+    "PROBE_WEIGHT",
+    "PROVED_ALPHA",
+    "TARGET_MARGIN_FRACTIONS",
+    "VARIANTS",
+    "Variant",
+    "border_states",
+    "dependable_kmpc",
+    "dependable_nmpc",
+    "kmpc_penalty",
+    "nmpc_penalty",
+    "target_margin",
+    "DMDC_INPUT_BOX",
+    "DMDC_RANK_PAPER",
+    "DMDC_SNAPSHOTS",
+    "DMDC_STATE_BOX",
+    "DMDC_TRAJECTORIES",
+    "DMDC_VALIDATION_DX0",
+    "DMDC_VALIDATION_STEPS",
+    "KOOPMAN_DX0",
+    "KOOPMAN_REFERENCE",
+    "NMPC_DX0",
+    "NMPC_REFERENCE",
+    "PAPER_ALPHA",
+    "PAPER_CASE_LABELS",
+    "PAPER_DISTURBANCE",
+    "PAPER_HORIZON",
+    "PAPER_KAPPA",
+    "PAPER_PERTURBATIONS",
+    "PAPER_Q",
+    "PAPER_R",
+    "paper_koopman_data",
+    "paper_koopman_design",
+    "paper_nmpc",
+    "reference_system",
+]

@@ -1,0 +1,171 @@
+"""The dependable variants (drift.scenarios.dependable), the scenario study (drift.studies.dependable) and
+``python -m drift simulate`` (drift.cli).
+
+Independent references: the ball-arithmetic proof for the pinned terminal level, hand-computed margins and
+errors, a synthetic feasibility predicate with a known border, and the closed loops' own physics (an
+offset-free loop must remove an offset that the soft loop keeps).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from drift.cli import simulate_main
+from drift.control.certificate import prove_decrease, proved_set_levels
+from drift.scenarios import (
+    PROVED_ALPHA,
+    TARGET_MARGIN_FRACTIONS,
+    border_states,
+    dependable_kmpc,
+    target_margin,
+)
+from drift.simulation import ClosedLoopResult
+from drift.studies.dependable import (
+    DEPENDABLE_CASES,
+    case_arguments,
+    dependable_record,
+    run_scenario,
+    settled_errors,
+)
+from drift.vehicle.constraints import Box
+
+
+def test_the_pinned_terminal_level_is_proved(nmpc_system, nmpc_terminal):
+    # PROVED_ALPHA is a constant copied from notebook 04's proof: prove it again, all three conditions
+    proof = prove_decrease(nmpc_system, nmpc_terminal, PROVED_ALPHA)
+    assert proof.proved, proof.summary()
+    a_x, a_u = proved_set_levels(
+        nmpc_terminal.P, nmpc_terminal.K, nmpc_system.state_set.symmetric(), nmpc_system.input_set.symmetric()
+    )
+    assert PROVED_ALPHA <= min(a_x, a_u)
+
+
+def test_target_margin_follows_its_rule():
+    xs = Box(np.array([-10.0, -1.0, -4.0]), np.array([2.0, 3.0, 4.0]), ["a", "b", "c"])
+    us = Box(np.array([-100.0, -50.0]), np.array([1000.0, 80.0]), ["u", "v"])
+    m = target_margin(xs, us)
+    fx, fu = TARGET_MARGIN_FRACTIONS
+    np.testing.assert_allclose(m.x, [fx * 2.0, fx * 1.0, fx * 4.0])  # the nearer bound of each component
+    np.testing.assert_allclose(m.u, [fu * 100.0, fu * 50.0])
+    with pytest.raises(ValueError, match="origin"):
+        target_margin(Box(np.array([0.0, -1.0, -1.0]), np.ones(3), ["a", "b", "c"]), us)
+
+
+def test_border_states_find_a_known_border():
+    # feasible iff max_i |dx_i| / box_i <= 0.37: along every direction the border is at scale 0.37
+    box = np.array([1.0, 0.1, 2.0])
+
+    def feasible(dx):
+        return bool(np.max(np.abs(dx) / box) <= 0.37)
+
+    states = border_states(feasible, n_directions=5, seed=3, box=tuple(box), bisections=8)
+    assert states.shape == (15, 3)
+    scale = np.max(np.abs(states) / box, axis=1).reshape(5, 3)
+    np.testing.assert_allclose(scale / scale[:, 1:2], np.tile([0.5 / 0.9, 1.0, 0.99 / 0.9], (5, 1)), rtol=1e-12)
+    assert np.all(np.abs(scale[:, 2] / 0.99 - 0.37) <= 1.0 / 2**8)  # bisection resolution
+    # a predicate feasible everywhere: the scale grows to 2^max_doublings
+    far = border_states(lambda dx: True, n_directions=2, seed=0, box=tuple(box), max_doublings=2)
+    assert np.allclose(np.max(np.abs(far) / box, axis=1).reshape(2, 3)[:, 2], 0.99 * 4.0)
+    with pytest.raises(ValueError, match="n_directions"):
+        border_states(feasible, n_directions=0)
+
+
+def _run_with(dx: np.ndarray, system) -> ClosedLoopResult:
+    n = len(dx) - 1
+    return ClosedLoopResult(
+        Ts=0.01,
+        dx=dx,
+        du=np.zeros((n, 2)),
+        step_success=np.ones(n, bool),
+        status=["ok"] * n,
+        fallback=[""] * n,
+        solve_time=np.zeros(n),
+        iterations=np.zeros(n, int),
+        system=system,
+    )
+
+
+def test_settled_errors_by_hand(nmpc_system):
+    x_ref = nmpc_system.x_ref
+    dx = np.zeros((80, 3))
+    dx[-50:, 2] = 0.02 * x_ref[2]  # v_x 2 % off over the whole window, v_y and gamma exact
+    e, et = settled_errors(_run_with(dx, nmpc_system))
+    assert e == pytest.approx(0.02, rel=1e-12)
+    # beta = atan(v_y / v_x) changes by the v_x offset: |atan(vy/(1.02 vx)) / atan(vy/vx) - 1|; gamma is exact
+    beta, beta_off = np.arctan(x_ref[0] / x_ref[2]), np.arctan(x_ref[0] / (1.02 * x_ref[2]))
+    assert et == pytest.approx(abs(beta_off / beta - 1.0), rel=1e-9)
+    assert settled_errors(_run_with(dx[:30], nmpc_system)) == (np.inf, np.inf)
+
+
+def test_case_arguments_are_the_paper_cases():
+    assert len(DEPENDABLE_CASES) == 6
+    assert case_arguments("mu-0.05")["mu"] == pytest.approx(0.70)
+    assert case_arguments("C+0.1") == {"mu": None, "dC": 0.1, "disturbance": False}
+    assert case_arguments("disturbance")["disturbance"] is True
+    with pytest.raises(ValueError, match="case"):
+        case_arguments("mu-0.1")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"controller": "pid"}, "controller"),
+        ({"controller": "kmpc", "variant": "robust"}, "variant"),
+        ({"controller": "lqr", "variant": "soft"}, "LQR"),
+        ({"controller": "kmpc", "mu": 0.0}, "mu"),
+        ({"controller": "kmpc", "dx0": [0.0, 0.0]}, "dx0"),
+        ({"controller": "kmpc", "dx0": [0.0, 5.0, 0.0]}, "outside"),
+        ({"controller": "kmpc", "steps": 0}, "steps"),
+    ],
+)
+def test_run_scenario_rejects_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        run_scenario(**kwargs)
+
+
+@pytest.fixture(scope="module")
+def kmpc_penalty_small():
+    from drift.scenarios import kmpc_penalty, paper_koopman_design
+
+    design = paper_koopman_design()
+    return design, kmpc_penalty(design, True)
+
+
+def test_offset_free_koopman_removes_the_offset_that_soft_keeps(kmpc_penalty_small):
+    design, penalty = kmpc_penalty_small
+    soft = run_scenario("kmpc", "soft", steps=1000, penalty=penalty, **case_arguments("mu-0.05"))
+    free = run_scenario("kmpc", "offset_free", steps=1000, penalty=penalty, **case_arguments("mu-0.05"))
+    assert soft.settled_error_tracked > 0.01  # no integral action: beta and gamma settle beside the reference
+    assert free.settled_error_tracked < 0.005  # the tracked outputs within 0.5 %
+    assert free.run.solver_failures == 0 and free.run.reference_fallbacks == 0
+    rec = dependable_record(free)
+    assert rec["tracked"] == ["beta", "gamma"] and rec["settled_error_tracked"] == free.settled_error_tracked
+    assert "tracked" not in dependable_record(soft)
+    assert isinstance(dependable_kmpc("paper", design), type(design.controller(solver="daqp")))
+
+
+def test_cli_prints_json_and_saves_a_plot(tmp_path, capsys):
+    out = tmp_path / "run.png"
+    assert simulate_main(["--controller", "lqr", "--steps", "60", "--json", "--plot", str(out)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert len(payload["x"]) == 61 and len(payload["u_applied"]) == 60 and len(payload["u_commanded"]) == 60
+    assert payload["plant"]["mu"] == pytest.approx(0.75) and payload["tracked"] == ["beta", "gamma"]
+    assert out.stat().st_size > 0
+    x0 = np.array(payload["x"][0])
+    from drift.scenarios import NMPC_DX0, reference_system
+
+    np.testing.assert_allclose(x0, reference_system().x_ref + NMPC_DX0)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--controller", "lqr", "--mu", "-0.2"], ["--controller", "lqr", "--dx0", "50", "0", "0"], ["--steps", "3"]],
+)
+def test_cli_bad_arguments_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        simulate_main(argv)
+    assert exc.value.code == 2
+    assert "error" in capsys.readouterr().err
