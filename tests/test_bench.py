@@ -15,11 +15,15 @@ import numpy as np
 import pytest
 
 from drift.bench import (
+    CASADI_PEERS,
     CASE_NAMES,
     MEAN_RATIOS,
+    QUICK_PEER_STEPS,
+    QUICK_SCENARIO_STEPS,
     RATIOS,
     BenchmarkCase,
     BenchmarkResult,
+    Scenario,
     agreement,
     build_cases,
     cli,
@@ -80,7 +84,19 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
     d = json.loads(json.dumps(result.as_dict()))
     for key in ("nmpc", "kmpc", "peers", "ratios", "targets", "agreement", "machine", "mode", "repeats", "steps"):
         assert key in d, key
-    assert set(d["peers"]) == {"ipopt_reference", "do_mpc", "cvxpy_clarabel", "clarabel_problem3"}
+    assert set(d["peers"]) == {"ipopt_reference", "do_mpc", "cvxpy_clarabel", "clarabel_problem3", *CASADI_PEERS}
+    # the new keys of issue 13: tails of the distributions, the RTI's preparation and cost ratio
+    assert {"median_ms", "p95_ms", "p99_ms", "max_ms", "by_scenario", "capped_steps"} <= set(d["nmpc"])
+    assert {"median_ms", "p99_ms", "max_ms", "preparation_median_ms", "cost_ratio"} <= set(d["nmpc_rti"])
+    assert {"median_ms", "p99_ms", "max_ms"} <= set(d["kmpc"])
+    assert d["nmpc_rti"]["cost_ratio"] > 0
+    # quick mode: the RTI's cost ratio on all six cases, from runs kept out of the pooled statistics
+    assert list(d["nmpc_rti"]["by_scenario"]) == [*PAPER_CASE_LABELS, "disturbance (47)"]
+    assert all(v["cost_ratio"] > 0 for v in d["nmpc_rti"]["by_scenario"].values())
+    assert d["steps_per_run"] == {n: STEPS for n in result.repeats}  # min(STEPS, QUICK_PEER_STEPS[peer])
+    # a peer that refuses the problem is recorded with its error, never dropped
+    fatrop = d["peers"]["fatrop"]
+    assert fatrop.get("setup_error") or fatrop["n_solves"] == STEPS
     for name in CASE_NAMES:
         entry = _case(d, name)
         assert all(k in entry for k in STAT_KEYS), (name, set(STAT_KEYS) - set(entry))
@@ -88,17 +104,21 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
         assert entry["p95_ms"] <= entry["max_ms"] and entry["median_ms"] <= entry["max_ms"]
         assert entry["n_solves"] == STEPS * result.repeats[name]
         assert 0 <= entry["failures"] <= entry["n_solves"] and 0 <= entry["reference_fallbacks"] <= entry["n_solves"]
-        assert entry["by_scenario"] == {
-            "nominal": {
-                "median_ms": entry["median_ms"],
-                "runs": result.repeats[name],
-                "failures": entry["failures"],
-                "terminated_runs": 0,
-                "reference_fallbacks": entry["reference_fallbacks"],
-            }
+        by = dict(entry["by_scenario"]["nominal"])
+        by.pop("cost_ratio", None)
+        assert by == {
+            "median_ms": entry["median_ms"],
+            "runs": result.repeats[name],
+            "failures": entry["failures"],
+            "terminated_runs": 0,
+            "reference_fallbacks": entry["reference_fallbacks"],
+            "p99_ms": entry["p99_ms"],
+            "max_ms": entry["max_ms"],
+            "capped_steps": entry["capped_steps"],
         }
     assert set(d["ratios"]) >= {*RATIOS, *MEAN_RATIOS, "paper_nmpc_over_kmpc"}
-    assert d["targets"]["nmpc_median_ms"] == 1.0 and d["targets"]["kmpc_median_ms"] == 0.05
+    assert d["targets"]["nmpc_median_ms"] == 0.5 and d["targets"]["kmpc_median_ms"] == 0.02
+    assert d["targets"]["nmpc_rti_median_ms"] == 0.1 and d["targets"]["nmpc_max_ms"] == 10.0
     assert d["mode"] == "quick" and d["steps"] == STEPS
     assert {"cpu", "cores", "python", "versions"} <= set(d["machine"])
     assert {"numpy", "casadi", "daqp", "cvxpy", "clarabel", "do-mpc"} <= set(d["machine"]["versions"])
@@ -117,16 +137,20 @@ def test_ratios_are_quotients_of_the_medians_and_targets_follow_them(run):
     for key, (a, b) in MEAN_RATIOS.items():
         assert d["ratios"][key] == pytest.approx(_case(d, a)["mean_ms"] / _case(d, b)["mean_ms"], rel=1e-12)
     assert d["ratios"]["paper_nmpc_over_kmpc"] == pytest.approx(512 / 4.5, rel=1e-12)
-    assert d["targets"]["nmpc_met"] == (d["nmpc"]["median_ms"] <= 1.0)
-    assert d["targets"]["kmpc_met"] == (d["kmpc"]["median_ms"] <= 0.05)
+    from drift.bench import TARGETS_MAX_MS, TARGETS_MS
+
+    for case, target in TARGETS_MS.items():
+        assert d["targets"][f"{case}_met"] == (d[case]["median_ms"] <= target)
+        assert d["targets"][f"{case}_max_met"] == (d[case]["max_ms"] <= TARGETS_MAX_MS[case])
 
 
 def test_runs_are_interleaved_case_by_case(run, cases):
     result, order = run
-    first = [(n, 0, "nominal") for n in cases]
+    first = [(n, 0, "nominal") for n, c in cases.items() if not c.setup_error]  # a refused peer is not run
+    others = [(n, 0, lab) for lab in PAPER_CASE_LABELS[1:] + ("disturbance (47)",) for n in ("nmpc", "nmpc_rti")]
     second = [(n, 1, "nominal") for n in cases if n in KOOPMAN_CASES]
-    assert order == first + second
-    assert result.repeats == {n: (2 if n in KOOPMAN_CASES else 1) for n in CASE_NAMES}
+    assert order == first + others + second
+    assert result.repeats == {n: (2 if n in KOOPMAN_CASES else 1) for n in cases}
     for n in CASE_NAMES:  # raw per-step times for the plot, all runs concatenated
         assert result.wall_ms[n].shape == (STEPS * result.repeats[n],)
         assert np.all(result.wall_ms[n] > 0) and np.all(result.solver_ms[n] >= 0)
@@ -213,7 +237,8 @@ def test_full_mode_scenarios_are_interleaved_and_counted(cases):
     order: list[tuple[str, int, str]] = []
     result = run_benchmark(full, mode="full", progress=lambda *a: order.append(a))
     labels = [*PAPER_CASE_LABELS, "disturbance (47)"]
-    assert order == [(n, 0, lab) for lab in labels for n in full]  # scenario by scenario, every case in turn
+    ran = [n for n, c in full.items() if not c.setup_error]
+    assert order == [(n, 0, lab) for lab in labels for n in ran]  # scenario by scenario, every case in turn
     d = result.as_dict()
     for name in CASE_NAMES:
         entry = _case(d, name)
@@ -298,3 +323,34 @@ def test_module_and_subcommand_entry_points(capsys):
     with pytest.raises(SystemExit) as exc:
         drift_main(["bench", "--steps", "0"])
     assert exc.value.code == 2 and "python -m drift bench" in capsys.readouterr().err
+
+
+def test_quick_mode_times_the_peers_over_fewer_steps():
+    """The plan of quick mode (notebook 09's budget), read off the cases without building them twice."""
+    assert set(QUICK_PEER_STEPS) == {n for n in CASE_NAMES if n.startswith("peers.")} | {
+        f"peers.{p}" for p in CASADI_PEERS
+    }
+    assert all(1 <= v <= 300 for v in QUICK_PEER_STEPS.values()) and 1 <= QUICK_SCENARIO_STEPS <= 300
+    with pytest.raises(ValueError, match="Scenario.n_steps must be None or an integer >= 1"):
+        Scenario("nominal", n_steps=0)
+
+
+def test_ratios_compare_the_steps_both_cases_timed(run):
+    """A peer timed over its first steps only is compared with the fast path's first steps."""
+    result, _ = run
+    slow = np.concatenate([np.full(2, 100.0), np.full(STEPS - 2, 1.0)])  # dear transient, cheap afterwards
+    fast = np.concatenate([np.full(2, 10.0), np.full(STEPS - 2, 0.1)])
+    walls = {
+        **{n: {"nominal": (np.ones(STEPS),)} for n in result.stats},
+        "peers.ipopt_reference": {"nominal": (slow[:2],)},  # two steps timed
+        "nmpc": {"nominal": (fast, fast)},
+    }
+    matched = replace(result, run_wall_ms=walls)
+    a, b = matched.matched_times("peers.ipopt_reference", "nmpc")
+    np.testing.assert_array_equal(a, slow[:2])
+    np.testing.assert_array_equal(b, np.concatenate([fast[:2], fast[:2]]))
+    assert matched.ratios()["ipopt_reference_over_nmpc"] == pytest.approx(10.0)  # not 100 / 0.1
+    unmatched = replace(result, run_wall_ms={})
+    assert unmatched.ratios()["ipopt_reference_over_nmpc"] == pytest.approx(
+        result.stats["peers.ipopt_reference"].median_ms / result.stats["nmpc"].median_ms
+    )

@@ -264,3 +264,42 @@ def test_bad_arguments_raise(design):
         KoopmanMPC(np.eye(2), d.dmdc.B_D, d.Q, d.R, 15, d.state_set, d.input_set, solver="clarabel")
     with pytest.raises(ValueError, match="horizon"):
         KoopmanMPC(d.dmdc.A_D, d.dmdc.B_D, d.Q, d.R, 0, d.state_set, d.input_set, solver="clarabel")
+
+
+def test_lazy_fields_are_those_of_the_solution(design):
+    """dx_pred, du_pred and cost, read after later steps, are the prediction (26) and cost (34a) of each plan."""
+    ctl = design.controller(solver="daqp")
+    states = simulate(design.system, design.controller(solver="daqp"), KOOPMAN_DX0, 40).dx
+    results = [ctl.solve(dx) for dx in states]  # nothing read until every step is solved
+    assert all(r.success and not r.reference_fallback for r in results)
+    for dx, r in zip(states, results):
+        np.testing.assert_array_equal(r.du, r.du_pred[0])
+        # round-off of one product against another order of summation: inputs of ~1e4 N, states of ~1 m/s
+        np.testing.assert_allclose(r.dx_pred, ctl.reference.predict(dx, r.du_pred), rtol=1e-9, atol=1e-9)
+        assert r.cost == pytest.approx(ctl.qp.cost(r.du_pred.ravel(), dx), rel=1e-7)  # DAQP's fval (1e-6 kN)
+
+
+def test_result_copies_are_complete_control_results(design):
+    import copy
+    import dataclasses
+    import pickle
+
+    from drift.control.base import ControlResult
+
+    res = design.controller(solver="daqp").solve(KOOPMAN_DX0)
+    for other in (pickle.loads(pickle.dumps(res)), copy.copy(res), dataclasses.replace(res, status="x")):
+        assert isinstance(other, ControlResult)
+        for f in dataclasses.fields(ControlResult):
+            if f.name != "status" or other.status != "x":
+                np.testing.assert_array_equal(getattr(other, f.name), getattr(res, f.name))
+
+
+def test_bounds_read_in_place_as_if_passed(design):
+    """DAQP reads the bounds from the buffers given at setup; passing them every step changes nothing."""
+    lean = design.controller(solver="daqp")
+    assert lean._reads_buffers  # daqp's Model keeps the contiguous arrays it was set up with
+    passed = design.controller(solver="daqp")
+    passed._reads_buffers = False
+    a = simulate(design.system, lean, KOOPMAN_DX0, 100)
+    b = simulate(design.system, passed, KOOPMAN_DX0, 100)
+    np.testing.assert_array_equal(a.du, b.du)

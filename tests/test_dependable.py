@@ -169,3 +169,78 @@ def test_cli_bad_arguments_exit_2(argv, capsys):
         simulate_main(argv)
     assert exc.value.code == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_variant_alpha_is_the_papers_the_proved_or_a_smaller_proved_level(nmpc_system):
+    from drift.scenarios import PAPER_ALPHA, variant_alpha
+
+    assert variant_alpha("paper", nmpc_system) == PAPER_ALPHA
+    assert variant_alpha("soft", nmpc_system) == PROVED_ALPHA
+    tight = variant_alpha("offset_free", nmpc_system)
+    assert 0 < tight < PROVED_ALPHA  # shrunk so that a moved Omega stays inside the constraints
+    with pytest.raises(ValueError, match="'hard'"):
+        variant_alpha("hard", nmpc_system)
+
+
+def test_exactness_check_on_known_feasible_and_infeasible_states(kmpc_penalty_small):
+    from drift.studies.dependable import exactness_check, exactness_pair, exactness_states
+
+    hard, soft = exactness_pair("kmpc")
+    # the origin is feasible for any MPC with its terminal set around it; 3 dx_D(0) is far outside the
+    # states Problem 3 can steer into X_f in N steps (its hard QP is infeasible)
+    far = 3.0 * np.asarray(exactness_states("kmpc", n=1, seed=0, scale=(1.0, 1.0)))[0]
+    check = exactness_check(hard, soft, [[0.0, 0.0, 0.0], far], seed=5)
+    assert check.n_states == 2 and check.n_feasible == 1 and check.n_infeasible == 1
+    assert check.max_input_difference < 1e-6  # du = 0 at the origin for both
+    assert check.soft_solved_where_infeasible == 1 and check.min_slack_where_infeasible > 0
+    assert check.as_dict()["seed"] == 5
+    with pytest.raises(ValueError, match=r"\(M, 3\)"):
+        exactness_check(hard, soft, [[0.0, 0.0]])
+    with pytest.raises(ValueError, match="'lqr'"):
+        exactness_pair("lqr")
+    with pytest.raises(ValueError, match="n must be"):
+        exactness_states("kmpc", n=0)
+
+
+def test_exactness_states_follow_the_initial_deviation():
+    from drift.scenarios import NMPC_DX0
+    from drift.studies.dependable import exactness_states
+
+    s = exactness_states("nmpc", n=200, seed=3, scale=(0.5, 0.5))
+    ratio = s / (0.5 * np.asarray(NMPC_DX0))
+    assert np.all((ratio >= 0.95) & (ratio <= 1.05))
+    np.testing.assert_array_equal(s, exactness_states("nmpc", n=200, seed=3, scale=(0.5, 0.5)))
+
+
+def test_compare_variants_runs_every_combination_and_rejects_bad_input():
+    from drift.studies.dependable import compare_variants
+
+    out = compare_variants(("paper",), ("kmpc", "lqr"), ("nominal", "C+0.1"), steps={"kmpc": 20, "lqr": 30})
+    assert set(out) == {"paper"} and set(out["paper"]) == {"nominal", "C+0.1"}
+    assert len(out["paper"]["nominal"]["kmpc"].run.du) == 20 and len(out["paper"]["C+0.1"]["lqr"].run.du) == 30
+    assert out["paper"]["C+0.1"]["kmpc"].plant["dC"] == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="'windy'"):
+        compare_variants(("paper",), ("kmpc",), ("windy",), steps=5)
+    with pytest.raises(ValueError, match="n_jobs"):
+        compare_variants(("paper",), ("kmpc",), ("nominal",), steps=5, n_jobs=0)
+
+
+@pytest.mark.parametrize(
+    "controller, mu, dC, steps",
+    [("nmpc", 0.7, -0.1, 500), ("nmpc", 0.8, 0.1, 500), ("kmpc", 0.7, 0.1, 800), ("kmpc", 0.8, -0.1, 800)],
+)
+def test_cli_offset_free_holds_the_tracked_outputs_at_the_corners(controller, mu, dC, steps, capsys):
+    """The corners of mu in [0.7, 0.8], dC in [-0.1, 0.1]: no failure, beta and gamma within 0.5 %."""
+    argv = ["--controller", controller, "--variant", "offset_free", "--mu", str(mu), "--dC", str(dC)]
+    assert simulate_main([*argv, "--steps", str(steps), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["plant"]["mu"] == pytest.approx(mu) and out["plant"]["dC"] == pytest.approx(dC)
+    assert out["solver_failures"] == 0 and out["reference_fallbacks"] == 0 and out["terminated"] == ""
+    assert out["settled_error_tracked"] <= 0.005
+    # judged independently from the printed states: sideslip and yaw rate of the last 50 samples
+    from drift.studies.dependable import scenario_system
+
+    x, x_ref = np.array(out["x"][-50:]), scenario_system(controller).x_ref
+    beta, beta_ref = np.arctan(x[:, 0] / x[:, 2]), np.arctan(x_ref[0] / x_ref[2])
+    assert np.max(np.abs(beta - beta_ref)) <= 0.005 * abs(beta_ref)
+    assert np.max(np.abs(x[:, 1] - x_ref[1])) <= 0.005 * abs(x_ref[1])

@@ -40,6 +40,7 @@ LAYERS = {
     "simulation": 3,
     "koopman": 3,
     "scenarios": 4,
+    "plants": 4,
     "studies": 5,
     "bench": 5,
     "report": 5,

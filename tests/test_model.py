@@ -215,3 +215,26 @@ def test_model_construction_is_validated_and_hashable():
 def test_casadi_step_is_a_casadi_function(model):
     f = model.casadi_step()
     assert isinstance(f, ca.Function) and f.n_in() == 2 and f.size1_out(0) == 3
+
+
+@pytest.mark.parametrize("rear_limit", ["none", "scale", "clip", "smooth_clip"])
+def test_single_state_step_equals_the_vectorized_step(rear_limit, rng):
+    """The plant's one-state step (Python floats) is the same RK4 of (1) as the NumPy form on a batch."""
+    m = VehicleModel(PAPER_PARAMS, rear_limit=rear_limit)
+    x = random_states(rng, 50)
+    u = random_inputs(rng, 50)
+    batch = m.step(x, u)
+    one = np.array([m.step(xi, ui) for xi, ui in zip(x, u, strict=True)])
+    np.testing.assert_allclose(one, batch, rtol=1e-12, atol=1e-12)
+    f = m.casadi_step()
+    np.testing.assert_allclose(one[0], np.asarray(f(x[0], u[0])).ravel(), rtol=1e-10, atol=1e-10)
+
+
+def test_single_state_step_raises_in_its_stages(model):
+    # v_x so small that an RK4 stage crosses zero under full braking: a DomainError, never a NaN
+    with pytest.raises(DomainError, match="v_x"):
+        model.step(np.array([0.0, 0.0, 1e-3]), np.array([0.0, -model.params.Fxr_max]), 1.0)
+    with pytest.raises(DomainError, match="not finite"):
+        model.step(np.array([0.0, 0.0, 20.0]), np.array([np.nan, 0.0]))
+    with pytest.raises(DomainError, match="v_x"):
+        model.step(np.array([0.0, 0.0, -1.0]), np.array([0.0, 0.0]))

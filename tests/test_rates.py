@@ -64,3 +64,11 @@ def test_binned_rates_count_every_run_once():
         binned_rates([0.6], [True], [1.0, 0.5])
     with pytest.raises(ValueError, match="same length"):
         binned_rates([0.6, 0.7], [True], [0.5, 1.0])
+
+
+@pytest.mark.parametrize("n", [1, 7, 200, 1000, 12345])
+def test_interval_contains_the_rate_at_the_extremes(n):
+    for k in (0, n):
+        r = wilson_interval(k, n)
+        assert r.low <= r.rate <= r.high
+    assert wilson_interval(0, n).low == 0.0 and wilson_interval(n, n).high == 1.0

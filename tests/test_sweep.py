@@ -490,3 +490,21 @@ def test_code_modules_of_a_sweep_cover_the_numerics():
     ):
         assert needed in names
     assert not any(n.startswith(("drift.plots", "drift.results", "drift.report")) for n in names)
+
+
+def test_terminal_outline_of_each_controller():
+    from drift.plots.robustness import terminal_outline
+    from drift.scenarios import PAPER_ALPHA
+    from drift.studies.sweep.factories import KMPC_SPEC, LQR_SPEC, NMPC_SPEC
+
+    sys20, nmpc = build_controller(NMPC_SPEC)
+    label, poly = terminal_outline(nmpc, sys20.x_ref)
+    assert "Omega" in label and f"{PAPER_ALPHA:.4g}" in label
+    # every vertex of the projection lies on the projected level set: z' M z = alpha
+    M = np.linalg.inv(np.linalg.inv(nmpc.reference.terminal.P)[:2, :2])
+    z = poly - sys20.x_ref[:2]
+    np.testing.assert_allclose(np.einsum("ni,ij,nj->n", z, M, z), PAPER_ALPHA, rtol=1e-6)
+    sys30, kmpc = build_controller(KMPC_SPEC)
+    label, poly = terminal_outline(kmpc, sys30.x_ref)
+    assert "X_f" in label and np.allclose(poly[0], poly[-1])
+    assert terminal_outline(build_controller(LQR_SPEC)[1], sys20.x_ref) is None

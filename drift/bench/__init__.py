@@ -16,32 +16,48 @@ beside its peers.
 """
 
 from .cases import (
+    BENCH_SQP,
+    CASADI_PEER_CASES,
     CASE_NAMES,
     KOOPMAN_CASES,
     MODES,
     NMPC_CASES,
     PAPER_KMPC_MS,
     PAPER_NMPC_MS,
+    QUICK_PEER_STEPS,
+    QUICK_SCENARIO_STEPS,
     BenchmarkCase,
     Scenario,
     build_cases,
     paper_scenarios,
 )
 from .cli import main
-from .peers import DoMPCPeer
+from .peers import CASADI_PEERS, DoMPCPeer, casadi_peer
 from .timing import (
     MEAN_RATIOS,
     RATIOS,
+    RTI_COST_TOLERANCE,
+    TARGETS_MAX_MS,
     TARGETS_MS,
     BenchmarkResult,
     TimingStats,
     agreement,
+    closed_loop_cost,
     format_table,
     machine_info,
     run_benchmark,
 )
 
 __all__ = [
+    "BENCH_SQP",
+    "CASADI_PEER_CASES",
+    "QUICK_PEER_STEPS",
+    "QUICK_SCENARIO_STEPS",
+    "CASADI_PEERS",
+    "casadi_peer",
+    "RTI_COST_TOLERANCE",
+    "TARGETS_MAX_MS",
+    "closed_loop_cost",
     "CASE_NAMES",
     "KOOPMAN_CASES",
     "MODES",

@@ -1,13 +1,17 @@
 """The cases of the solve-time benchmark :mod:`drift.bench`: controllers, closed loops, scenarios.
 
-Six cases, each one controller on one closed loop of the paper, built once
+The cases, each one controller on one closed loop of the paper, built once
 (outside any timing) by :func:`build_cases`:
 
-* on the loop of Section 4.1 (reference (36), dx0 = [-1.2, 0.2, -2]): ``nmpc``,
-  the real-time path :class:`drift.control.sqp.SQPNMPC` of Problem 1;
-  ``peers.ipopt_reference``, the same Problem 1 with CasADi + IPOPT
-  (:class:`drift.control.nmpc.NMPC`); ``peers.do_mpc``, the same Problem 1 posed in
-  do-mpc (:class:`drift.bench.peers.DoMPCPeer`);
+* on the loop of Section 4.1 (reference (36), dx0 = [-1.2, 0.2, -2]), Problem 1 with the soft
+  constraints of :func:`drift.scenarios.dependable_nmpc` (``"soft"``: from dx0 the paper's hard
+  Problem 1 has no solution): ``nmpc``, the SQP :class:`drift.control.sqp.SQPNMPC` with its work
+  per step capped (:data:`BENCH_SQP`); ``nmpc_rti``, its real-time iteration
+  :class:`drift.control.rti.RTINMPC`; ``peers.ipopt_reference``, the same problem with CasADi + IPOPT
+  (:class:`drift.control.nmpc.NMPC`); the CasADi ``nlpsol`` peers ``peers.casadi_sqp_<qp>`` and
+  ``peers.fatrop`` (:func:`drift.bench.peers.casadi_peer`, :data:`CASADI_PEER_CASES`); and
+  ``peers.do_mpc``, the paper's hard Problem 1 posed in do-mpc (:class:`drift.bench.peers.DoMPCPeer`,
+  which poses hard constraints only);
 * on the loop of Section 4.2 (reference (43), dx0 = [-1, 0.2, -2]): ``kmpc``,
   Problem 3 (35) with DAQP (:mod:`drift.koopman.daqp_mpc`);
   ``peers.cvxpy_clarabel``, Problem 2 (33)-(34) in cvxpy (DPP) with
@@ -16,17 +20,23 @@ Six cases, each one controller on one closed loop of the paper, built once
 
 A case runs one or more :class:`Scenario` s: the nominal loop, and in full
 mode also the perturbed plants of Figs. 9-10 and 16-17 and the disturbance
-(47) (:func:`paper_scenarios`).
+(47) (:func:`paper_scenarios`).  Quick mode, notebook 09's, fits a time budget of tens of
+seconds: the fast paths run the nominal loop three times (300 steps), the peers once and over
+fewer steps (:data:`QUICK_PEER_STEPS`: they take 5-250 ms per step), and ``nmpc`` and
+``nmpc_rti`` also run the five other cases once, over :data:`QUICK_SCENARIO_STEPS` steps, for
+the RTI's closed-loop cost ratio on the six cases (those runs are kept out of the pooled
+statistics: ``Scenario.pooled``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..control.base import Controller
+from ..control.rti import RTINMPC
 from ..scenarios import (
     KOOPMAN_DX0,
     NMPC_DX0,
@@ -34,13 +44,15 @@ from ..scenarios import (
     PAPER_CASE_LABELS,
     PAPER_DISTURBANCE,
     PAPER_PERTURBATIONS,
+    dependable_nmpc,
     paper_koopman_design,
     paper_nmpc,
     reference_system,
 )
+from ..scenarios.dependable import DEPENDABLE_SQP
 from ..simulation import Plant, perturbed_plant
 from ..vehicle.transformed import TransformedSystem
-from .peers import DoMPCPeer
+from .peers import CASADI_PEERS, DoMPCPeer, casadi_peer
 
 __all__ = [
     "PAPER_NMPC_MS",
@@ -48,6 +60,10 @@ __all__ = [
     "NMPC_CASES",
     "KOOPMAN_CASES",
     "CASE_NAMES",
+    "CASADI_PEER_CASES",
+    "QUICK_PEER_STEPS",
+    "QUICK_SCENARIO_STEPS",
+    "BENCH_SQP",
     "MODES",
     "Scenario",
     "BenchmarkCase",
@@ -61,8 +77,37 @@ PAPER_NMPC_MS = 512.0
 PAPER_KMPC_MS = 4.5
 """Average Koopman-MPC computation time of the paper (ms)."""
 
-NMPC_CASES = ("nmpc", "peers.ipopt_reference", "peers.do_mpc")
-"""Cases on the closed loop of Section 4.1 (Problem 1), fast path first."""
+NMPC_CASES = ("nmpc", "nmpc_rti", "peers.ipopt_reference", "peers.do_mpc")
+"""Cases on the closed loop of Section 4.1 (Problem 1), fast paths first (the CasADi peers of
+:data:`CASADI_PEER_CASES` are added by :func:`build_cases` where they can be set up)."""
+
+CASADI_PEER_CASES = {"quick": tuple(CASADI_PEERS), "full": tuple(CASADI_PEERS)}
+"""Mode -> the CasADi ``nlpsol`` peers (:data:`drift.bench.peers.CASADI_PEERS`) timed, as ``peers.<name>``."""
+
+QUICK_PEER_STEPS = {
+    "peers.ipopt_reference": 40,
+    "peers.do_mpc": 40,
+    "peers.cvxpy_clarabel": 100,
+    "peers.clarabel_problem3": 100,
+    "peers.casadi_sqp_qrqp": 10,
+    "peers.casadi_sqp_osqp": 5,
+    "peers.casadi_sqp_daqp": 5,
+    "peers.casadi_sqp_hpipm": 5,
+    "peers.fatrop": 5,
+}
+"""Peer -> closed-loop steps of its single run in quick mode (at most ``n_steps``).  The first steps are the
+transient, the dearest part of the loop; the ratios to the fast paths compare the same steps
+(:meth:`drift.bench.timing.BenchmarkResult.ratios`).  IPOPT and do-mpc take 10-40 ms per step there, the
+CasADi ``sqpmethod`` peers 50-250 ms."""
+
+QUICK_SCENARIO_STEPS = 80
+"""Steps of the single runs of ``nmpc`` and ``nmpc_rti`` on the five cases besides the nominal one in quick
+mode (the RTI's cost ratio by case; the transient, where most of the closed-loop cost accrues)."""
+
+BENCH_SQP = DEPENDABLE_SQP
+"""SQP settings of the ``nmpc`` case: the soft NMPC's (:data:`drift.scenarios.DEPENDABLE_SQP`), its work per
+step capped (8 iterations, 6 backtracks), the best iterate kept and reported (``"sqp:iteration_cap"``) when a
+cap is hit."""
 
 KOOPMAN_CASES = ("kmpc", "peers.cvxpy_clarabel", "peers.clarabel_problem3")
 """Cases on the closed loop of Section 4.2 (Problems 2 and 3), fast path first."""
@@ -71,7 +116,8 @@ CASE_NAMES = NMPC_CASES + KOOPMAN_CASES
 """All cases, in the order of the tables."""
 
 MODES = {"quick": (3, 3), "full": (5, 5)}
-"""Mode -> (repeats of the NMPC cases, repeats of the Koopman cases)."""
+"""Mode -> (repeats of the NMPC cases, repeats of the Koopman cases); in quick mode the peers run once
+(:data:`QUICK_PEER_STEPS`)."""
 
 
 @dataclass(frozen=True)
@@ -88,11 +134,27 @@ class Scenario:
         None is the nominal plant.
     disturbance : callable k -> ndarray (3,), optional
         Additive state disturbance (m/s, rad/s, m/s).
+    n_steps : int, optional
+        Closed-loop steps of its runs (>= 1); None: the case's ``n_steps``.
+    repeats : int, optional
+        Its runs (>= 1); None: the case's ``repeats``.
+    pooled : bool
+        Whether its runs enter the case's pooled statistics (:class:`drift.bench.timing.TimingStats`, the
+        ratios and the per-step times); False: only its own ``by_scenario`` entry and the RTI's cost ratio.
     """
 
     label: str
     plant: Plant | None = None
     disturbance: Callable[[int], np.ndarray] | None = None
+    n_steps: int | None = None
+    repeats: int | None = None
+    pooled: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("n_steps", "repeats"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or int(v) != v or v < 1):
+                raise ValueError(f"Scenario.{name} must be None or an integer >= 1, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -117,6 +179,9 @@ class BenchmarkCase:
         The paper's average time of this controller class (ms).
     scenarios : tuple of Scenario
         Settings run in each repeat; the first is the nominal loop used by :func:`agreement`.
+    setup_error : str
+        Why the controller could not be built (a peer that refuses the problem); ``""`` if it was.  Such a
+        case is recorded with its error and not timed.
     """
 
     label: str
@@ -127,6 +192,7 @@ class BenchmarkCase:
     repeats: int
     paper_ms: float
     scenarios: tuple[Scenario, ...] = (Scenario("nominal"),)
+    setup_error: str = ""
 
     def __post_init__(self) -> None:
         for name in ("n_steps", "repeats"):
@@ -206,15 +272,25 @@ def build_cases(mode: str = "quick", n_steps: int = 300, repeats: int | None = N
         paper_ms=PAPER_KMPC_MS,
         scenarios=sides["kmpc"],
     )
-    return {
-        "nmpc": BenchmarkCase(
-            "NMPC, Problem 1, condensed SQP + DAQP", controller=paper_nmpc(system, solver="sqp"), **loop_n
+    quick = mode == "quick"
+    if quick:  # the five other cases once each, for the RTI's cost ratio (outside the pooled statistics)
+        steps = min(int(n_steps), QUICK_SCENARIO_STEPS)
+        extra = tuple(replace(sc, n_steps=steps, repeats=1, pooled=False) for sc in paper_scenarios(system, steps))
+        fast_n = dict(loop_n, scenarios=loop_n["scenarios"] + extra[1:])
+    else:
+        fast_n = loop_n
+    soft_sqp = dependable_nmpc("soft", system, sqp=BENCH_SQP)
+    soft_ref = soft_sqp.reference
+    cases = {
+        "nmpc": BenchmarkCase("NMPC, Problem 1 (soft), condensed SQP + DAQP, capped", controller=soft_sqp, **fast_n),
+        "nmpc_rti": BenchmarkCase(
+            "NMPC, Problem 1 (soft), real-time iteration", controller=RTINMPC(soft_ref, DEPENDABLE_SQP), **fast_n
         ),
         "peers.ipopt_reference": BenchmarkCase(
-            "NMPC, Problem 1, CasADi + IPOPT (reference)", controller=paper_nmpc(system), **loop_n
+            "NMPC, Problem 1 (soft), CasADi + IPOPT (reference)", controller=soft_ref, **loop_n
         ),
         "peers.do_mpc": BenchmarkCase(
-            "NMPC, Problem 1, do-mpc + IPOPT", controller=DoMPCPeer(paper_nmpc(system)), **loop_n
+            "NMPC, Problem 1 (hard, the paper's), do-mpc + IPOPT", controller=DoMPCPeer(paper_nmpc(system)), **loop_n
         ),
         "kmpc": BenchmarkCase("Koopman-MPC, Problem 3, DAQP", controller=design.controller(solver="daqp"), **loop_k),
         "peers.cvxpy_clarabel": BenchmarkCase(
@@ -224,3 +300,21 @@ def build_cases(mode: str = "quick", n_steps: int = 300, repeats: int | None = N
             "Koopman-MPC, Problem 3, Clarabel (reference)", controller=design.controller(solver="clarabel"), **loop_k
         ),
     }
+    for name in CASADI_PEER_CASES[mode]:
+        plugin, options = CASADI_PEERS[name]
+        try:
+            ctrl, error = casadi_peer(soft_ref, plugin, options), ""
+        except RuntimeError as exc:
+            lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+            ctrl, error = soft_ref, next((ln for ln in lines if "Assertion" in ln), lines[-1] if lines else "")[:300]
+        cases[f"peers.{name}"] = BenchmarkCase(
+            f"NMPC, Problem 1 (soft), CasADi {plugin} {options.get('qpsol', '')}".strip(),
+            controller=ctrl,
+            setup_error=error,
+            **loop_n,
+        )
+    if quick:  # the peers once each, over fewer steps (notebook 09's time budget)
+        for name in [n for n in cases if n.startswith("peers.")]:
+            once = {} if repeats is not None else {"repeats": 1}
+            cases[name] = replace(cases[name], n_steps=min(int(n_steps), QUICK_PEER_STEPS[name]), **once)
+    return cases

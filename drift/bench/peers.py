@@ -58,10 +58,19 @@ plan (``"shifted_plan"``), then the LQR input K dx saturated to Delta U
 
 do-mpc is imported when a peer is built, so the rest of :mod:`drift` does not
 need it.
+
+:func:`casadi_peer` gives the peers a CasADi user would try before writing an SQP: the *same* NLP of an
+:class:`~drift.control.nmpc.NMPC` (its ``nlpsol`` oracle, bounds, warm start, statuses and fallback),
+solved by another ``nlpsol`` plugin (:data:`CASADI_PEERS`: ``sqpmethod`` with the QP plugins that ship in
+the casadi wheel, and ``fatrop``).  A plugin that cannot be set up on this problem is recorded by the
+benchmark with its error, not dropped.
 """
 
 from __future__ import annotations
 
+import contextlib
+import copy
+import io
 import time
 import warnings
 from typing import Any
@@ -71,9 +80,77 @@ import numpy as np
 
 from ..control.base import ControlResult
 from ..control.nmpc import NMPC, IpoptSettings
+from ..control.nmpc_nlp import Problem1NLP
 from ..control.validation import deviation_vector
 
-__all__ = ["DoMPCPeer"]
+__all__ = ["CASADI_PEERS", "DoMPCPeer", "casadi_peer"]
+
+_SQP_OPTIONS = {
+    "print_header": False,
+    "print_iteration": False,
+    "print_status": False,
+    "max_iter": 100,
+    "convexify_strategy": "eigen-reflect",
+}
+
+
+def _sqpmethod(qpsol: str, qp_options: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    return "sqpmethod", {**_SQP_OPTIONS, "qpsol": qpsol, "qpsol_options": {"error_on_fail": False, **qp_options}}
+
+
+CASADI_PEERS: dict[str, tuple[str, dict[str, Any]]] = {
+    "casadi_sqp_qrqp": _sqpmethod("qrqp", {"print_iter": False, "print_header": False, "print_info": False}),
+    "casadi_sqp_osqp": _sqpmethod("osqp", {"osqp": {"verbose": False}}),
+    "casadi_sqp_daqp": _sqpmethod("daqp", {}),
+    "casadi_sqp_hpipm": _sqpmethod("hpipm", {}),
+    "fatrop": ("fatrop", {"structure_detection": "auto", "fatrop.print_level": 0}),
+}
+"""Peer name -> (``nlpsol`` plugin, options) for :func:`casadi_peer`: CasADi's ``sqpmethod`` (exact
+Hessian, reflected to convexity as in the SQP of :mod:`drift.control.sqp`, at most 100 iterations) with
+the QP plugins qrqp, osqp, daqp and hpipm of the casadi wheel, and fatrop with its structure detection.
+Measured on Problem 1 with soft constraints (casadi 3.8): qrqp solves most steps and reports
+``Non_Regular_Sensitivities`` on the others; daqp often needs the 100 iterations; hpipm and fatrop refuse
+the NLP at setup (they need the stage-wise OCP layout, which the NMPC's NLP, all states then all inputs,
+is not)."""
+
+
+def casadi_peer(nmpc: NMPC, plugin: str, options: dict[str, Any]) -> NMPC:
+    """The NLP of ``nmpc`` solved by another CasADi ``nlpsol`` plugin (a copy of ``nmpc``; same statuses, fallback).
+
+    Parameters
+    ----------
+    nmpc : NMPC
+        The controller whose NLP (for the paper's zero target) is taken.
+    plugin : str
+        ``nlpsol`` plugin, e.g. ``"sqpmethod"`` or ``"fatrop"``.
+    options : dict
+        Its options (``print_time`` and ``show_eval_warnings`` off and ``record_time`` on are added, so that
+        ``solver_time`` is reported and a NaN in an evaluation is a failed step, not a printed warning).
+
+    Returns
+    -------
+    NMPC
+        A shallow copy of ``nmpc`` whose solver is the new plugin, reset.
+
+    Raises
+    ------
+    ValueError
+        ``nmpc`` is not an NMPC.
+    RuntimeError
+        The plugin cannot be set up on this NLP (CasADi's error).
+    """
+    if not isinstance(nmpc, NMPC):
+        raise ValueError(f"nmpc must be a drift.control.nmpc.NMPC, got {type(nmpc).__name__}")
+    nlp = nmpc._nlp
+    if plugin == "fatrop" and "equality" not in options:
+        options = {**options, "equality": [bool(lo == hi) for lo, hi in zip(nlp.lbg, nlp.ubg)]}
+    opts = {"print_time": False, "record_time": True, "show_eval_warnings": False, **options}
+    with contextlib.redirect_stderr(io.StringIO()):  # a refused NLP: CasADi's warnings, then its error
+        solver = ca.nlpsol(f"peer_{plugin}", plugin, nlp.solver.oracle(), opts)
+    peer = copy.copy(nmpc)
+    peer._nlp = Problem1NLP(solver, nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg, nlp.terminal_row)
+    peer.reset()
+    return peer
 
 
 def _import_do_mpc() -> Any:

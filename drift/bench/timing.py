@@ -18,11 +18,14 @@ the wall time of each controller call (``ClosedLoopResult.solve_time``,
 modelling layer included) and the time the solver reports for itself
 (``solver_time``; equal to the wall time where a solver reports none).
 
-Quick mode (default): the nominal loops only, 3 repeats on the NMPC side and 3
-on the Koopman side.  Full mode (``--full``): 5 repeats of each, and besides
-the nominal loop the four perturbed plants of Figs. 9-10 and 16-17
-(:data:`drift.scenarios.PAPER_PERTURBATIONS`) and the disturbance (47).  The same
-run also measures how closely the fast paths follow their references
+Quick mode (default, notebook 09's): the nominal loops, 3 runs of each fast path, one shorter run of
+each peer (:data:`drift.bench.cases.QUICK_PEER_STEPS`), and single short runs of ``nmpc`` and
+``nmpc_rti`` on the five other cases for the RTI's cost ratio (kept out of the pooled statistics).
+Full mode (``--full``): 5 repeats of every case, each over the nominal loop, the four perturbed plants
+of Figs. 9-10 and 16-17 (:data:`drift.scenarios.PAPER_PERTURBATIONS`) and the disturbance (47).  The
+ratios compare two cases over the steps both timed (the scenarios both ran, the first steps of each
+run up to the shorter run's length), so that a peer timed over the transient only is compared with the
+fast path's transient.  The same run also measures how closely the fast paths follow their references
 (:func:`agreement`).  Nothing here is asserted in a test.
 """
 
@@ -37,11 +40,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.sqp import CAP_STATUS
+from ..scenarios import PAPER_Q, PAPER_R
 from ..simulation import ClosedLoopResult, simulate
 from .cases import CASE_NAMES, PAPER_KMPC_MS, PAPER_NMPC_MS, BenchmarkCase
 
 __all__ = [
     "TARGETS_MS",
+    "TARGETS_MAX_MS",
+    "RTI_COST_TOLERANCE",
+    "closed_loop_cost",
     "RATIOS",
     "MEAN_RATIOS",
     "TimingStats",
@@ -52,24 +60,33 @@ __all__ = [
     "format_table",
 ]
 
-TARGETS_MS = {"nmpc": 1.0, "kmpc": 0.05}
+TARGETS_MS = {"nmpc": 0.5, "nmpc_rti": 0.1, "kmpc": 0.02}
 """Median wall time per step that the fast paths aim at (ms)."""
+
+TARGETS_MAX_MS = {"nmpc": 10.0, "nmpc_rti": 1.0, "kmpc": 1.0}
+"""Largest wall time per step that the fast paths aim at (ms)."""
+
+RTI_COST_TOLERANCE = 0.02
+"""Target of ``nmpc_rti.cost_ratio``: the RTI's closed-loop cost within 2 % of the converged SQP's."""
 
 RATIOS = {
     "do_mpc_over_nmpc": ("peers.do_mpc", "nmpc"),
     "ipopt_reference_over_nmpc": ("peers.ipopt_reference", "nmpc"),
     "cvxpy_clarabel_over_kmpc": ("peers.cvxpy_clarabel", "kmpc"),
     "clarabel_problem3_over_kmpc": ("peers.clarabel_problem3", "kmpc"),
+    "ipopt_reference_over_nmpc_rti": ("peers.ipopt_reference", "nmpc_rti"),
+    "do_mpc_over_nmpc_rti": ("peers.do_mpc", "nmpc_rti"),
     "nmpc_over_kmpc": ("nmpc", "kmpc"),
     "ipopt_reference_over_cvxpy_clarabel": ("peers.ipopt_reference", "peers.cvxpy_clarabel"),
 }
-"""Ratio name -> (numerator case, denominator case), of the median wall times."""
+"""Ratio name -> (numerator case, denominator case), of the median wall times over the steps both timed."""
 
 MEAN_RATIOS = {
     "nmpc_over_kmpc_mean": ("nmpc", "kmpc"),
     "ipopt_reference_over_cvxpy_clarabel_mean": ("peers.ipopt_reference", "peers.cvxpy_clarabel"),
 }
-"""Ratio name -> (numerator, denominator), of the mean wall times (the paper's "average computation time")."""
+"""Ratio name -> (numerator, denominator), of the mean wall times over the steps both timed (the paper's
+"average computation time")."""
 
 
 @dataclass(frozen=True)
@@ -95,6 +112,14 @@ class TimingStats:
         Mean wall time per step of each run (ms), in the order run: the
         repeated measurements behind a threshold verdict
         (:func:`drift.studies.verdicts.threshold_verdict`).
+    p99_ms : float
+        99th percentile of the wall time (ms).
+    capped_steps : int
+        Steps answered by the SQP's best iterate after a cap on its work (status ``"sqp:iteration_cap"``
+        or ``"sqp:backtrack_cap"``, :attr:`drift.control.sqp.SQPSettings.cap_policy`).
+    run_max_ms : tuple of float
+        Largest wall time of each run (ms), in the order run: the repeated measurements behind a
+        worst-case threshold verdict.
     """
 
     median_ms: float
@@ -111,6 +136,9 @@ class TimingStats:
     paper_ms: float
     solver_time_reported: bool
     run_mean_ms: tuple[float, ...] = ()
+    p99_ms: float = float("nan")
+    capped_steps: int = 0
+    run_max_ms: tuple[float, ...] = ()
 
     @classmethod
     def from_runs(cls, name: str, runs: Sequence[ClosedLoopResult], paper_ms: float) -> TimingStats:
@@ -157,6 +185,9 @@ class TimingStats:
             float(paper_ms),
             bool(np.any(inner != wall)),
             tuple(float(1e3 * np.mean(r.solve_time)) for r in runs if len(r.solve_time)),
+            float(np.percentile(wall, 99)),
+            sum(_capped(r) for r in runs),
+            tuple(float(1e3 * np.max(r.solve_time)) for r in runs if len(r.solve_time)),
         )
 
 
@@ -190,6 +221,16 @@ class BenchmarkResult:
         Wall time of each controller call (ms), all runs concatenated.
     solver_ms : mapping case name -> ndarray (n_solves,)
         The solver's own time of each call (ms; the wall time where none is reported), all runs concatenated.
+    extras : mapping case name -> dict
+        Entries added to a case's JSON form: for ``nmpc_rti`` ``preparation_median_ms``,
+        ``preparation_p99_ms`` and ``cost_ratio`` (closed-loop cost of the RTI over that of ``nmpc``, same
+        scenario and repeat, summed over the runs); for a peer that could not be set up ``setup_error``.
+    preparation_ms : mapping case name -> ndarray
+        Preparation time of each step of a real-time-iteration case (ms), for plots.
+    steps_per_run : mapping case name -> int
+        Closed-loop steps of each run of a case's pooled scenarios (fewer for the peers in quick mode).
+    run_wall_ms : mapping case name -> {scenario label: tuple of ndarray}
+        Wall time of each step of each pooled run (ms), by scenario: what :meth:`ratios` matches.
     """
 
     stats: Mapping[str, TimingStats]
@@ -201,19 +242,61 @@ class BenchmarkResult:
     by_scenario: Mapping[str, dict] = field(default_factory=dict)
     wall_ms: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
     solver_ms: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
+    extras: Mapping[str, dict] = field(default_factory=dict)
+    preparation_ms: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
+    steps_per_run: Mapping[str, int] = field(default_factory=dict)
+    run_wall_ms: Mapping[str, Mapping[str, tuple[np.ndarray, ...]]] = field(default_factory=dict, repr=False)
+
+    def matched_times(self, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
+        """The wall times (ms) of cases ``a`` and ``b`` over the steps both timed.
+
+        The runs of the scenarios both ran, each cut to the length of the shortest of them (the first
+        steps of every run); the pooled per-step times when :attr:`run_wall_ms` holds no common scenario.
+
+        Parameters
+        ----------
+        a, b : str
+            Case names.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            The matched per-step wall times of ``a`` and of ``b`` (ms), all runs concatenated.
+        """
+        ra, rb = self.run_wall_ms.get(a, {}), self.run_wall_ms.get(b, {})
+        labels = [label for label in ra if label in rb]
+        if not labels:
+            return np.asarray(self.wall_ms.get(a, ())), np.asarray(self.wall_ms.get(b, ()))
+        n = min(len(w) for label in labels for w in (*ra[label], *rb[label]))
+        ta, tb = (np.concatenate([w[:n] for label in labels for w in r[label]]) for r in (ra, rb))
+        return ta, tb
+
+    def _ratio(self, a: str, b: str, stat: Callable[[np.ndarray], float], pooled: str) -> float:
+        ta, tb = self.matched_times(a, b)
+        if ta.size and tb.size:
+            return float(stat(ta) / stat(tb))
+        return getattr(self.stats[a], pooled) / getattr(self.stats[b], pooled)
 
     def ratios(self) -> dict[str, float]:
         """Ratios of the median wall times (:data:`RATIOS`), of the means (:data:`MEAN_RATIOS`),
-        and the paper's 512 / 4.5 (``paper_nmpc_over_kmpc``).
+        and the paper's 512 / 4.5 (``paper_nmpc_over_kmpc``), each over the steps both cases timed
+        (:meth:`matched_times`; the quotient of the pooled statistics where no per-step times are held).
 
         Returns
         -------
         dict str -> float
             The ratios (dimensionless), keyed by the names of :data:`RATIOS`
-            and :data:`MEAN_RATIOS` and ``paper_nmpc_over_kmpc``.
+            and :data:`MEAN_RATIOS`, ``<peer>_over_nmpc`` for every CasADi peer timed, and
+            ``paper_nmpc_over_kmpc``.
         """
-        out = {k: self.stats[a].median_ms / self.stats[b].median_ms for k, (a, b) in RATIOS.items()}
-        out.update({k: self.stats[a].mean_ms / self.stats[b].mean_ms for k, (a, b) in MEAN_RATIOS.items()})
+        st = self.stats
+        out = {k: self._ratio(a, b, np.median, "median_ms") for k, (a, b) in RATIOS.items() if a in st and b in st}
+        out.update(
+            {k: self._ratio(a, b, np.mean, "mean_ms") for k, (a, b) in MEAN_RATIOS.items() if a in st and b in st}
+        )
+        for name in st:  # every peer of Problem 1 against the capped SQP
+            if name.startswith("peers.casadi") or name == "peers.fatrop":
+                out[f"{name.removeprefix('peers.')}_over_nmpc"] = self._ratio(name, "nmpc", np.median, "median_ms")
         out["paper_nmpc_over_kmpc"] = PAPER_NMPC_MS / PAPER_KMPC_MS
         return out
 
@@ -231,6 +314,12 @@ class BenchmarkResult:
         for case, target in TARGETS_MS.items():
             out[f"{case}_median_ms"] = target
             out[f"{case}_met"] = bool(self.stats[case].median_ms <= target)
+            out[f"{case}_max_ms"] = TARGETS_MAX_MS[case]
+            out[f"{case}_max_met"] = bool(self.stats[case].max_ms <= TARGETS_MAX_MS[case])
+        ratio = self.extras.get("nmpc_rti", {}).get("cost_ratio")
+        if ratio is not None:
+            out["nmpc_rti_cost_ratio_tolerance"] = RTI_COST_TOLERANCE
+            out["nmpc_rti_cost_met"] = bool(abs(ratio - 1.0) <= RTI_COST_TOLERANCE)
         return out
 
     def as_dict(self) -> dict:
@@ -240,16 +329,25 @@ class BenchmarkResult:
         Returns
         -------
         dict
-            ``mode``, ``steps``, ``repeats``, ``ratios`` (:meth:`ratios`),
+            ``mode``, ``steps``, ``repeats``, ``steps_per_run``, ``ratios`` (:meth:`ratios`),
             ``targets`` (:meth:`targets`), ``agreement``, ``machine``; the
             fields of each case's :class:`TimingStats` (ms) with its
             ``by_scenario`` entry, under the case name, the ``peers.`` cases
             under ``peers`` -> name without the prefix.  ``wall_ms`` and
             ``solver_ms`` are left out.
         """
-        out: dict = {"mode": self.mode, "steps": self.steps, "repeats": dict(self.repeats), "peers": {}}
-        for name, s in self.stats.items():
-            entry = {**s.__dict__, "by_scenario": dict(self.by_scenario.get(name, {}))}
+        out: dict = {
+            "mode": self.mode,
+            "steps": self.steps,
+            "repeats": dict(self.repeats),
+            "steps_per_run": dict(self.steps_per_run),
+            "peers": {},
+        }
+        names = list(self.stats) + [n for n in self.extras if n not in self.stats]
+        for name in names:
+            s = self.stats.get(name)
+            entry = {**(s.__dict__ if s is not None else {"median_ms": None})}
+            entry.update(self.extras.get(name, {}), by_scenario=dict(self.by_scenario.get(name, {})))
             if name.startswith("peers."):
                 out["peers"][name.removeprefix("peers.")] = entry
             else:
@@ -258,6 +356,27 @@ class BenchmarkResult:
             ratios=self.ratios(), targets=self.targets(), agreement=dict(self.agreement), machine=dict(self.machine)
         )
         return out
+
+
+def _capped(run: ClosedLoopResult) -> int:
+    return sum(any(c in s for c in CAP_STATUS.values()) for s in run.status)
+
+
+def closed_loop_cost(run: ClosedLoopResult) -> float:
+    """Closed-loop cost sum_k dx(k)'Q dx(k) + dU(k)'R dU(k) of a run with the paper's Q, R (39).
+
+    Parameters
+    ----------
+    run : ClosedLoopResult
+        A closed loop (states m/s, rad/s, m/s; applied commands N).
+
+    Returns
+    -------
+    float
+        The cost over the run's steps (cost units of (19)).
+    """
+    dx, du = run.dx[: len(run.du)], run.du
+    return float(np.einsum("ki,ij,kj->", dx, PAPER_Q, dx) + np.einsum("ki,ij,kj->", du, PAPER_R, du))
 
 
 def _difference(a: ClosedLoopResult, b: ClosedLoopResult, first: int) -> dict[str, float | int]:
@@ -350,6 +469,9 @@ def _scenario_summary(runs: Sequence[ClosedLoopResult]) -> dict:
         "failures": sum(r.solver_failures for r in runs),
         "reference_fallbacks": sum(r.reference_fallbacks for r in runs),
         "terminated_runs": sum(bool(r.terminated) for r in runs),
+        "p99_ms": float(np.percentile(wall, 99)) if wall.size else None,
+        "max_ms": float(wall.max()) if wall.size else None,
+        "capped_steps": sum(_capped(r) for r in runs),
     }
 
 
@@ -388,44 +510,79 @@ def run_benchmark(
     missing = [n for n in CASE_NAMES if n not in cases]
     if missing:
         raise ValueError(f"benchmark cases missing: {missing} (expected {list(CASE_NAMES)})")
-    for case in cases.values():  # untimed first call, then simulate() resets
+    live = {n: c for n, c in cases.items() if not c.setup_error}
+    for case in live.values():  # untimed first call, then simulate() resets
         case.controller.solve(np.asarray(case.dx0, dtype=float))
         case.controller.reset()
-    runs: dict[str, list[ClosedLoopResult]] = {name: [] for name in cases}
-    by_label: dict[str, dict[str, list[ClosedLoopResult]]] = {name: {} for name in cases}
+    runs: dict[str, list[ClosedLoopResult]] = {name: [] for name in live}  # the pooled runs
+    pooled_by_label: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in live}
+    prep: dict[str, list[float]] = {}
+    cost: dict[tuple[str, int, str], float] = {}
+    by_label: dict[str, dict[str, list[ClosedLoopResult]]] = {name: {} for name in live}
     nominal: dict[str, ClosedLoopResult] = {}
-    for rep in range(max(c.repeats for c in cases.values())):
-        for j in range(max(len(c.scenarios) for c in cases.values())):
-            for name, case in cases.items():
-                if rep >= case.repeats or j >= len(case.scenarios):
+    most = max(sc.repeats or c.repeats for c in live.values() for sc in c.scenarios)
+    for rep in range(most):
+        for j in range(max(len(c.scenarios) for c in live.values())):
+            for name, case in live.items():
+                if j >= len(case.scenarios) or rep >= (case.scenarios[j].repeats or case.repeats):
                     continue
                 sc = case.scenarios[j]
                 if progress is not None:
                     progress(name, rep, sc.label)
+                steps = sc.n_steps or case.n_steps
                 run = simulate(
-                    case.system, case.controller, case.dx0, case.n_steps, plant=sc.plant, disturbance=sc.disturbance
+                    case.system, case.controller, case.dx0, steps, plant=sc.plant, disturbance=sc.disturbance
                 )
-                runs[name].append(run)
                 by_label[name].setdefault(sc.label, []).append(run)
                 nominal.setdefault(name, run)
-    stats = {name: TimingStats.from_runs(name, runs[name], cases[name].paper_ms) for name in CASE_NAMES}
+                cost[(name, rep, sc.label)] = closed_loop_cost(run)
+                if not sc.pooled:
+                    continue
+                runs[name].append(run)
+                pooled_by_label[name].setdefault(sc.label, []).append(1e3 * np.asarray(run.solve_time))
+                times = getattr(case.controller, "preparation_times", None)
+                if times is not None:
+                    prep.setdefault(name, []).extend(times)
+    stats = {name: TimingStats.from_runs(name, runs[name], live[name].paper_ms) for name in live}
+    extras: dict[str, dict] = {n: {"setup_error": c.setup_error} for n, c in cases.items() if c.setup_error}
+    by_scenario = {n: {label: _scenario_summary(rs) for label, rs in by_label[n].items()} for n in live}
+    for name, times in prep.items():
+        p = 1e3 * np.asarray(times)
+        extras.setdefault(name, {}).update(
+            preparation_median_ms=float(np.median(p)) if p.size else None,
+            preparation_p99_ms=float(np.percentile(p, 99)) if p.size else None,
+        )
+    if "nmpc_rti" in live:
+        pairs = [(k, cost.get(("nmpc",) + k[1:])) for k in cost if k[0] == "nmpc_rti"]
+        pairs = [(k, c) for k, c in pairs if c]
+        extras.setdefault("nmpc_rti", {})["cost_ratio"] = (
+            sum(cost[k] for k, _ in pairs) / sum(c for _, c in pairs) if pairs else None
+        )
+        for label, summary in by_scenario["nmpc_rti"].items():
+            mine = [(cost[k], c) for k, c in pairs if k[2] == label]
+            summary["cost_ratio"] = sum(a for a, _ in mine) / sum(b for _, b in mine) if mine else None
     return BenchmarkResult(
         stats=stats,
         agreement=agreement(nominal, first),
         mode=mode,
         steps=int(cases["nmpc"].n_steps),
-        repeats={name: cases[name].repeats for name in CASE_NAMES},
+        repeats={name: cases[name].repeats for name in cases},
         machine=machine_info(),
-        by_scenario={n: {label: _scenario_summary(rs) for label, rs in by_label[n].items()} for n in CASE_NAMES},
-        wall_ms={n: 1e3 * np.concatenate([r.solve_time for r in runs[n]]) for n in CASE_NAMES},
-        solver_ms={n: 1e3 * np.concatenate([r.solver_time for r in runs[n]]) for n in CASE_NAMES},
+        by_scenario=by_scenario,
+        wall_ms={n: 1e3 * np.concatenate([r.solve_time for r in runs[n]]) for n in live},
+        solver_ms={n: 1e3 * np.concatenate([r.solver_time for r in runs[n]]) for n in live},
+        extras=extras,
+        preparation_ms={n: 1e3 * np.asarray(t) for n, t in prep.items()},
+        steps_per_run={name: int(case.n_steps) for name, case in cases.items()},
+        run_wall_ms={n: {label: tuple(w) for label, w in by.items()} for n, by in pooled_by_label.items()},
     )
 
 
 def format_table(result: BenchmarkResult | Mapping) -> str:
-    """Readable table of a result (or of its :meth:`~BenchmarkResult.as_dict` form): per case the median,
-    95th percentile and mean wall time, the solver's own median (ms), failures, reference fallbacks, the
-    paper's time (ms) and the ratio of the medians to the fast path (or, for ``nmpc``, to ``kmpc``).
+    """Readable table of a result (or of its :meth:`~BenchmarkResult.as_dict` form): per case the runs and
+    steps per run, the median, 95th percentile and mean wall time, the solver's own median (ms), failures,
+    reference fallbacks, the paper's time (ms) and the ratio of the medians to the fast path (or, for
+    ``nmpc``, to ``kmpc``) over the steps both timed.
 
     Parameters
     ----------
@@ -447,36 +604,63 @@ def format_table(result: BenchmarkResult | Mapping) -> str:
     """
     d = result.as_dict() if isinstance(result, BenchmarkResult) else result
     peer_of = {a: (k, b) for k, (a, b) in RATIOS.items() if b in ("nmpc", "kmpc")}
+    for key in d["ratios"]:  # the CasADi peers of Problem 1
+        peer = f"peers.{key.removesuffix('_over_nmpc')}"
+        if key.endswith("_over_nmpc") and peer not in peer_of and peer.removeprefix("peers.") in d["peers"]:
+            peer_of[peer] = (key, "nmpc")
+    steps = d.get("steps_per_run", {})
     head = (
-        f"{'case':25} {'median':>8} {'p95':>8} {'mean':>8} {'solver':>8} {'fail':>4} {'fallb':>5} {'paper':>6}  ratio"
+        f"{'case':25} {'runs':>8} {'median':>8} {'p95':>8} {'mean':>8} {'solver':>8} {'fail':>4} {'fallb':>5} "
+        f"{'paper':>6}  ratio"
     )
     title = (
-        f"drift.bench ({d['mode']} mode, {d['steps']} steps per run): wall time per step in ms, "
-        "solver = the solver's own median"
+        f"drift.bench ({d['mode']} mode, {d['steps']} steps per run of the fast paths; runs = runs x steps): "
+        "wall time per step in ms, solver = the solver's own median"
     )
     lines = [title, head, "-" * len(head)]
-    for name in CASE_NAMES:
+    names = [n for n in d if n in TARGETS_MS] + [f"peers.{p}" for p in d["peers"]]
+    for name in names:
         s = d["peers"][name.removeprefix("peers.")] if name.startswith("peers.") else d[name]
+        if s.get("median_ms") is None:
+            lines.append(f"{name:25} not timed: {s.get('setup_error', 'no run')}")
+            continue
         ratio = f"{d['ratios'][peer_of[name][0]]:.1f}x {peer_of[name][1]}" if name in peer_of else "-"
+        runs = f"{s['runs']}x{steps.get(name, d['steps'])}"
         lines.append(
-            f"{name:25} {s['median_ms']:8.4f} {s['p95_ms']:8.4f} {s['mean_ms']:8.4f} "
+            f"{name:25} {runs:>8} {s['median_ms']:8.4f} {s['p95_ms']:8.4f} {s['mean_ms']:8.4f} "
             f"{s['solver_median_ms']:8.4f} {s['failures']:4d} {s['reference_fallbacks']:5d} "
             f"{s['paper_ms']:6.1f}  {ratio}"
         )
+    for name in TARGETS_MS:
+        s = d[name]
+        lines.append(
+            f"{name}: p99 {s.get('p99_ms', float('nan')):.3f} ms, max {s['max_ms']:.3f} ms, "
+            f"capped steps {s.get('capped_steps', 0)}"
+        )
+    if "nmpc_rti" in d and d["nmpc_rti"].get("cost_ratio") is not None:
+        lines.append(
+            f"nmpc_rti: preparation median {d['nmpc_rti']['preparation_median_ms']:.3f} ms; closed-loop cost "
+            f"RTI / SQP {d['nmpc_rti']['cost_ratio']:.4f}"
+        )
+        by = {lab: v.get("cost_ratio") for lab, v in d["nmpc_rti"]["by_scenario"].items()}
+        if len(by) > 1:
+            lines.append(
+                "nmpc_rti: cost ratio by scenario: "
+                + ", ".join(f"{lab} {v:.4f}" for lab, v in by.items() if v is not None)
+            )
     r, a, m, t = d["ratios"], d["agreement"], d["machine"], d["targets"]
     met = {k: "met" if t[f"{k}_met"] else "not met" for k in TARGETS_MS}
+    met_max = {k: "met" if t[f"{k}_max_met"] else "not met" for k in TARGETS_MS}
     lines += [
         "",
         (
             f"nmpc / kmpc: {r['nmpc_over_kmpc']:.1f} (medians), {r['nmpc_over_kmpc_mean']:.1f} (means); "
             f"paper 512 / 4.5 = {r['paper_nmpc_over_kmpc']:.1f}"
         ),
-        (
-            f"median targets: nmpc <= {TARGETS_MS['nmpc']} ms {met['nmpc']}, "
-            f"kmpc <= {TARGETS_MS['kmpc']} ms {met['kmpc']}"
-        ),
+        "median targets: " + ", ".join(f"{k} <= {v} ms {met[k]}" for k, v in TARGETS_MS.items()),
+        "max targets: " + ", ".join(f"{k} <= {v} ms {met_max[k]}" for k, v in TARGETS_MAX_MS.items()),
     ]
-    for name in CASE_NAMES:
+    for name in names:
         by = (d["peers"][name.removeprefix("peers.")] if name.startswith("peers.") else d[name])["by_scenario"]
         if len(by) > 1:
             lines.append(

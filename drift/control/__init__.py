@@ -28,6 +28,8 @@ Modules
     Offset-free MPC: disturbance observer, steady-state target, :class:`OffsetFreeMPC` around any MPC.
 :mod:`~drift.control.sqp`
     :class:`SQPNMPC`: the real-time path of Problem 1 (:class:`SQPSettings`).
+:mod:`~drift.control.rti`
+    :class:`RTINMPC`: its real-time iteration (one SQP iteration per sample, preparation and feedback).
 :mod:`~drift.control.sqp_functions`
     The CasADi functions of one SQP iteration.
 :mod:`~drift.control.sqp_slack_qp`
@@ -102,8 +104,18 @@ from .offset_free import (
     tightened_boxes,
     tracked_outputs,
 )
+from .rti import RTINMPC
 from .soft_constraints import box_centre_width, box_slacks, relative_box_multipliers, require_constraints
-from .sqp import PROBLEM1_SOLVERS, SQPNMPC, Problem1Solver, SQPOutcome, SQPSettings, problem1_controller
+from .sqp import (
+    CAP_POLICIES,
+    CAP_STATUS,
+    PROBLEM1_SOLVERS,
+    SQPNMPC,
+    Problem1Solver,
+    SQPOutcome,
+    SQPSettings,
+    problem1_controller,
+)
 from .sqp_functions import MERIT_TERMS, MeritTerms, cholesky_sx, problem_functions
 from .sqp_slack_qp import SlackQP
 from .terminal import (
@@ -207,6 +219,9 @@ __all__ = [
     "tracked_outputs",
     "PROBLEM1_SOLVERS",
     "SQPNMPC",
+    "CAP_POLICIES",
+    "CAP_STATUS",
+    "RTINMPC",
     "Problem1Solver",
     "SQPOutcome",
     "SQPSettings",

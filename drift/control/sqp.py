@@ -78,7 +78,16 @@ from .sqp_functions import MeritTerms, problem_functions
 from .sqp_slack_qp import SlackQP
 from .validation import deviation_vector
 
-__all__ = ["PROBLEM1_SOLVERS", "Problem1Solver", "SQPSettings", "SQPNMPC", "SQPOutcome", "problem1_controller"]
+__all__ = [
+    "CAP_POLICIES",
+    "CAP_STATUS",
+    "PROBLEM1_SOLVERS",
+    "Problem1Solver",
+    "SQPSettings",
+    "SQPNMPC",
+    "SQPOutcome",
+    "problem1_controller",
+]
 
 Problem1Solver = Literal["ipopt", "sqp"]
 """Solvers of Problem 1: IPOPT (:class:`~drift.control.nmpc.NMPC`) or the SQP (:class:`SQPNMPC`)."""
@@ -87,6 +96,12 @@ PROBLEM1_SOLVERS: tuple[str, ...] = ("ipopt", "sqp")
 """The values of :data:`Problem1Solver`."""
 
 _KN = INPUT_UNIT
+
+CAP_POLICIES: tuple[str, ...] = ("reference", "best_iterate")
+"""The values of :attr:`SQPSettings.cap_policy`."""
+
+CAP_STATUS = {"max_iter": "sqp:iteration_cap", "line_search_failed": "sqp:backtrack_cap"}
+"""Status of a step answered by the best iterate, by the cap that stopped the SQP."""
 
 
 @dataclass(frozen=True)
@@ -137,6 +152,20 @@ class SQPSettings:
     relative slack), > 0; DAQP needs a positive definite Hessian (:mod:`drift.control.sqp_slack_qp`).
     Default: 1e-2 (measured: 1e-6 makes DAQP report cycling on some QPs of the paper's scenario, 1e-4 to 1 do not)."""
 
+    cap_policy: Literal["reference", "best_iterate"] = "reference"
+    """What a step does when the SQP hits ``max_iter`` or ``max_backtracks`` (the caps of its work per step):
+    ``"reference"`` hands it to the IPOPT reference (the paper path); ``"best_iterate"`` keeps the best
+    iterate instead: the inputs of each iterate (the warm start included) simulated from dx(k), a feasible
+    plan of the soft problem, and the one of least soft objective is returned with status
+    ``"sqp:iteration_cap"`` or ``"sqp:backtrack_cap"`` (``success=True``: a feasible, not a converged plan;
+    counted by the benchmark).  With hard constraints a plan that violates Delta X or (18f) is not kept, and
+    the step goes to the reference.  Default: ``"reference"``."""
+    hard_qp_first: bool = True
+    """Soft constraints only: at an iterate that needs no slack, solve the QP without slacks first (30
+    variables instead of 73 for the paper's N = 15) and keep its solution when its multipliers are priced
+    below the penalty weights (:meth:`~drift.control.sqp_slack_qp.SlackQP.is_exact`): it is then the soft
+    QP's solution, with zero slacks.  Otherwise, or if it is infeasible, the soft QP is solved.  Default: True."""
+
     def __post_init__(self) -> None:
         ints = {"max_iter": 1, "max_backtracks": 1, "qp_iter_limit": 1}
         positive = (
@@ -149,9 +178,11 @@ class SQPSettings:
         )
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "compiled":
+            if f.name == "cap_policy":
+                continue
+            if f.name in ("compiled", "hard_qp_first"):
                 if not isinstance(v, bool):
-                    raise ValueError(f"SQPSettings.compiled must be a bool, got {v!r}")
+                    raise ValueError(f"SQPSettings.{f.name} must be a bool, got {v!r}")
             elif f.name in ints:
                 if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < ints[f.name]:
                     raise ValueError(f"SQPSettings.{f.name} must be an integer >= {ints[f.name]}, got {v!r}")
@@ -160,6 +191,8 @@ class SQPSettings:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"SQPSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.cap_policy not in CAP_POLICIES:
+            raise ValueError(f"SQPSettings.cap_policy must be one of {CAP_POLICIES}, got {self.cap_policy!r}")
         if not 0 < self.backtrack_factor < 1:
             raise ValueError(f"SQPSettings.backtrack_factor must lie in (0, 1), got {self.backtrack_factor!r}")
         if not 0 < self.armijo < 0.5:
@@ -187,6 +220,9 @@ class SQPOutcome:
         States of the last iterate (m/s, rad/s, m/s).
     U : ndarray (N, 2)
         Inputs of the last iterate (kN).
+    iterates : tuple of ndarray (N, 2)
+        Inputs (kN) of the warm start and of every accepted iterate, in order (filled when a cap stops
+        the SQP, for :attr:`SQPSettings.cap_policy` ``"best_iterate"``).
     """
 
     converged: bool
@@ -194,6 +230,7 @@ class SQPOutcome:
     iterations: int
     X: np.ndarray
     U: np.ndarray
+    iterates: tuple = ()
 
 
 def _merit(m: np.ndarray) -> MeritTerms:
@@ -309,7 +346,7 @@ class SQPNMPC:
         rho = np.ones(3)
         if soft:  # the box and terminal terms of the soft objective, priced at the penalty weights
             rho[1:] = self.reference.penalty.state, self.reference.penalty.terminal
-        lin = None
+        lin, seen = None, [U]
         for it in range(1, st.max_iter + 1):
             if lin is None:
                 lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), np.array([self._mu]), th)
@@ -325,19 +362,33 @@ class SQPNMPC:
             A = lin.A.reshape(n, -1).T
             Uf = U.ravel()
             m0 = _merit(lin.merit)
+            Hc = np.ascontiguousarray(Haug[:n, :n])
             if soft:
                 s_k = box_slacks(X[1:N], self.reference.state_box).ravel()
                 if self.has_terminal:
                     s_k = np.append(s_k, m0.terminal_violation)
-                qp = self._solve_qp(
-                    *self._slack_qp.assemble(Haug[:n, :n], q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k)
-                )
-                if not qp.optimal:
-                    return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
-                dU, nu, lam_t, slacks = self._slack_qp.split(qp.x, qp.lam)
+                dU = None
+                if st.hard_qp_first and not s_k.any():  # the hard QP answers if its multipliers are priced below w
+                    qp = self._solve_qp(
+                        Hc,
+                        q,
+                        np.ascontiguousarray(A),
+                        np.concatenate([self._ubU - Uf, lin.hi]),
+                        np.concatenate([self._lbU - Uf, lin.lo]),
+                    )
+                    if qp.optimal and self._slack_qp.is_exact(qp.lam[n:]):
+                        dU, nu, lam_t = qp.x, qp.lam[n : n + ns], float(qp.lam[-1]) if self.has_terminal else 0.0
+                        slacks = np.zeros(self._slack_qp.m)
+                if dU is None:
+                    qp = self._solve_qp(
+                        *self._slack_qp.assemble(Hc, q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k)
+                    )
+                    if not qp.optimal:
+                        return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
+                    dU, nu, lam_t, slacks = self._slack_qp.split(qp.x, qp.lam)
             else:
                 qp = self._solve_qp(
-                    np.ascontiguousarray(Haug[:n, :n]),
+                    Hc,
                     q,
                     np.ascontiguousarray(A),
                     np.concatenate([self._ubU - Uf, lin.hi]),
@@ -396,13 +447,14 @@ class SQPNMPC:
                 step *= st.backtrack_factor
                 small = False
             else:
-                return SQPOutcome(False, "line_search_failed", it, X, U)
+                return SQPOutcome(False, "line_search_failed", it, X, U, tuple(seen))
             X, U = Xt, Ut
+            seen.append(U)
             m, tol = _merit(mt), st.feasibility_tol
             feasible = soft or (m.box_l1 <= tol and m.terminal_violation <= tol)
             if small and step == 1.0 and m.defect_max <= tol and feasible:
                 return SQPOutcome(True, "converged", it, X, U)
-        return SQPOutcome(False, "max_iter", st.max_iter, X, U)
+        return SQPOutcome(False, "max_iter", st.max_iter, X, U, tuple(seen))
 
     # ------------------------------------------------------------ interface
     def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
@@ -449,7 +501,14 @@ class SQPNMPC:
         t0 = time.perf_counter()
         out = self._iterate(X, U)
         t_sqp = time.perf_counter() - t0
-        if not out.converged:
+        status = "sqp:converged"
+        if not out.converged and out.reason in CAP_STATUS and self.settings.cap_policy == "best_iterate":
+            best = self._best_iterate(dx, out.iterates)
+            if best is not None:
+                out = SQPOutcome(False, out.reason, out.iterations, *best)
+                status = CAP_STATUS[out.reason]
+                t_sqp = time.perf_counter() - t0
+        if not out.converged and status == "sqp:converged":
             return self._from_reference(dx, out.reason, out.iterations, t_sqp, t_start)
         X, U = out.X, out.U
         self._X, self._U, self._age = X, U, 0
@@ -462,7 +521,7 @@ class SQPNMPC:
         return ControlResult(
             du=du_pred[0].copy(),
             success=True,
-            status="sqp:converged",
+            status=status,
             iterations=out.iterations,
             solve_time=time.perf_counter() - t_start,
             solver_time=t_sqp,
@@ -471,6 +530,28 @@ class SQPNMPC:
             cost=cost,
             slack=ref.plan_slack(X, target),
         )
+
+    def _best_iterate(self, dx: np.ndarray, iterates: tuple) -> tuple[np.ndarray, np.ndarray] | None:
+        """The iterate whose inputs, simulated from dx, give the least (soft) objective; None if none is usable.
+
+        Returns (X (N+1, 3), U (N, 2) in kN), a plan without defects; with hard constraints only plans
+        inside Delta X and (18f) (to ``feasibility_tol``) count.
+        """
+        ref, tol, best, best_phi = self.reference, self.settings.feasibility_tol, None, math.inf
+        for U in iterates:
+            roll = self._rollout(dx, U.ravel(), self._theta)
+            r = _merit(roll.merit)
+            if not math.isfinite(sum(r)):
+                continue
+            if self.soft:
+                phi = r.cost + ref.penalty.state * r.box_slack + ref.penalty.terminal * r.terminal_violation
+            elif r.box_l1 <= tol and r.terminal_violation <= tol:
+                phi = r.cost
+            else:
+                continue
+            if phi < best_phi:
+                best, best_phi = (roll.X.reshape(self.N + 1, 3).copy(), U), phi
+        return best
 
     def _from_reference(self, dx: np.ndarray, reason: str, iters: int, t_sqp: float, t_start: float) -> ControlResult:
         """Solve the step with the reference IPOPT NMPC, warm-started from the last plan."""

@@ -62,6 +62,7 @@ class SlackQP:
         if not regularization > 0:
             raise ValueError(f"regularization must be > 0, got {regularization!r}")
         self.n, self.ns, self.nt = n, len(h), int(has_terminal)
+        self._h = h
         ns, nt = self.ns, self.nt
         self.m = m = ns + nt  # slacks
         self.reg = float(regularization)
@@ -126,6 +127,25 @@ class SlackQP:
         bu = np.concatenate([ubu, inf_s, hi[:ns], inf_r, hi[ns:]])
         bl = np.concatenate([lbu, zeros_s, minus_inf_r, lo[:ns], lo[ns:]])
         return self._H, f, self._A, bu, bl
+
+    def is_exact(self, row_multipliers: np.ndarray) -> bool:
+        """Whether a solution of the hard QP (no slacks) solves this soft QP at an iterate that needs no slack.
+
+        With s_k = 0 the soft QP's KKT conditions in s hold at s = 0 exactly when each slack's weight is at
+        least the price of its row: w_x >= h |nu| for each state row, w_f >= lam_f >= 0 for the terminal row.
+
+        Parameters
+        ----------
+        row_multipliers : ndarray (3(N-1) [+1],)
+            DAQP's multipliers of the hard QP's general rows (the state rows, then the terminal row).
+
+        Returns
+        -------
+        bool
+        """
+        ns, w = self.ns, self._w
+        ok = bool(np.all(self._h * np.abs(row_multipliers[:ns]) <= w[:ns]))
+        return ok and (not self.nt or float(row_multipliers[ns]) <= w[ns])
 
     def split(self, x: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         """The input step, the state-row and terminal multipliers, and the slacks of a soft QP solution.

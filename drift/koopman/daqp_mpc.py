@@ -6,13 +6,20 @@
 reference's constraints are) with the dense dual active-set solver
 DAQP (Arnstroem, Bemporad & Axehill, 2022).  Everything that does not depend on
 the measured deviation dx(k) is computed once, in
-:func:`drift.koopman.qp.daqp_form`.  A step then costs one matrix-vector
-product for all dx-dependent data ([f; bounds] = R [dx; 1], into a
-preallocated buffer that DAQP reads; a steady-state target adds one product
-R_t t), one ``daqp.Model.update`` (DAQP's ``update_ldp``), one ``daqp.Model.solve``
-and one product for the prediction X = S_x dx + S_u U (+ S_d d) of (26).  The
-workspace keeps the active set of the last solve, and the next solve starts from
-it (warm start).
+:func:`drift.koopman.qp.daqp_form`.  Only the linear term f and the bounds change per step, and they
+are affine in dx: a step costs one matrix-vector product ([f; bounds] = R [dx; 1], written into the
+preallocated buffers that DAQP was set up with and reads in place; a steady-state target adds one
+product R_t t), one ``daqp.Model.update`` of f (DAQP's ``update_ldp``, which recomputes the bounds of
+its LDP from those buffers as well; the constructor checks that DAQP reads them, and otherwise every
+step passes the bounds too) and one ``daqp.Model.solve``.  The workspace keeps the active set of the
+last solve, and the next solve starts from it (warm start).
+
+What a step does not need is not done in it.  The input dx is checked (3 finite entries, inside
+Delta X_D) on Python floats, without copies.  The result of a step DAQP answers is filled without
+the dataclass constructor, and its plan ``du_pred``, prediction ``dx_pred`` = S_x dx + S_u U
+(+ S_d d) of (26) and ``cost`` (34a) are computed from the stored solution when first read
+(:class:`_DaqpResult`); the input du, status, slack, iterations and times are set at once.  The
+plan is handed to the reference (for its fallback) only when the reference next answers a step.
 
 Reliability: DAQP's answer is used only if its exit flag is 1 (optimal) and
 the solution is finite.  Otherwise the step is solved by the reference
@@ -32,7 +39,8 @@ reported cost is then recomputed from the plan (DAQP's own objective value cance
 unconstrained optimum and loses ~1e-4 in absolute accuracy); the hard path uses DAQP's value.
 
 Timing: ``ControlResult.solve_time`` is the wall time of
-:meth:`DaqpKoopmanMPC.solve` up to the construction of its result;
+:meth:`DaqpKoopmanMPC.solve` up to the construction of its result (the lazy fields are computed
+outside it, when read: they are not needed to apply the input);
 ``solver_time`` is DAQP's own reported solve time (without the LDP update),
 or the reference solver's when the reference answered.  ``iterations`` are
 those of the solver whose answer is returned.
@@ -59,6 +67,38 @@ from .qp import daqp_form
 from .soft import calibrate_penalty
 
 __all__ = ["DaqpKoopmanMPC"]
+
+
+class _Computed:
+    """A field of :class:`_DaqpResult` computed from the stored solution on first access, then kept."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, result: _DaqpResult | None, owner: type | None = None) -> Any:
+        if result is None:
+            return self
+        fields = result.__dict__
+        if self.name not in fields:
+            controller, *solution = fields.pop("_solution")
+            fields.update(controller._complete(*solution))
+        return fields[self.name]
+
+
+class _DaqpResult(ControlResult):
+    """The :class:`~drift.control.base.ControlResult` of a step DAQP answered: plan, prediction and cost lazily.
+
+    A result with its ``dx_pred``, ``du_pred`` and ``cost`` computed from the stored solution when first read
+    (:meth:`DaqpKoopmanMPC._complete`); every other field is set when the step is solved.  Copies and
+    pickles are plain ControlResults, and :func:`dataclasses.replace` sets every field.
+    """
+
+    du_pred = _Computed()
+    dx_pred = _Computed()
+    cost = _Computed()
+
+    def __reduce__(self) -> tuple:
+        return ControlResult, tuple(getattr(self, f.name) for f in dataclasses.fields(ControlResult))
 
 
 class DaqpKoopmanMPC:
@@ -139,11 +179,32 @@ class DaqpKoopmanMPC:
             if unknown:
                 raise ValueError(f"unknown DAQP settings {unknown}; known: {sorted(self._model.settings)}")
             self._model.settings = dict(daqp_settings)
+        self._reads_buffers = self._probe_buffers()
+        self._scale, self._du_scale = form.scale, np.full(2, form.scale)
+        self._success_fields = dict(success=True, status="optimal", fallback="", reference_fallback=False, slack=0.0)
+        self._pending_plan: np.ndarray | None = None  # DAQP's last solution, not yet handed to the reference
         self._cold = True
+
+    def _probe_buffers(self) -> bool:
+        """Whether DAQP reads the bounds from this controller's buffers, so that updating f alone refreshes them.
+
+        DAQP's ``Model`` keeps pointers to the (contiguous) arrays given to ``setup``, and an update of f
+        recomputes the bounds of its LDP from them.  The probe makes one bound pair crossed in the buffer:
+        DAQP reports the trivial infeasibility only if it reads the buffer.
+        """
+        row, lower = 0, self._blower[0]
+        self._blower[row] = self._bupper[row] + 1.0
+        try:
+            reads = self._model.update(f=self._f) < 0
+        finally:
+            self._blower[row] = lower
+            self._model.update(f=self._f, blower=self._blower, bupper=self._bupper)
+        return bool(reads)
 
     def reset(self) -> None:
         """Forget the reference's plan and the warm-start active set."""
         self.reference.reset()
+        self._pending_plan = None
         self._cold = True
 
     @property
@@ -165,7 +226,8 @@ class DaqpKoopmanMPC:
         Returns
         -------
         ControlResult
-            ``slack`` is the largest slack of the plan (0 for hard constraints).
+            ``slack`` is the largest slack of the plan (0 for hard constraints).  When DAQP answers,
+            ``dx_pred``, ``du_pred`` and ``cost`` are computed on first access (see the module docstring).
 
         Raises
         ------
@@ -177,32 +239,62 @@ class DaqpKoopmanMPC:
             dx = np.reshape(np.asarray(dx, dtype=float), -1)
             if dx.size != 3:
                 raise ValueError(f"state deviation dx must have 3 entries, got {dx.size}")
-        self._zx[...] = dx
-        x0, x1, x2 = self._zx.tolist()
+        x0, x1, x2 = x = dx.tolist()
         if not math.isfinite(x0 + x1 + x2):
-            raise ValueError(f"state deviation dx must be finite, got {self._zx}")
+            raise ValueError(f"state deviation dx must be finite, got {dx}")
         if target is not None:
             if not isinstance(target, Target):
                 raise ValueError(f"target must be a drift.control.base.Target or None, got {type(target).__name__}")
             target = None if target.is_zero else target
+        z = self._z
+        z[0], z[1], z[2] = x
         (lo0, lo1, lo2), (hi0, hi1, hi2) = self._xlo, self._xhi
-        if not (lo0 <= x0 <= hi0 and lo1 <= x1 <= hi1 and lo2 <= x2 <= hi2) and self._hard:
+        if self._hard and not (lo0 <= x0 <= hi0 and lo1 <= x1 <= hi1 and lo2 <= x2 <= hi2):
+            self._hand_plan_to_reference()
             res = self.reference.solve(self._zx.copy(), target)  # reports the failure and applies the fallback
             return dataclasses.replace(res, solve_time=time.perf_counter() - t0)
-        np.matmul(self._R, self._zx1, out=self._rhs)
+        self._R.dot(self._zx1, out=self._rhs)  # [f; bounds] of this step, in the buffers DAQP reads
         if target is not None:
             self._rhs += self._R_t @ target.vector
+        model = self._model
         if self._cold or not self.warm_start:
-            self._model.update(f=self._f, blower=self._blower, bupper=self._bupper, sense=self._cold_sense)
+            model.update(f=self._f, blower=self._blower, bupper=self._bupper, sense=self._cold_sense)
+        elif self._reads_buffers:  # the bounds are read in place (see __init__): f marks them as new too
+            model.update(f=self._f)
         else:
-            self._model.update(f=self._f, blower=self._blower, bupper=self._bupper)
-        V, fval, flag, info = self._model.solve()
+            model.update(f=self._f, blower=self._blower, bupper=self._bupper)
+        V, fval, flag, info = model.solve()
         if flag != DAQP_OPTIMAL:
             return self._from_reference(daqp_status(flag), t0, target)
-        if not (math.isfinite(V.dot(V)) and math.isfinite(fval)):
+        if not (math.isfinite(fval) and math.isfinite(V.dot(V))):
             return self._from_reference("non_finite_solution", t0, target)
-        self._zV[...] = V
+        self._cold = False
+        self._pending_plan = V
+        res = _DaqpResult.__new__(_DaqpResult)  # the fields of a success, filled without __init__ (module text)
+        fields = res.__dict__
+        fields.update(self._success_fields)
+        fields["du"] = V[:2] * self._du_scale
+        fields["iterations"] = info["iterations"]
+        fields["solver_time"] = info["solve_time"]
+        fields["_solution"] = (self, V, x, fval, target)
+        if not self._hard:
+            fields["slack"] = max(float(V[self._nu :].max()), 0.0)
+        fields["solve_time"] = time.perf_counter() - t0
+        return res
+
+    def _plan_of(self, V: np.ndarray) -> np.ndarray:
+        """The input plan (N, 2) (N) of DAQP's variable V."""
+        return (V[: self._nu] * self._scale).reshape(self.horizon, 2)
+
+    def _complete(self, V: np.ndarray, x: list[float], fval: float, target: Target | None) -> dict[str, Any]:
+        """``du_pred``, ``dx_pred`` (26) and ``cost`` (34a) of the solution V at the deviation x."""
+        plan = self._plan_of(V)
+        z = np.concatenate([x, (1.0,), V])
+        pred = (self._W @ z).reshape(self.horizon + 1, 3)
+        if target is not None:
+            pred[1:] += (self.qp.S_d @ target.d).reshape(self.horizon, 3)
         if self._hard_form_cost and target is None:
+            x0, x1, x2 = x
             (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self._cost_x
             cost = (
                 fval
@@ -211,30 +303,19 @@ class DaqpKoopmanMPC:
                 + x2 * (c20 * x0 + c21 * x1 + c22 * x2)
             )  # (34a) = 0.5 V'HV + f'V + dx' cost_x dx (+ the penalty of soft constraints)
         else:  # DAQP's fval of a soft QP cancels the large unconstrained slack optimum -1/rho: recompute it
-            cost = self.qp.cost(self._zV * self._D, self._zx, target)
-        nu = self._nu
-        plan = (V[:nu] * self.form.scale).reshape(self.horizon, 2)
-        pred = (self._W @ self._z).reshape(self.horizon + 1, 3)
-        if target is not None:
-            pred[1:] += (self.qp.S_d @ target.d).reshape(self.horizon, 3)
-        self.reference.set_plan(plan, 0)
-        self._cold = False
-        return ControlResult(
-            du=plan[0].copy(),
-            success=True,
-            status="optimal",
-            solve_time=time.perf_counter() - t0,
-            iterations=info["iterations"],
-            dx_pred=pred,
-            du_pred=plan,
-            cost=cost,
-            solver_time=info["solve_time"],
-            slack=max(float(V[nu:].max()), 0.0) if len(V) > nu else 0.0,
-        )
+            cost = self.qp.cost(V * self._D, np.array(x), target)
+        return {"du_pred": plan, "dx_pred": pred, "cost": cost}
+
+    def _hand_plan_to_reference(self) -> None:
+        """Give the reference DAQP's last plan (found one step ago) before it answers a step."""
+        if self._pending_plan is not None:
+            self.reference.set_plan(self._plan_of(self._pending_plan), 0)
+            self._pending_plan = None
 
     def _from_reference(self, daqp_reason: str, t0: float, target: Target | None) -> ControlResult:
         """Solve the step with the reference after a DAQP failure (its fallback if that fails too)."""
         self._cold = True  # the active set of a failed solve is no start for the next one
+        self._hand_plan_to_reference()
         res = self.reference.solve(self._zx.copy(), target)
         return dataclasses.replace(
             res,

@@ -38,14 +38,17 @@ from .closed_loop import (
     plot_terminal_regions,
     run_styles,
 )
+from .independent_plant import figure_rear_force, figure_std_inputs, figure_std_states, plot_std_path, plot_tire_fit
 from .koopman import DEVIATION_LABELS, plot_dmdc_validation
 from .robustness import (
     CASE_TEXT,
     figure_regions_of_attraction,
     figure_sweep_rates,
     figure_uncertainty_cases,
+    figure_variant_cases,
     plot_roa,
     plot_success_rates,
+    terminal_outline,
 )
 from .section2 import (
     BRANCH_MARKERS,
@@ -62,6 +65,11 @@ from .style import COLORS, STYLE, figure_preview, save_figure, save_figure_to, u
 from .vehicle_motion import animate_drift, figure_vehicle_postures, plot_vehicle_posture
 
 __all__ = [
+    "figure_rear_force",
+    "figure_std_inputs",
+    "figure_std_states",
+    "plot_std_path",
+    "plot_tire_fit",
     "plot_solve_times",
     "DEFAULT_STYLES",
     "INPUT_LABELS",
@@ -79,8 +87,10 @@ __all__ = [
     "plot_dmdc_validation",
     "CASE_TEXT",
     "figure_regions_of_attraction",
+    "terminal_outline",
     "figure_sweep_rates",
     "figure_uncertainty_cases",
+    "figure_variant_cases",
     "plot_roa",
     "plot_success_rates",
     "BRANCH_MARKERS",

@@ -13,7 +13,7 @@ import numpy as np
 from ..simulation import ClosedLoopResult
 from ..studies.robustness import ROA_CONVERGED, ROA_FAILED, ROA_SUCCESS
 from ..vehicle.phase_plane import StabilityRegion
-from .closed_loop import STATE_LABELS, plot_state_evolution
+from .closed_loop import STATE_LABELS, ellipse_projection, plot_state_evolution
 from .style import COLORS
 
 __all__ = [
@@ -21,8 +21,10 @@ __all__ = [
     "plot_success_rates",
     "plot_roa",
     "figure_uncertainty_cases",
+    "figure_variant_cases",
     "figure_sweep_rates",
     "figure_regions_of_attraction",
+    "terminal_outline",
 ]
 
 CASE_TEXT = {
@@ -191,7 +193,13 @@ def figure_uncertainty_cases(runs: Mapping[str, ClosedLoopResult], x_ref: Sequen
     if which not in CASE_TEXT:
         raise ValueError(f"which must be one of {tuple(CASE_TEXT)}, got {which!r}")
     picked = {text: runs[key] for key, text in CASE_TEXT[which]}
-    styles = {
+    fig, axes = plt.subplots(3, 1, figsize=(5.5, 6.5), sharex=True)
+    plot_state_evolution(picked, x_ref, styles=_case_styles(which), axes=axes)
+    return fig
+
+
+def _case_styles(which: str) -> dict[str, dict]:
+    return {
         text: st
         for (_, text), st in zip(
             CASE_TEXT[which],
@@ -202,8 +210,49 @@ def figure_uncertainty_cases(runs: Mapping[str, ClosedLoopResult], x_ref: Sequen
             ),
         )
     }
-    fig, axes = plt.subplots(3, 1, figsize=(5.5, 6.5), sharex=True)
-    plot_state_evolution(picked, x_ref, styles=styles, axes=axes)
+
+
+def figure_variant_cases(
+    runs: Mapping[str, Mapping[str, ClosedLoopResult]],
+    titles: Mapping[str, str],
+    x_ref: Sequence[float],
+    which: str,
+) -> plt.Figure:
+    """Figs. 9/16 or 10/17 for several controller variants side by side, one column each, on the same axes.
+
+    Parameters
+    ----------
+    runs : mapping variant -> mapping case label -> ClosedLoopResult
+        The runs of each variant, with the labels of :data:`CASE_TEXT` ``[which]``.
+    titles : mapping variant -> str
+        Column titles, in column order.
+    x_ref : sequence of 3 floats
+        Reference state (m/s, rad/s, m/s).
+    which : {"mu", "C"}
+        Friction cases or air-resistance cases.
+
+    Returns
+    -------
+    Figure
+
+    Raises
+    ------
+    ValueError
+        An unknown ``which``, or a variant of ``titles`` without runs.
+    """
+    if which not in CASE_TEXT:
+        raise ValueError(f"which must be one of {tuple(CASE_TEXT)}, got {which!r}")
+    missing = [v for v in titles if v not in runs]
+    if missing:
+        raise ValueError(f"no runs for the variants {missing}")
+    fig, axes = plt.subplots(3, len(titles), figsize=(4.6 * len(titles), 6.5), sharex=True, sharey="row", squeeze=False)
+    for col, (variant, title) in enumerate(titles.items()):
+        picked = {text: runs[variant][key] for key, text in CASE_TEXT[which]}
+        plot_state_evolution(picked, x_ref, styles=_case_styles(which), axes=axes[:, col])
+        axes[0, col].set_title(title)
+        if col:
+            for ax in axes[:, col]:
+                ax.set_ylabel("")
     return fig
 
 
@@ -291,3 +340,42 @@ def figure_regions_of_attraction(
     fig.tight_layout()
     fig.legend(handles.values(), handles.keys(), loc="upper center", ncol=4, fontsize=8, bbox_to_anchor=(0.5, 0.0))
     return fig
+
+
+def terminal_outline(controller: object, x_ref: Sequence[float]) -> tuple[str, np.ndarray] | None:
+    """(legend label, closed polygon) of the projection of a controller's terminal set on (v_y, gamma).
+
+    The controller is unwrapped through its ``inner`` (an offset-free wrapper) and ``reference``
+    (a real-time path and the problem it solves) attributes until it has an NMPC's terminal ellipsoid
+    Omega (24) (``terminal.P``, ``alpha``) or a Koopman-MPC's terminal polytope X_f (33f)
+    (``terminal_set``).  Drawn around ``x_ref``: an offset-free variant moves it to its target.
+
+    Parameters
+    ----------
+    controller : object
+        A controller of :mod:`drift.studies.sweep.factories`.
+    x_ref : sequence of 3 floats
+        Reference state [v_y, gamma, v_x] (m/s, rad/s, m/s) the set is centred on.
+
+    Returns
+    -------
+    (str, ndarray (n, 2)) or None
+        Label and absolute (v_y, gamma) vertices; None for a controller without a terminal set (the LQR).
+    """
+    centre = np.asarray(x_ref, dtype=float)[:2]
+    seen = controller
+    for _ in range(4):
+        terminal = getattr(seen, "terminal", None)
+        if terminal is not None and getattr(seen, "alpha", None) is not None:
+            return (
+                rf"terminal region $\Omega$, $\alpha$ = {seen.alpha:.4g} (projection)",
+                ellipse_projection(terminal.P, seen.alpha, center=centre),
+            )
+        polytope = getattr(seen, "terminal_set", None)
+        if polytope is not None:
+            xf = polytope.vertices_2d((0, 1)) + centre
+            return r"terminal set $X_f$ (projection)", np.vstack([xf, xf[:1]])
+        seen = getattr(seen, "inner", None) or getattr(seen, "reference", None)
+        if seen is None:
+            return None
+    return None

@@ -24,6 +24,7 @@ from .dependable import (
     kmpc_penalty,
     nmpc_penalty,
     target_margin,
+    variant_alpha,
 )
 from .paper import (
     DMDC_INPUT_BOX,
@@ -64,6 +65,7 @@ __all__ = [
     "dependable_kmpc",
     "dependable_nmpc",
     "kmpc_penalty",
+    "variant_alpha",
     "nmpc_penalty",
     "target_margin",
     "DMDC_INPUT_BOX",

@@ -38,7 +38,16 @@ from ..koopman.mpc import KoopmanMPC, KoopmanSolver
 from ..koopman.offset_free import koopman_offset_free
 from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
-from .paper import NMPC_REFERENCE, PAPER_HORIZON, PAPER_KAPPA, PAPER_Q, PAPER_R, paper_koopman_design, paper_nmpc
+from .paper import (
+    NMPC_REFERENCE,
+    PAPER_ALPHA,
+    PAPER_HORIZON,
+    PAPER_KAPPA,
+    PAPER_Q,
+    PAPER_R,
+    paper_koopman_design,
+    paper_nmpc,
+)
 from .paper import reference_system as _reference_system
 
 __all__ = [
@@ -54,6 +63,7 @@ __all__ = [
     "border_states",
     "nmpc_penalty",
     "kmpc_penalty",
+    "variant_alpha",
     "dependable_nmpc",
     "dependable_kmpc",
 ]
@@ -78,9 +88,12 @@ the inputs by up to 40 % of the room to the nearest bound; the terminal sets kee
 PENALTY_SEED = 7
 """Seed of the calibration directions of :func:`border_states`."""
 
-DEPENDABLE_SQP = SQPSettings(max_iter=100)
-"""SQP settings of the soft NMPC: a cold start far outside the proved terminal region (the paper's
-Delta x_0 has V = 35 462, 209 alpha) takes about 45 iterations to converge, more than the paper path's 30."""
+DEPENDABLE_SQP = SQPSettings(max_iter=8, max_backtracks=6, cap_policy="best_iterate")
+"""SQP settings of the soft NMPC: its work per step capped at 8 iterations and 6 backtracks; a step that hits
+a cap returns the best iterate (a feasible plan of the soft problem, status ``"sqp:iteration_cap"`` or
+``"sqp:backtrack_cap"``), not the IPOPT reference.  A cold start far outside the proved terminal region (the
+paper's Delta x_0 has V = 35 462, 209 alpha) would need about 45 iterations to converge; the shifted warm
+start converges within the cap on most later steps (notebook 09 counts the capped steps and their cost)."""
 
 DEPENDABLE_IPOPT = IpoptSettings(max_iter=500, options=(("ipopt.mu_strategy", "adaptive"),))
 """IPOPT settings of the soft NMPC's reference: with the monotone barrier update IPOPT needs more than 500
@@ -294,12 +307,46 @@ def _kmpc_margin(design: KoopmanDesign) -> tuple[tuple[float, ...], tuple[float,
     return m.x, m.u
 
 
+def variant_alpha(variant: Variant, system: TransformedSystem) -> float:
+    """Level of the terminal region Omega (24) of the NMPC in a variant.
+
+    Parameters
+    ----------
+    variant : {"paper", "soft", "offset_free"}
+        ``"paper"``: the paper's alpha (41), an input; ``"soft"``: :data:`PROVED_ALPHA`; ``"offset_free"``:
+        :data:`PROVED_ALPHA` tightened so that Omega, moved to any target within :func:`target_margin`,
+        stays inside the constraints (:func:`drift.control.offset_free.tightened_alpha`).
+    system : TransformedSystem
+        Prediction model and reference.
+
+    Returns
+    -------
+    float
+        alpha (-), the level of dx^T P dx.
+
+    Raises
+    ------
+    ValueError
+        An unknown variant.
+    """
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    if variant == "paper":
+        return float(PAPER_ALPHA)
+    if variant == "soft":
+        return float(PROVED_ALPHA)
+    ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
+    margin = target_margin(system.state_set, system.input_set)
+    return float(tightened_alpha(ti.P, ti.K, system.state_set, system.input_set, margin, PROVED_ALPHA).alpha)
+
+
 def dependable_nmpc(
     variant: Variant = "soft",
     system: TransformedSystem | None = None,
     solver: Problem1Solver = "sqp",
     sqp: SQPSettings | None = None,
     penalty: SoftPenalty | None = None,
+    alpha: float | None = None,
 ) -> NMPC | SQPNMPC | OffsetFreeMPC:
     """The NMPC of Section 4.1 in one of the :data:`VARIANTS` (module docstring).
 
@@ -316,6 +363,10 @@ def dependable_nmpc(
         default.
     penalty : SoftPenalty, optional
         Exact-penalty weights of the soft variants; :func:`nmpc_penalty` of the problem by default.
+    alpha : float, optional
+        Level of the terminal region Omega (24) in place of the variant's (:func:`variant_alpha`), e.g. a
+        level estimated for another car; ``"offset_free"`` tightens it for the target margins as it
+        tightens :data:`PROVED_ALPHA`.  A level given here carries no proof.
 
     Returns
     -------
@@ -330,13 +381,16 @@ def dependable_nmpc(
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     system = _reference_system(NMPC_REFERENCE) if system is None else system
     if variant == "paper":
-        return paper_nmpc(system, solver=solver, sqp=SQPSettings() if sqp is None else sqp)
+        level = PAPER_ALPHA if alpha is None else float(alpha)
+        return paper_nmpc(system, alpha=level, solver=solver, sqp=SQPSettings() if sqp is None else sqp)
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
-    alpha, settings = PROVED_ALPHA, None
+    settings = None
     if variant == "offset_free":
-        margin = target_margin(system.state_set, system.input_set)
-        alpha = tightened_alpha(ti.P, ti.K, system.state_set, system.input_set, margin, PROVED_ALPHA).alpha
-        settings = TargetSettings(margin=margin)
+        settings = TargetSettings(margin=target_margin(system.state_set, system.input_set))
+    if alpha is None:
+        alpha = variant_alpha(variant, system)
+    elif variant == "offset_free":
+        alpha = float(tightened_alpha(ti.P, ti.K, system.state_set, system.input_set, settings.margin, alpha).alpha)
     reference = NMPC(
         system,
         PAPER_Q,

@@ -14,25 +14,32 @@ the two tracked outputs (:data:`drift.control.offset_free.DRIFT_TRACKED`: sidesl
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..control.base import Controller, SoftPenalty
+from ..control.base import SLACK_TOL, Controller, SoftPenalty
 from ..control.offset_free import DRIFT_TRACKED, OffsetFreeHistory, OffsetFreeMPC, tracked_outputs
 from ..scenarios import (
+    DEPENDABLE_IPOPT,
+    DEPENDABLE_SQP,
     KOOPMAN_DX0,
     KOOPMAN_REFERENCE,
     NMPC_DX0,
     NMPC_REFERENCE,
     PAPER_DISTURBANCE,
     PAPER_PERTURBATIONS,
+    PROVED_ALPHA,
     VARIANTS,
     dependable_kmpc,
     dependable_nmpc,
+    kmpc_penalty,
+    nmpc_penalty,
     paper_koopman_design,
+    paper_nmpc,
     reference_system,
+    variant_alpha,
 )
 from ..simulation import ClosedLoopResult, perturbed_plant, simulate
 from ..vehicle.transformed import TransformedSystem
@@ -49,6 +56,13 @@ __all__ = [
     "run_scenario",
     "case_arguments",
     "dependable_record",
+    "variant_penalty",
+    "compare_variants",
+    "ExactnessCheck",
+    "exactness_pair",
+    "EXACTNESS_SQP",
+    "exactness_check",
+    "exactness_states",
 ]
 
 CONTROLLERS: tuple[str, ...] = ("nmpc", "kmpc", "lqr")
@@ -373,3 +387,273 @@ def dependable_record(scenario: ScenarioRun) -> dict:
             flagged_targets=scenario.flagged_targets,
         )
     return out
+
+
+def variant_penalty(controller: str, variant: str) -> SoftPenalty | None:
+    """The exact-penalty weights :func:`scenario_controller` calibrates for a soft variant (None otherwise).
+
+    Parameters
+    ----------
+    controller : {"nmpc", "kmpc", "lqr"}
+        The controller.
+    variant : {"paper", "soft", "offset_free"}
+        The variant.
+
+    Returns
+    -------
+    SoftPenalty or None
+        :func:`drift.scenarios.nmpc_penalty` at the variant's terminal level
+        (:func:`drift.scenarios.variant_alpha`) or :func:`drift.scenarios.kmpc_penalty` of the design (with
+        the target margin for ``"offset_free"``); None for ``"paper"`` and the LQR.
+
+    Raises
+    ------
+    ValueError
+        An unknown controller or variant.
+    """
+    system = scenario_system(controller)
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    if variant == "paper" or controller == "lqr":
+        return None
+    if controller == "nmpc":
+        return nmpc_penalty(system, variant_alpha(variant, system))
+    return kmpc_penalty(paper_koopman_design(system), target_margin_on=variant == "offset_free")
+
+
+def _case_run(controller: str, variant: str, case: str, steps: int, penalty: SoftPenalty | None) -> ScenarioRun:
+    return run_scenario(controller, variant, steps=steps, penalty=penalty, **case_arguments(case))
+
+
+def compare_variants(
+    variants: Sequence[str] = VARIANTS,
+    controllers: Sequence[str] = ("nmpc", "kmpc"),
+    cases: Sequence[str] = DEPENDABLE_CASES,
+    steps: int | Mapping[str, int] = 500,
+    n_jobs: int = 1,
+) -> dict[str, dict[str, dict[str, ScenarioRun]]]:
+    """Every controller in every variant on every case (:func:`run_scenario`), in parallel processes.
+
+    The penalties are calibrated once here (:func:`variant_penalty`) and passed to the runs.
+
+    Parameters
+    ----------
+    variants : sequence of str
+        Of :data:`drift.scenarios.VARIANTS`.
+    controllers : sequence of str
+        Of :data:`CONTROLLERS` (the LQR only with ``"paper"``).
+    cases : sequence of str
+        Of :data:`DEPENDABLE_CASES`.
+    steps : int or mapping controller -> int
+        Closed-loop steps of each run (of each controller's runs), >= 1.
+    n_jobs : int
+        Worker processes (joblib, ``loky``); 1 runs here.
+
+    Returns
+    -------
+    dict variant -> case -> controller -> ScenarioRun
+
+    Raises
+    ------
+    ValueError
+        An unknown variant, controller or case, or ``n_jobs`` < 1 (and as :func:`run_scenario`).
+    """
+    for case in cases:
+        case_arguments(case)
+    if isinstance(n_jobs, bool) or int(n_jobs) != n_jobs or n_jobs < 1:
+        raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}")
+    n = {c: int(steps[c] if isinstance(steps, Mapping) else steps) for c in controllers}
+    penalties = {(c, v): variant_penalty(c, v) for v in variants for c in controllers}
+    tasks = [(c, v, case) for c in controllers for v in variants for case in cases]  # slowest (NMPC) first
+    if n_jobs == 1:
+        runs = [_case_run(c, v, case, n[c], penalties[c, v]) for c, v, case in tasks]
+    else:
+        from joblib import Parallel, delayed
+
+        runs = Parallel(n_jobs=int(n_jobs), backend="loky")(
+            delayed(_case_run)(c, v, case, n[c], penalties[c, v]) for c, v, case in tasks
+        )
+    out: dict[str, dict[str, dict[str, ScenarioRun]]] = {v: {case: {} for case in cases} for v in variants}
+    for (c, v, case), run in zip(tasks, runs, strict=True):
+        out[v][case][c] = run
+    return out
+
+
+@dataclass(frozen=True)
+class ExactnessCheck:
+    """Hard against soft problem on seeded states (:func:`exactness_check`).
+
+    Attributes
+    ----------
+    n_states : int
+        States solved.
+    n_feasible : int
+        States whose hard problem was solved.
+    max_input_difference : float
+        Largest |du_soft - du_hard| over the feasible states and both inputs (N); nan if none was feasible.
+    soft_slack_where_feasible : int
+        Feasible states at which the soft problem nevertheless used a slack above
+        :data:`~drift.control.base.SLACK_TOL` (0 if the penalty is exact on the sample).
+    n_infeasible : int
+        States whose hard problem failed.
+    soft_solved_where_infeasible : int
+        Of those, the states the soft problem solved.
+    min_slack_where_infeasible : float
+        Smallest total slack of the soft solutions at those states (-); nan if there were none.
+    seed : int
+        Seed of the states.
+    """
+
+    n_states: int
+    n_feasible: int
+    max_input_difference: float
+    soft_slack_where_feasible: int
+    n_infeasible: int
+    soft_solved_where_infeasible: int
+    min_slack_where_infeasible: float
+    seed: int
+
+    def as_dict(self) -> dict:
+        """JSON-ready fields (nan becomes None).
+
+        Returns
+        -------
+        dict
+        """
+        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in self.__dict__.items()}
+
+
+EXACTNESS_SQP = replace(DEPENDABLE_SQP, max_iter=100, cap_policy="reference")
+"""The SQP of :func:`exactness_pair`: run to convergence (a cold start from the paper's Delta x_0 takes about 45
+iterations), not capped as in :data:`~drift.scenarios.DEPENDABLE_SQP`: exactness is a statement about solutions."""
+
+
+def exactness_pair(controller: str, realtime: bool = True) -> tuple[Controller, Controller]:
+    """(hard, soft) problems of a controller, for :func:`exactness_check`.
+
+    The NMPC: Problem 1 at :data:`~drift.scenarios.PROVED_ALPHA`, hard and with the soft constraints of
+    :func:`variant_penalty` (``"soft"``), on the SQP path run to convergence (:data:`EXACTNESS_SQP`; the hard
+    one falls back to IPOPT where its QP is infeasible) or with IPOPT (:data:`~drift.scenarios.DEPENDABLE_IPOPT`).
+    The Koopman-MPC: Problem 3 with DAQP or with Clarabel, hard and soft.
+
+    Parameters
+    ----------
+    controller : {"nmpc", "kmpc"}
+        The controller.
+    realtime : bool
+        The real-time paths (SQP, DAQP) or the reference solvers (IPOPT, Clarabel).
+
+    Returns
+    -------
+    (Controller, Controller)
+
+    Raises
+    ------
+    ValueError
+        Another controller.
+    """
+    if controller not in ("nmpc", "kmpc"):
+        raise ValueError(f"controller must be 'nmpc' or 'kmpc', got {controller!r}")
+    system = scenario_system(controller)
+    penalty = variant_penalty(controller, "soft")
+    if controller == "nmpc":
+        solver = "sqp" if realtime else "ipopt"
+        common = dict(alpha=PROVED_ALPHA, solver=solver, ipopt=DEPENDABLE_IPOPT, sqp=EXACTNESS_SQP)
+        soft = dependable_nmpc("soft", system, solver=solver, sqp=EXACTNESS_SQP, penalty=penalty)
+        return paper_nmpc(system, **common), soft
+    design = paper_koopman_design(system)
+    solver = "daqp" if realtime else "clarabel"
+    return design.controller(solver=solver), dependable_kmpc("soft", design, solver=solver, penalty=penalty)
+
+
+def exactness_states(
+    controller: str, n: int = 24, seed: int = 11, scale: tuple[float, float] = (0.0, 1.5)
+) -> np.ndarray:
+    """Seeded states c * dx0 along the paper's initial deviation, for :func:`exactness_check`.
+
+    c is uniform in ``scale`` and each component is perturbed by up to 5 %; with the default scale the
+    sample holds states on both sides of the border of the hard problem's feasible set.
+
+    Parameters
+    ----------
+    controller : {"nmpc", "kmpc"}
+        Whose initial deviation dx0: Delta x_0 (Section 4.1) or Delta x_D(0) (Section 4.2).
+    n : int
+        Number of states, >= 1.
+    seed : int
+        Seed, >= 0.
+    scale : (float, float)
+        Range of c, low <= high.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        State deviations (m/s, rad/s, m/s).
+
+    Raises
+    ------
+    ValueError
+        An unknown controller, n < 1, a negative seed or a bad scale.
+    """
+    if controller not in ("nmpc", "kmpc"):
+        raise ValueError(f"controller must be 'nmpc' or 'kmpc', got {controller!r}")
+    if isinstance(n, bool) or int(n) != n or n < 1:
+        raise ValueError(f"n must be an integer >= 1, got {n!r}")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    low, high = (float(v) for v in scale)
+    if not (np.isfinite(low) and np.isfinite(high) and low <= high):
+        raise ValueError(f"scale must be (low, high) with low <= high, got {scale!r}")
+    dx0 = np.asarray(KOOPMAN_DX0 if controller == "kmpc" else NMPC_DX0, dtype=float)
+    rng = np.random.default_rng(int(seed))
+    return dx0 * rng.uniform(low, high, (int(n), 1)) * rng.uniform(0.95, 1.05, (int(n), 3))
+
+
+def exactness_check(
+    hard: Controller, soft: Controller, states: Sequence[Sequence[float]], seed: int = -1
+) -> ExactnessCheck:
+    """Solve the hard and the soft problem, each cold, at every state, and compare.
+
+    Parameters
+    ----------
+    hard, soft : Controller
+        The hard problem and its soft version (e.g. :func:`exactness_pair`).
+    states : array_like (M, 3)
+        State deviations (m/s, rad/s, m/s).
+    seed : int
+        The seed the states were drawn with (recorded; -1 if none).
+
+    Returns
+    -------
+    ExactnessCheck
+
+    Raises
+    ------
+    ValueError
+        ``states`` is not a finite (M, 3) array with M >= 1.
+    """
+    states = np.asarray(states, dtype=float)
+    if states.ndim != 2 or states.shape[1] != 3 or len(states) == 0 or not np.all(np.isfinite(states)):
+        raise ValueError(f"states must be a finite (M, 3) array with M >= 1, got shape {states.shape}")
+    diffs, slack_feasible, slacks_infeasible, n_infeasible = [], 0, [], 0
+    for dx in states:
+        hard.reset()
+        soft.reset()
+        h, s = hard.solve(dx), soft.solve(dx)
+        if h.success:
+            diffs.append(float(np.max(np.abs(np.asarray(s.du) - np.asarray(h.du)))))
+            slack_feasible += int(s.slack > SLACK_TOL)
+        else:
+            n_infeasible += 1
+            if s.success:
+                slacks_infeasible.append(float(s.slack))
+    return ExactnessCheck(
+        n_states=len(states),
+        n_feasible=len(diffs),
+        max_input_difference=max(diffs) if diffs else float("nan"),
+        soft_slack_where_feasible=slack_feasible,
+        n_infeasible=n_infeasible,
+        soft_solved_where_infeasible=len(slacks_infeasible),
+        min_slack_where_infeasible=min(slacks_infeasible) if slacks_infeasible else float("nan"),
+        seed=int(seed),
+    )

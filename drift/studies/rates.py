@@ -95,7 +95,10 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> Rate:
     z2 = z * z
     centre = (k + z2 / 2.0) / (n + z2)
     half = z / (n + z2) * math.sqrt(k * (n - k) / n + z2 / 4.0)
-    return Rate(k, n, k / n, max(0.0, centre - half), min(1.0, centre + half), confidence)
+    rate = k / n
+    # exact arithmetic puts the rate inside [centre - half, centre + half], with equality at k = 0 and k = n;
+    # rounding can push an end past it by an ulp
+    return Rate(k, n, rate, min(max(0.0, centre - half), rate), max(min(1.0, centre + half), rate), confidence)
 
 
 def binned_rates(values: Sequence[float], outcomes: Sequence[bool], edges: Sequence[float]) -> list[dict]:

@@ -3,11 +3,14 @@
 Every equation of the vehicle model is written once, against the small set of
 elementary operations defined here.  Passing :data:`NUMPY` evaluates it on
 (vectorized) NumPy arrays; passing :data:`CASADI` builds a symbolic CasADi
-expression for automatic differentiation and the NMPC.
+expression for automatic differentiation and the NMPC; :data:`MATH` evaluates
+it on Python floats (the plant's single-state step, about ten times faster
+than NumPy on scalars).
 """
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import casadi as ca
@@ -45,11 +48,32 @@ CASADI = SimpleNamespace(
 )
 """Symbolic CasADi operations (SX or MX)."""
 
+MATH = SimpleNamespace(
+    name="math",
+    sin=math.sin,
+    cos=math.cos,
+    tan=math.tan,
+    arctan=math.atan,
+    arcsin=math.asin,
+    sqrt=math.sqrt,
+    sign=lambda a: math.copysign(1.0, a) if a else 0.0,
+    fabs=math.fabs,
+    fmin=min,
+    fmax=max,
+    where=lambda cond, a, b: a if cond else b,
+)
+"""Scalar operations on Python floats (``math``)."""
+
 _CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+_FLOAT_TYPES = frozenset({float, np.float64})
 
 
 def ops_for(*values: object) -> SimpleNamespace:
-    """Return :data:`CASADI` if any value is a CasADi object, else :data:`NUMPY`."""
+    """Return :data:`CASADI` if any value is a CasADi object, :data:`MATH` if all are Python floats,
+    else :data:`NUMPY`."""
+    kinds = set(map(type, values))
+    if kinds <= _FLOAT_TYPES:
+        return MATH
     for v in values:
         if isinstance(v, _CASADI_TYPES):
             return CASADI

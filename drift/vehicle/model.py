@@ -14,6 +14,7 @@ are ``x = [v_y, gamma, v_x]`` (m/s, rad/s, m/s) on the last axis; inputs are
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -326,7 +327,29 @@ class VehicleModel:
         if not Ts > 0:
             raise ValueError(f"sampling time Ts must be > 0, got {Ts!r}")
         u = np.asarray(u, dtype=float)
-        return rk4_step(self.rates, np.asarray(x, dtype=float), u, Ts)
+        x = np.asarray(x, dtype=float)
+        if x.shape == (3,) and u.shape == (2,):
+            return self._scalar_step(x, u, float(Ts))
+        return rk4_step(self.rates, x, u, Ts)
+
+    def _scalar_step(self, x: np.ndarray, u: np.ndarray, Ts: float) -> np.ndarray:
+        """:meth:`step` for one state on Python floats (the same eq. (1) through ``_ops.MATH``)."""
+        Fyf, Fxr = (float(v) for v in _check_finite("input u", u))
+
+        def rates(s: tuple[float, float, float]) -> tuple[float, float, float]:
+            vy, r, vx = s
+            if not (math.isfinite(vy) and math.isfinite(r) and math.isfinite(vx)):
+                raise DomainError(f"state is not finite: {np.array(s)}")
+            if not vx > 0:
+                raise DomainError(f"longitudinal velocity v_x = {vx:.6g} m/s is not > 0; the model (3) needs v_x > 0")
+            return self._rates(vy, r, vx, Fyf, Fxr)
+
+        s0 = tuple(float(v) for v in x)
+        k1 = rates(s0)
+        k2 = rates(tuple(a + Ts / 2 * b for a, b in zip(s0, k1)))
+        k3 = rates(tuple(a + Ts / 2 * b for a, b in zip(s0, k2)))
+        k4 = rates(tuple(a + Ts * b for a, b in zip(s0, k3)))
+        return np.array([a + Ts / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(s0, k1, k2, k3, k4)])
 
     def car_step(self, x: np.ndarray, delta: Any, Fxr: Any, Ts: float = SAMPLE_TIME) -> np.ndarray:
         """One RK4 step of the physical car with constant steering and drive force.

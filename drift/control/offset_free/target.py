@@ -105,14 +105,11 @@ class TargetSolution:
 
     @property
     def text(self) -> str:
-        """What happened, in words (for status texts)."""
+        """What happened, in words (for status texts; the candidate itself is in ``candidate_dx``, ``candidate_du``
+        and :attr:`OffsetFreeMPC.history <drift.control.offset_free.OffsetFreeMPC.history>`)."""
         if self.accepted:
             return f"target accepted (residual {self.residual:.1e}, {self.iterations} iterations)"
-        return (
-            f"target kept: {', '.join(self.flags)} (residual {self.residual:.1e}, {self.iterations} iterations, "
-            f"candidate dx_s={np.array2string(self.candidate_dx, precision=4)}, "
-            f"du_s={np.array2string(self.candidate_du, precision=1)})"
-        )
+        return f"target kept: {', '.join(self.flags)}"
 
 
 class SteadyStateTarget:

@@ -1,0 +1,309 @@
+"""Real-time iteration (RTI) of Problem 1, eqs. (18)-(19): one SQP iteration per sample, split in two phases.
+
+:class:`RTINMPC` runs the SQP of :class:`drift.control.sqp.SQPNMPC` (same compiled functions, same
+condensed QP, same soft constraints) the way acados' ``SQP_RTI`` and ACADO's RTI scheme do (Diehl, Bock &
+Schloeder, 2005): one full QP step per sample, no line search, split into
+
+* a **preparation phase**, run after the input of step k has been returned and before dx(k+1) is measured:
+  the plan (X, U) and the multipliers are shifted by one step; the prediction map is linearized around the
+  shifted plan, whose first state is the *predicted* dx(k+1) = X[1]; the QP is condensed onto the inputs
+  with the initial value as a parameter (initial-value embedding): with d0 = dx(k+1) - X[0],
+
+      q(d0) = q_0 + H_ux d0,    rows:  lo - A_x d0 <= A dU <= hi - A_x d0,
+
+  H_ux and A_x from the products of the stage Jacobians; DAQP's workspace is set up with the Hessian (its
+  factorization is part of the setup);
+* a **feedback phase**, when dx(k+1) is measured: two matrix-vector products, one DAQP update and solve,
+  and the input U[0] + dU[0].  Its wall time is the step's latency (``ControlResult.solve_time``); the
+  preparation's time is appended to :attr:`RTINMPC.preparation_times` (s) and reported beside it.
+
+The QP is the SQP's: with soft constraints the hard QP first when the iterate needs no slack, kept if its
+multipliers are priced below the weights (:meth:`~drift.control.sqp_slack_qp.SlackQP.is_exact`), else the
+soft QP; indefinite stage blocks are reflected as in the SQP.  The new plan is the linear prediction
+X + dX (with the measured state as X[0]), the multipliers those of the QP (the SQP's recovery).
+
+Initialization: the first step after :meth:`RTINMPC.reset` (and after a failure) has no prepared QP; it is
+solved by the converged SQP (``status`` ``"rti:initial_sqp -> <SQP status>"``; its time is its latency),
+which gives the RTI a converged plan to track.  Failure policy: a QP that DAQP does not solve, or a
+non-finite linearization, hands the step to the converged SQP (and with it, if needed, to the IPOPT
+reference), with ``reference_fallback=True`` and status ``"rti:<reason> -> <SQP status>"``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import daqp
+import numpy as np
+
+from .base import INPUT_UNIT, ControlResult, Target
+from .daqp_solver import DAQP_OPTIMAL, daqp_status
+from .nmpc import NMPC, require_target
+from .soft_constraints import box_slacks
+from .sqp import SQPNMPC, SQPSettings, _merit
+from .validation import deviation_vector
+
+__all__ = ["RTINMPC"]
+
+_KN = INPUT_UNIT
+
+
+class _Workspace:
+    """A persistent DAQP workspace for one QP form (set up in the preparation, updated in the feedback)."""
+
+    def __init__(self, settings: SQPSettings) -> None:
+        self.model = daqp.Model()
+        self._settings = {"primal_tol": settings.qp_primal_tol, "iter_limit": settings.qp_iter_limit}
+
+    def setup(self, H, f, A, bu, bl) -> bool:
+        self.f, self.bu, self.bl = np.array(f), np.array(bu), np.array(bl)
+        flag, _ = self.model.setup(np.ascontiguousarray(H), self.f, np.ascontiguousarray(A), self.bu, self.bl)
+        if flag < 0:
+            return False
+        self.model.settings = self._settings
+        return True
+
+    def solve(self, f, bu, bl):
+        self.f[:], self.bu[:], self.bl[:] = f, bu, bl
+        self.model.update(f=self.f, bupper=self.bu, blower=self.bl)
+        x, _, flag, info = self.model.solve()
+        return x, info["lam"], flag, info
+
+
+class RTINMPC:
+    """Problem 1 with one real-time SQP iteration per sample (module docstring).
+
+    Parameters
+    ----------
+    reference : NMPC
+        The problem, as for :class:`~drift.control.sqp.SQPNMPC` (hard or soft constraints).
+    settings : SQPSettings
+        Settings of the SQP that initializes the RTI and answers the steps it cannot (its QP tolerances
+        are the RTI's).
+
+    Raises
+    ------
+    ValueError
+        As :class:`~drift.control.sqp.SQPNMPC`.
+    """
+
+    def __init__(self, reference: NMPC, settings: SQPSettings = SQPSettings()) -> None:
+        self.sqp = SQPNMPC(reference, settings)
+        self.reference = reference
+        self.settings = settings
+        self.N = reference.N
+        self.soft = self.sqp.soft
+        self._hard_ws = _Workspace(settings)
+        self._soft_ws = _Workspace(settings) if self.soft else None
+        self.preparation_times: list[float] = []
+        """Wall time of each preparation phase since the last :meth:`reset` (s)."""
+        self.reset()
+
+    @property
+    def compiled(self) -> bool:
+        """True if the iteration's functions run as compiled C."""
+        return self.sqp.compiled
+
+    def reset(self) -> None:
+        """Forget the plan, the prepared QP and the preparation times."""
+        self.sqp.reset()
+        self._prep: dict | None = None
+        self._status = ""
+        self.preparation_times = []
+
+    # ---------------------------------------------------------------- preparation
+    def _prepare(self) -> None:
+        """Shift the plan and linearize and condense around it (module docstring); sets ``_prep``."""
+        t0 = time.perf_counter()
+        s = self.sqp
+        X, U = s._shifted_guess(s._X[1])
+        self._prep = self._condense(X, U)
+        self._status = "non_finite_model" if self._prep is None else ""
+        self.preparation_times.append(time.perf_counter() - t0)
+
+    def _condense(self, X: np.ndarray, U: np.ndarray) -> dict | None:
+        s, N, n = self.sqp, self.N, 2 * self.N
+        lin = s._lin(X.ravel(), U.ravel(), s._lam.ravel(), np.array([s._mu]), s._theta)
+        if not (np.isfinite(lin.G.sum()) and np.isfinite(lin.blocks.sum()) and np.isfinite(lin.hi.sum())):
+            return None
+        blocks = lin.blocks.copy()
+        if not np.isfinite(lin.S.sum()):
+            _, blocks = s._clipped_square_root(lin.G, blocks)
+            blocks = blocks.ravel()
+        G = lin.G.reshape(n + 1, 3 * N).T.copy()  # dx_1..dx_N = G [dU; 1]
+        jac = lin.jac.reshape(5 * N, 3).T  # [A_k B_k]
+        Gx = np.empty((N, 3, 3))  # d dx_{k+1} / d dx_0
+        Gx[0] = jac[:, :3]
+        for k in range(1, N):
+            Gx[k] = jac[:, 5 * k : 5 * k + 3] @ Gx[k - 1]
+        # M_k [dU; d0; 1] = (dx_k, du_k) for every stage, the initial value d0 included
+        M = np.zeros((N, 5, n + 4))
+        M[0, :3, n : n + 3] = np.eye(3)
+        for k in range(N):
+            M[k, 3:, 2 * k : 2 * k + 2] = np.eye(2)
+        M[1:, :3, :n] = G[: 3 * (N - 1), :n].reshape(N - 1, 3, n)
+        M[1:, :3, n : n + 3] = Gx[:-1]
+        M[1:, :3, n + 3] = G[: 3 * (N - 1), n].reshape(N - 1, 3)
+        B = blocks.reshape(5 * N, 5).T.reshape(5, N, 5).transpose(1, 0, 2)  # stage blocks (N, 5, 5)
+        Mf = M.reshape(5 * N, n + 4)
+        H = Mf.T @ np.matmul(B, M).reshape(5 * N, n + 4)
+        A = lin.A.reshape(n, -1).T.copy()
+        Ax = Gx[:-1].reshape(3 * (N - 1), 3)
+        if s.has_terminal:
+            GN = np.hstack([G[3 * (N - 1) :, :n], Gx[-1], G[3 * (N - 1) :, n : n + 1]])
+            H += (2.0 * (1.0 + s._mu)) * (GN.T @ s.reference.terminal.P @ GN)
+            gN = 2.0 * s.reference.terminal.P @ (X[-1] - s._target.dx)
+            Ax = np.vstack([Ax, (gN @ Gx[-1]) / s._alpha])
+        Huu = np.ascontiguousarray(H[:n, :n])
+        q0 = H[:n, -1] + lin.q[:n]
+        Uf = U.ravel()
+        lbu, ubu = s._lbU - Uf, s._ubU - Uf
+        prep = dict(
+            X=X, U=U, G=G, Gx=Gx.reshape(3 * N, 3), Hux=H[:n, n : n + 3].copy(), q0=q0, Ax=Ax,
+            lo=lin.lo.copy(), hi=lin.hi.copy(), lbu=lbu, ubu=ubu, jac=lin.jac.copy(), blocks=blocks,
+        )  # fmt: skip
+        ok = self._hard_ws.setup(Huu, q0, A, np.concatenate([ubu, prep["hi"]]), np.concatenate([lbu, prep["lo"]]))
+        prep["hard_ok"] = ok
+        if self.soft:
+            m0 = _merit(lin.merit)
+            s_k = box_slacks(X[1:N], s.reference.state_box).ravel()
+            if s.has_terminal:
+                s_k = np.append(s_k, m0.terminal_violation)
+            prep["s_k"] = s_k
+            Hs, fs, As, bus, bls = s._slack_qp.assemble(Huu, q0, A, prep["lo"], prep["hi"], lbu, ubu, s_k)
+            prep["soft_f0"], prep["soft_bu0"], prep["soft_bl0"] = fs.copy(), bus.copy(), bls.copy()
+            if not self._soft_ws.setup(Hs, fs, As, bus, bls):
+                return None
+        elif not ok:
+            return None
+        return prep
+
+    # ---------------------------------------------------------------- feedback
+    def _feedback(self, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray, str] | None:
+        """One QP with the measured state: (dU, d0, nu, lam_terminal, slacks, DAQP status) or None on failure."""
+        p, s, n = self._prep, self.sqp, 2 * self.N
+        ns = s._n_state_rows
+        d0 = dx - p["X"][0]
+        q = p["q0"] + p["Hux"] @ d0
+        shift = p["Ax"] @ d0
+        hi, lo = p["hi"] - shift, p["lo"] - shift
+        if not self.soft or (s.settings.hard_qp_first and not p["s_k"].any()):
+            if p["hard_ok"]:
+                x, lam, flag, _ = self._hard_ws.solve(q, np.concatenate([p["ubu"], hi]), np.concatenate([p["lbu"], lo]))
+                if flag == DAQP_OPTIMAL and (not self.soft or s._slack_qp.is_exact(lam[n:])):
+                    lt = float(lam[-1]) if s.has_terminal else 0.0
+                    slacks = np.zeros(s._slack_qp.m) if self.soft else np.zeros(0)
+                    return x, d0, lam[n : n + ns], lt, slacks, "optimal"
+                self._status = daqp_status(flag)
+            if not self.soft:
+                return None
+        qp = s._slack_qp
+        f = p["soft_f0"].copy()
+        f[:n] = q
+        bu, bl = p["soft_bu0"].copy(), p["soft_bl0"].copy()
+        r = n + qp.m
+        bu[r : r + ns], bu[r + 2 * ns :] = hi[:ns], hi[ns:]
+        bl[r + ns : r + 2 * ns], bl[r + 2 * ns :] = lo[:ns], lo[ns:]
+        x, lam, flag, _ = self._soft_ws.solve(f, bu, bl)
+        if flag != DAQP_OPTIMAL:
+            self._status = daqp_status(flag)
+            return None
+        dU, nu, lt, slacks = qp.split(x, lam)
+        return dU, d0, nu, lt, slacks, "optimal"
+
+    # ---------------------------------------------------------------- interface
+    def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
+        """Input for the measured deviation dx(k): the feedback phase on the prepared QP, then the next preparation.
+
+        Parameters
+        ----------
+        dx : ndarray (3,)
+            Measured deviation x - x_ref (m/s, rad/s, m/s).
+        target : Target, optional
+            Steady-state target and model disturbance, as in :meth:`drift.control.sqp.SQPNMPC.solve`.
+
+        Returns
+        -------
+        ControlResult
+            ``status`` ``"rti:feedback"`` (or the initialization / fallback statuses of the module
+            docstring); ``solve_time`` is the feedback phase's wall time (s), the latency of the step;
+            ``solver_time`` DAQP's part of it; ``iterations`` 1.  The preparation that follows is timed
+            into :attr:`preparation_times`.
+
+        Raises
+        ------
+        ValueError
+            dx is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
+        """
+        t0 = time.perf_counter()
+        dx = deviation_vector(dx)
+        target = require_target(target)
+        s = self.sqp
+        same_target = np.array_equal(target.vector, s._theta)
+        if self._prep is None or not same_target:
+            failed = self._prep is None and bool(self._status)  # the last preparation failed
+            tag = f"rti:{self._status}" if failed else "rti:initial_sqp"
+            res = self._tagged(s.solve(dx, target), tag, t0, fallback=failed)
+            self._after_sqp(res)
+            return res
+        fb = self._feedback(dx)
+        if fb is None:
+            reason = self._status
+            s._X = s._U = None  # no warm start from the failed preparation
+            res = self._tagged(s.solve(dx, target), f"rti:qp_{reason}", t0, fallback=True)
+            self._after_sqp(res)
+            return res
+        dU, d0, nu, lam_t, slacks, _ = fb
+        p = self._prep
+        U = p["U"] + dU.reshape(self.N, 2)
+        du = U[0] * _KN
+        t_feedback = time.perf_counter() - t0
+        # the new plan (linear prediction from the measured state) and the QP's multipliers
+        G = p["G"].copy()
+        G[:, -1] += p["Gx"] @ d0
+        mu_new = max(0.0, lam_t) / s._alpha if s.has_terminal else 0.0
+        rec = s._recover(
+            p["X"].ravel(), G.T.ravel(), dU, nu, np.array([mu_new]), np.array([s._mu]), p["jac"], p["blocks"], s._theta
+        )
+        X = np.vstack([dx, p["X"][1:] + rec.dX.reshape(self.N, 3)])
+        s._X, s._U, s._lam, s._mu, s._age = X, U, rec.lam.reshape(self.N, 3).copy(), mu_new, 0
+        m = _merit(s._merit(X.ravel(), U.ravel(), s._theta).merit)
+        e0 = dx - target.dx
+        cost = float(e0 @ self.reference.Q @ e0) + float(m.cost)
+        if self.soft:
+            cost += self.reference.penalty.state * m.box_slack + self.reference.penalty.terminal * m.terminal_violation
+        result = ControlResult(
+            du=du.copy(),
+            success=True,
+            status="rti:feedback",
+            solve_time=t_feedback,
+            iterations=1,
+            dx_pred=X.copy(),
+            du_pred=U * _KN,
+            cost=cost,
+            solver_time=t_feedback,
+            slack=self.reference.plan_slack(X, target),
+        )
+        self._prepare()
+        return result
+
+    def _after_sqp(self, res: ControlResult) -> None:
+        """After a step answered by the converged SQP: prepare the next QP around its plan, if it left one."""
+        if self.sqp._X is not None and res.success:
+            self._prepare()
+        else:
+            self._prep = None
+
+    @staticmethod
+    def _tagged(res: ControlResult, tag: str, t0: float, fallback: bool) -> ControlResult:
+        """``res`` of the converged SQP, with the RTI's status prefix and the latency of the call so far."""
+        return replace(
+            res,
+            status=f"{tag} -> {res.status}",
+            solve_time=time.perf_counter() - t0,
+            reference_fallback=fallback or res.reference_fallback,
+        )
+
+    def __repr__(self) -> str:
+        return f"RTINMPC(N={self.N}, reference={self.reference!r}, compiled={self.compiled})"

@@ -1,0 +1,156 @@
+"""Figures of the controllers on CommonRoad's STD plant: the tire fit, the states, the inputs, the path.
+
+Each figure takes :class:`~drift.plants.closed_loop.STDRun` closed loops (by label) and the STD drift they
+are asked to hold.  Angles are drawn in degrees.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..plants.closed_loop import STDRun
+from ..plants.fit import FittedCar, STDDrift
+
+__all__ = ["plot_tire_fit", "figure_std_states", "figure_std_inputs", "plot_std_path", "figure_rear_force"]
+
+
+def plot_tire_fit(car: FittedCar, pacejka: Mapping[str, np.ndarray], *, ax: plt.Axes | None = None) -> plt.Axes:
+    """The fitted Magic Formula (2) of both axles over the STD's pure-slip Pacejka curves.
+
+    Parameters
+    ----------
+    car : FittedCar
+        The fit.
+    pacejka : mapping
+        ``"alpha"`` (rad), ``"front"`` and ``"rear"`` (N): the Pacejka curves at the static loads.
+    ax : Axes, optional
+        Target axes; a new figure is made if omitted.
+
+    Returns
+    -------
+    Axes
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.0, 3.4))
+    alpha = np.asarray(pacejka["alpha"])
+    for fit, color in ((car.front, "C0"), (car.rear, "C1")):
+        ax.plot(np.rad2deg(alpha), pacejka[fit.axle], color=color, lw=3, alpha=0.35, label=f"Pacejka, {fit.axle}")
+        model = fit.D * np.sin(fit.C * np.arctan(fit.B * alpha))
+        ax.plot(np.rad2deg(alpha), model, color=color, ls="--", label=f"fit (2), {fit.axle}")
+    ax.set_xlabel(r"slip angle $\alpha$ (deg)")
+    ax.set_ylabel(r"lateral force $F_y$ (N)")
+    ax.legend(fontsize="small")
+    return ax
+
+
+def figure_std_states(runs: Mapping[str, STDRun], drift: STDDrift) -> plt.Figure:
+    """Sideslip, yaw rate and speed of each run on the STD plant, with the STD drift dashed.
+
+    Parameters
+    ----------
+    runs : mapping label -> STDRun
+        The closed loops, in legend order.
+    drift : STDDrift
+        The drift they are asked to hold.
+
+    Returns
+    -------
+    Figure
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
+    refs = (np.rad2deg(drift.beta), drift.x[5], drift.speed)
+    labels = (r"$\beta$ (deg)", r"$\gamma$ (rad/s)", r"$v$ (m/s)")
+    for label, run in runs.items():
+        values = (np.rad2deg(run.beta), run.x_std[:, 5], run.x_std[:, 3])
+        for ax, y in zip(axes, values):
+            ax.plot(run.t, y, label=label)
+    for ax, ref, lab in zip(axes, refs, labels):
+        ax.axhline(ref, color="r", ls="--", lw=1)
+        ax.set_ylabel(lab)
+    axes[0].legend(fontsize="small", ncol=2)
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def figure_std_inputs(runs: Mapping[str, STDRun], drift: STDDrift) -> plt.Figure:
+    """The steering angle and the STD's acceleration input of each run, with the drift's values dashed.
+
+    Parameters
+    ----------
+    runs : mapping label -> STDRun
+        The closed loops, in legend order.
+    drift : STDDrift
+        The drift they are asked to hold.
+
+    Returns
+    -------
+    Figure
+    """
+    fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
+    for label, run in runs.items():
+        axes[0].plot(run.t, np.rad2deg(run.x_std[:, 2]), label=label)
+        axes[1].plot(run.t[:-1], run.u_std[:, 1], label=label)
+    axes[0].axhline(np.rad2deg(drift.delta), color="r", ls="--", lw=1)
+    axes[1].axhline(drift.acceleration, color="r", ls="--", lw=1)
+    axes[0].set_ylabel(r"$\delta_f$ (deg)")
+    axes[1].set_ylabel(r"acceleration input (m/s$^2$)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].legend(fontsize="small", ncol=2)
+    return fig
+
+
+def plot_std_path(runs: Mapping[str, STDRun], *, ax: plt.Axes | None = None, every: int = 100) -> plt.Axes:
+    """The path of the centre of gravity of each run, with the car's heading every ``every`` samples.
+
+    Parameters
+    ----------
+    runs : mapping label -> STDRun
+        The closed loops, in legend order.
+    ax : Axes, optional
+        Target axes; a new figure is made if omitted.
+    every : int
+        Samples between heading arrows, >= 1.
+
+    Returns
+    -------
+    Axes
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.0, 5.0))
+    for label, run in runs.items():
+        X, Y, psi = run.x_std[:, 0], run.x_std[:, 1], run.x_std[:, 4]
+        (line,) = ax.plot(X, Y, label=label)
+        k = np.arange(0, len(X), max(1, int(every)))
+        ax.quiver(X[k], Y[k], np.cos(psi[k]), np.sin(psi[k]), color=line.get_color(), scale=25, width=0.004)
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize="small")
+    return ax
+
+
+def figure_rear_force(runs: Mapping[str, STDRun]) -> plt.Figure:
+    """The rear force the controller commanded and the one the STD's rear tire gave, and the rear wheel speed.
+
+    Parameters
+    ----------
+    runs : mapping label -> STDRun
+        The closed loops (e.g. the two drive rules of the actuator layer), in legend order.
+
+    Returns
+    -------
+    Figure
+    """
+    fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
+    for label, run in runs.items():
+        (line,) = axes[0].plot(run.t[:-1], run.rear_force_command, lw=1, ls="--", label=f"{label}: commanded")
+        axes[0].plot(run.t[:-1], run.rear_force, color=line.get_color(), label=f"{label}: STD rear tire")
+        axes[1].plot(run.t, run.x_std[:, 8], color=line.get_color(), label=label)
+    axes[0].set_ylabel(r"$F_{xr}$ (N)")
+    axes[1].set_ylabel(r"$\omega_r$ (rad/s)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].legend(fontsize="small", ncol=2)
+    return fig

@@ -1,0 +1,84 @@
+"""The real-time iteration of Problem 1 (drift.control.rti) and the SQP's caps on its work per step.
+
+Behaviour only, never a timing: the RTI converges to the SQP's solution when it is called repeatedly at a
+fixed state (each call is one more SQP iteration from the shifted plan, and at a fixed state the shift of
+a converged plan of the steady state is that plan); the preparation phase is timed into its own list;
+a cap on the SQP's iterations keeps the best iterate and says so in the status.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drift.control.rti import RTINMPC
+from drift.control.sqp import CAP_STATUS, SQPNMPC, SQPSettings
+from drift.scenarios import NMPC_DX0, dependable_nmpc
+from drift.scenarios.dependable import DEPENDABLE_SQP
+from drift.simulation import simulate
+
+
+@pytest.fixture(scope="module")
+def soft(nmpc_system) -> SQPNMPC:
+    return dependable_nmpc("soft", nmpc_system)
+
+
+def test_rti_converges_to_the_sqp_solution_at_a_fixed_state(soft):
+    rti = RTINMPC(soft.reference, DEPENDABLE_SQP)
+    dx = np.array([-0.05, 0.01, -0.1])
+    first = rti.solve(dx)
+    assert first.status.startswith("rti:initial_sqp")
+    for _ in range(30):
+        res = rti.solve(dx)
+        assert res.success and res.status == "rti:feedback" and res.iterations == 1
+    soft.reset()
+    ref = soft.solve(dx)
+    # the RTI's fixed point (shift, then one full step) is not exactly a KKT point of Problem 1 at dx: the
+    # shift moves the tail of the guess each call; it agrees with the SQP's input to the 1e-2 N of
+    # tests/test_sqp.py (measured: 2e-3 N)
+    assert np.max(np.abs(res.du - ref.du)) <= 1e-2
+    assert len(rti.preparation_times) == 31 and all(t > 0 for t in rti.preparation_times)
+    rti.reset()
+    assert rti.preparation_times == []
+
+
+def test_rti_closed_loop_is_close_to_the_sqp_and_reports_every_step(soft, nmpc_system):
+    rti = RTINMPC(soft.reference, DEPENDABLE_SQP)
+    r = simulate(nmpc_system, rti, NMPC_DX0, 40)
+    assert r.status[0].startswith("rti:initial_sqp") and all(s == "rti:feedback" for s in r.status[1:])
+    assert r.solver_failures == 0 and not r.terminated
+    r0 = simulate(nmpc_system, soft, NMPC_DX0, 40)
+    assert np.max(np.abs(r.dx - r0.dx)) <= 0.1  # same controller, one iteration per sample (m/s, rad/s)
+
+
+def test_iteration_cap_keeps_the_best_iterate_and_says_so(soft, nmpc_system):
+    capped = SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, max_iter=2, cap_policy="best_iterate"))
+    res = capped.solve(np.asarray(NMPC_DX0))  # a cold start far outside Omega needs ~45 iterations
+    assert res.status in CAP_STATUS.values() and res.success and not res.reference_fallback
+    assert res.iterations <= 2
+    f = soft.reference.prediction_step()
+    defects = [
+        np.max(np.abs(np.asarray(f(res.dx_pred[k], res.du_pred[k])).ravel() - res.dx_pred[k + 1])) for k in range(15)
+    ]
+    assert max(defects) <= 1e-9  # the kept plan is the inputs simulated from dx(k): no defects
+    assert np.allclose(res.dx_pred[0], NMPC_DX0)
+    # the default policy hands the same step to IPOPT, visibly
+    ref = SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, max_iter=2, cap_policy="reference"))
+    out = ref.solve(np.asarray(NMPC_DX0))
+    assert out.reference_fallback and out.status.startswith("sqp:max_iter -> ipopt:")
+
+
+def test_hard_qp_first_gives_the_same_steps(soft, nmpc_system):
+    plain = SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, hard_qp_first=False))
+    a = simulate(nmpc_system, soft, NMPC_DX0, 30)
+    b = simulate(nmpc_system, plain, NMPC_DX0, 30)
+    # the hard QP's solution is the soft QP's when it is used (exact), up to DAQP's tolerance
+    assert np.max(np.abs(a.dx - b.dx)) <= 1e-6
+
+
+@pytest.mark.parametrize("bad", [{"cap_policy": "ignore"}, {"hard_qp_first": 1}])
+def test_bad_new_settings_raise(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        SQPSettings(**bad)
