@@ -200,6 +200,7 @@ from .independent_plant import (  # noqa: E402
     HOLD_BETA,
     HOLD_TOLERANCE,
     HOLD_WINDOW,
+    INDEPENDENT_ALPHA_HEADROOM,
     INDEPENDENT_ALPHA_SEED,
     INDEPENDENT_DRIVE,
     INDEPENDENT_DX0,
@@ -208,9 +209,12 @@ from .independent_plant import (  # noqa: E402
     INDEPENDENT_REFERENCE,
     INDEPENDENT_STEPS,
     INDEPENDENT_VEHICLE,
+    PENALTY_RULES,
     HoldVerdict,
     IndependentRun,
     IndependentSetup,
+    ModelRun,
+    PenaltyRule,
     RunCase,
     effect_cases,
     effect_summary,
@@ -224,6 +228,7 @@ from .independent_plant import (  # noqa: E402
     reference_comparison,
     run_cases,
     run_controller,
+    run_on_model,
 )
 
 __all__ += [
@@ -231,6 +236,7 @@ __all__ += [
     "HOLD_BETA",
     "HOLD_TOLERANCE",
     "HOLD_WINDOW",
+    "INDEPENDENT_ALPHA_HEADROOM",
     "INDEPENDENT_ALPHA_SEED",
     "INDEPENDENT_DRIVE",
     "INDEPENDENT_DX0",
@@ -242,6 +248,9 @@ __all__ += [
     "HoldVerdict",
     "IndependentRun",
     "IndependentSetup",
+    "ModelRun",
+    "PENALTY_RULES",
+    "PenaltyRule",
     "RunCase",
     "effect_cases",
     "effect_summary",
@@ -255,4 +264,5 @@ __all__ += [
     "reference_comparison",
     "run_cases",
     "run_controller",
+    "run_on_model",
 ]

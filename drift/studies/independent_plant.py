@@ -13,24 +13,31 @@ The setting (:func:`independent_setup`):
   (:data:`~drift.control.offset_free.DRIFT_TRACKED`), :func:`drift.plants.fit.std_steady_drift`;
 * the controllers are designed on the fitted model as the paper designs them (Q, R (39), kappa, N = 15;
   LQR terminal ingredients (21)-(23); DMDc from 200 x 80 snapshots of the fitted model in the paper's boxes),
-  the NMPC's terminal level being the sampled estimate :func:`drift.control.terminal_region.estimate_alpha`
-  (not a proof), and the soft and offset-free variants of :mod:`drift.scenarios.dependable` built on them
-  (:func:`drift.scenarios.dependable_nmpc` with that level, :func:`drift.scenarios.dependable_kmpc`);
+  the NMPC's terminal level being the level :func:`drift.control.certificate.certify_alpha` proves for the
+  fitted car (all three conditions of (24), from :data:`INDEPENDENT_ALPHA_HEADROOM` times the sampled estimate
+  of :func:`drift.control.terminal_region.estimate_alpha` down), and the soft and offset-free variants of
+  :mod:`drift.scenarios.dependable` built on them (:func:`drift.scenarios.dependable_nmpc` with that level,
+  :func:`drift.scenarios.dependable_kmpc`);
 * each runs in closed loop on the STD plant (:func:`drift.plants.simulate_std`) for
   :data:`INDEPENDENT_STEPS` steps from the STD drift moved by :data:`INDEPENDENT_DX0` in (v_y, gamma, v_x),
   through the actuator layer with the drive :data:`INDEPENDENT_DRIVE` (``"traction"``: the drive controller
   realizes F_xr from the measured wheel speed; ``"direct"``: a = F_xr / m, see :mod:`drift.plants.actuator`).
 
-The soft NMPC's penalty (:func:`independent_nmpc_penalty`): the state weight is the calibrated one of
-:func:`drift.scenarios.nmpc_penalty`; the terminal weight is alpha itself, so that outside Omega the penalty
-alpha s_f = V(dx_N) - alpha adds the terminal cost once more.  It is not an exact penalty (the calibrated
-terminal weight of the hard problem at the sampled alpha is about 2.8e3): with it the plans need
-V(dx_N) <= alpha only where that is cheap, and the slack is large on the STD plant.
+The soft NMPC's penalty (:func:`independent_nmpc_penalty`), two rules (:data:`PENALTY_RULES`):
+``"terminal_alpha"`` (the default): the state weight is the calibrated one of :func:`drift.scenarios.nmpc_penalty`;
+the terminal weight is alpha itself, so that outside Omega the penalty alpha s_f = V(dx_N) - alpha adds the
+terminal cost once more.  It is not an exact penalty: with it the plans need V(dx_N) <= alpha only where that is
+cheap, and the slack is large on the STD plant.  ``"exact"``: both weights calibrated from the hard problem's
+multipliers at the proved level (:func:`drift.scenarios.nmpc_penalty`, terminal weight about 2.8e3), the
+exact penalty of the dependable-controllers variants.
+
+Two baselines separate the controller from the plant: :func:`run_on_model` runs a controller on the fitted
+3-DOF model itself (no mismatch at all) from the same measured state, and :func:`effect_cases` switches the
+STD's effects off one at a time (:data:`drift.plants.EFFECTS`).
 
 "Held" (:func:`hold_verdict`): over the last :data:`HOLD_WINDOW` samples (2 s) the sideslip stays above
 :data:`HOLD_BETA` (10 deg) in magnitude, the tracked outputs stay within :data:`HOLD_TOLERANCE` (5 %) of the
-STD drift's, and no solve failed.  :func:`effect_cases` switches the STD's effects off one at a time
-(:data:`drift.plants.EFFECTS`); :func:`run_cases` runs many closed loops in parallel.
+STD drift's, and no solve failed.  :func:`run_cases` runs many closed loops in parallel.
 """
 
 from __future__ import annotations
@@ -38,12 +45,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Literal
 
 import numpy as np
 
 from ..control.base import Controller, SoftPenalty
+from ..control.certificate import AlphaCertificate, certify_alpha
 from ..control.nmpc import IpoptSettings
-from ..control.offset_free import DRIFT_TRACKED, tracked_outputs
+from ..control.offset_free import DRIFT_TRACKED, OffsetFreeHistory, OffsetFreeMPC, tracked_outputs
 from ..control.terminal import TerminalIngredients, lqr_terminal
 from ..control.terminal_region import AlphaEstimate, estimate_alpha
 from ..koopman.design import KoopmanDesign
@@ -59,6 +68,7 @@ from ..scenarios import (
     paper_koopman_design,
     paper_nmpc,
 )
+from ..simulation import ClosedLoopResult, simulate
 from ..vehicle.equilibria import Equilibrium, find_equilibrium
 from ..vehicle.model import VehicleModel
 from ..vehicle.transformed import TransformedSystem
@@ -74,6 +84,9 @@ __all__ = [
     "HOLD_BETA",
     "HOLD_TOLERANCE",
     "INDEPENDENT_ALPHA_SEED",
+    "INDEPENDENT_ALPHA_HEADROOM",
+    "PENALTY_RULES",
+    "PenaltyRule",
     "INDEPENDENT_FALLBACK_IPOPT",
     "CONTROLLER_NAMES",
     "RunCase",
@@ -85,7 +98,9 @@ __all__ = [
     "HoldVerdict",
     "hold_verdict",
     "IndependentRun",
+    "ModelRun",
     "run_controller",
+    "run_on_model",
     "run_cases",
     "independent_record",
     "reference_comparison",
@@ -125,6 +140,16 @@ HOLD_TOLERANCE = 0.05
 INDEPENDENT_ALPHA_SEED = 0
 """Seed of the sampled terminal level of the NMPC."""
 
+INDEPENDENT_ALPHA_HEADROOM = 1.2
+"""The proof of the terminal level starts at this multiple of the sampled estimate (its bisection then comes
+down to the largest level it proves, within 1 %)."""
+
+PenaltyRule = Literal["terminal_alpha", "exact"]
+"""Penalty rule of the soft NMPCs on the fitted car (module docstring)."""
+
+PENALTY_RULES: tuple[str, ...] = ("terminal_alpha", "exact")
+"""The values of :data:`PenaltyRule`."""
+
 INDEPENDENT_FALLBACK_IPOPT = IpoptSettings(max_iter=20)
 """IPOPT settings of the paper NMPC's reference path, which answers the steps the SQP path cannot: 20
 iterations at most, so that a failing step costs milliseconds, not a second (a step it cannot solve either is a
@@ -149,12 +174,15 @@ class RunCase:
         Drive rule of the actuator layer.
     steps : int
         Closed-loop steps, >= 1.
+    penalty : {"terminal_alpha", "exact"}
+        Penalty rule of the soft NMPCs (:func:`independent_nmpc_penalty`); ignored by the others.
     """
 
     name: str
     effects_off: tuple[str, ...] = ()
     drive: Drive = INDEPENDENT_DRIVE
     steps: int = INDEPENDENT_STEPS
+    penalty: PenaltyRule = "terminal_alpha"
 
 
 @dataclass(frozen=True)
@@ -175,6 +203,9 @@ class IndependentSetup:
         LQR terminal ingredients (21)-(23) with Q, R (39) and kappa.
     alpha : AlphaEstimate
         Sampled terminal level of (24) (seed :data:`INDEPENDENT_ALPHA_SEED`): evidence, not a proof.
+    certificate : AlphaCertificate
+        The level of (24) proved in ball arithmetic (:func:`drift.control.certificate.certify_alpha`, from
+        :data:`INDEPENDENT_ALPHA_HEADROOM` ``* alpha.alpha`` down).
     design : KoopmanDesign
         The Koopman-MPC of Section 4.2 on the fitted model (DMDc data seed 0).
     """
@@ -185,12 +216,23 @@ class IndependentSetup:
     drift: STDDrift
     terminal: TerminalIngredients
     alpha: AlphaEstimate
+    certificate: AlphaCertificate
     design: KoopmanDesign
+
+    @property
+    def level(self) -> float:
+        """The terminal level the NMPCs use: the proved one, or the sampled estimate if the proof failed."""
+        return float(self.certificate.alpha if self.certificate.proved else self.alpha.alpha)
+
+    @property
+    def level_method(self) -> str:
+        """How :attr:`level` was obtained: ``"proved"`` or ``"sampled estimate"``."""
+        return "proved" if self.certificate.proved else "sampled estimate"
 
 
 @lru_cache(maxsize=1)
 def independent_setup() -> IndependentSetup:
-    """The setting of the module docstring (computed once per process: about 10 s).
+    """The setting of the module docstring (computed once per process: about 10 s, the proof about 1 s).
 
     Returns
     -------
@@ -212,7 +254,8 @@ def independent_setup() -> IndependentSetup:
     )
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
     alpha = estimate_alpha(system, ti, seed=INDEPENDENT_ALPHA_SEED)
-    return IndependentSetup(car, eq, system, drift, ti, alpha, paper_koopman_design(system))
+    certificate = certify_alpha(system, ti, alpha_max=INDEPENDENT_ALPHA_HEADROOM * alpha.alpha)
+    return IndependentSetup(car, eq, system, drift, ti, alpha, certificate, paper_koopman_design(system))
 
 
 def independent_initial_state(setup: IndependentSetup, dx0: Sequence[float] = INDEPENDENT_DX0) -> np.ndarray:
@@ -234,35 +277,46 @@ def independent_initial_state(setup: IndependentSetup, dx0: Sequence[float] = IN
     return std_state(d.state3 + np.asarray(dx0, dtype=float), d.delta, float(d.x[7]), float(d.x[8]))
 
 
-def independent_nmpc_penalty(setup: IndependentSetup) -> SoftPenalty:
-    """Penalty of the soft NMPCs on the fitted car (module docstring): calibrated state weight, terminal alpha.
+def independent_nmpc_penalty(setup: IndependentSetup, rule: PenaltyRule = "terminal_alpha") -> SoftPenalty:
+    """Penalty of the soft NMPCs on the fitted car (module docstring).
 
     Parameters
     ----------
     setup : IndependentSetup
         The setting.
+    rule : {"terminal_alpha", "exact"}
+        ``"terminal_alpha"``: calibrated state weight, terminal weight alpha; ``"exact"``: both calibrated.
 
     Returns
     -------
     SoftPenalty
+
+    Raises
+    ------
+    ValueError
+        An unknown rule.
     """
-    calibrated = nmpc_penalty(setup.system, setup.alpha.alpha)
-    return replace(calibrated, terminal=float(setup.alpha.alpha))
+    if rule not in PENALTY_RULES:
+        raise ValueError(f"penalty rule must be one of {PENALTY_RULES}, got {rule!r}")
+    calibrated = nmpc_penalty(setup.system, setup.level)
+    return calibrated if rule == "exact" else replace(calibrated, terminal=setup.level)
 
 
-def independent_controller(name: str, setup: IndependentSetup) -> Controller:
+def independent_controller(name: str, setup: IndependentSetup, penalty: PenaltyRule = "terminal_alpha") -> Controller:
     """A fresh controller of :data:`CONTROLLER_NAMES` designed on the fitted model.
 
     Parameters
     ----------
     name : str
-        ``"nmpc_paper"``: Problem 1 with the terminal level ``setup.alpha`` (SQP path, IPOPT reference
+        ``"nmpc_paper"``: Problem 1 with the terminal level ``setup.level`` (SQP path, IPOPT reference
         :data:`INDEPENDENT_FALLBACK_IPOPT`); ``"nmpc_soft"`` and ``"nmpc_offset_free"``:
         :func:`drift.scenarios.dependable_nmpc` with that level (tightened for the targets in the
         offset-free variant) and :func:`independent_nmpc_penalty` (SQP path); ``"kmpc_paper"``: Problem 3
         (DAQP path); ``"kmpc_offset_free"``: :func:`drift.scenarios.dependable_kmpc`.
     setup : IndependentSetup
         The setting.
+    penalty : {"terminal_alpha", "exact"}
+        Penalty rule of the soft NMPCs (:func:`independent_nmpc_penalty`).
 
     Returns
     -------
@@ -275,11 +329,11 @@ def independent_controller(name: str, setup: IndependentSetup) -> Controller:
     """
     system = setup.system
     if name == "nmpc_paper":
-        return paper_nmpc(system, alpha=setup.alpha.alpha, solver="sqp", ipopt=INDEPENDENT_FALLBACK_IPOPT)
+        return paper_nmpc(system, alpha=setup.level, solver="sqp", ipopt=INDEPENDENT_FALLBACK_IPOPT)
     if name in ("nmpc_soft", "nmpc_offset_free"):
         variant = "soft" if name == "nmpc_soft" else "offset_free"
-        penalty = independent_nmpc_penalty(setup)
-        return dependable_nmpc(variant, system, "sqp", penalty=penalty, alpha=setup.alpha.alpha)
+        weights = independent_nmpc_penalty(setup, penalty)
+        return dependable_nmpc(variant, system, "sqp", penalty=weights, alpha=setup.level)
     if name == "kmpc_paper":
         return dependable_kmpc("paper", setup.design)
     if name == "kmpc_offset_free":
@@ -308,6 +362,8 @@ class HoldVerdict:
         Steps whose solve failed.
     reason : str
         Why not held (``""`` if held).
+    failures_last_window : int
+        Of ``solver_failures``, those in the last window's steps (the rest are start-up failures).
     """
 
     held: bool
@@ -316,17 +372,21 @@ class HoldVerdict:
     beta_last: np.ndarray
     solver_failures: int
     reason: str
+    failures_last_window: int = 0
 
 
-def hold_verdict(run: STDRun, drift: STDDrift, window: int = HOLD_WINDOW) -> HoldVerdict:
-    """The verdict "held" of the module docstring for a run on the STD plant.
+def hold_verdict(
+    run: STDRun | ClosedLoopResult, drift: STDDrift | np.ndarray, window: int = HOLD_WINDOW
+) -> HoldVerdict:
+    """The verdict "held" of the module docstring for a run on the STD plant or on a 3-DOF model.
 
     Parameters
     ----------
-    run : STDRun
-        The closed loop.
-    drift : STDDrift
-        The STD drift the tracked outputs are compared with.
+    run : STDRun or ClosedLoopResult
+        The closed loop: on the STD plant (:func:`run_controller`) or on the 3-DOF model (:func:`run_on_model`;
+        its sideslip is arctan(v_y / v_x), the STD's beta at the centre of gravity).
+    drift : STDDrift or ndarray (3,)
+        The drift the tracked outputs are compared with: the STD drift, or a state [v_y, gamma, v_x].
     window : int
         Samples judged, >= 1.
 
@@ -341,24 +401,31 @@ def hold_verdict(run: STDRun, drift: STDDrift, window: int = HOLD_WINDOW) -> Hol
     """
     if window < 1:
         raise ValueError(f"window must be >= 1, got {window!r}")
-    beta = run.beta
+    loop = run.run if isinstance(run, STDRun) else run
+    x = np.asarray(loop.x, dtype=float)
+    beta = run.beta if isinstance(run, STDRun) else np.arctan2(x[:, 0], x[:, 2])
+    t = loop.Ts * np.arange(len(beta))
     below = np.flatnonzero(np.abs(beta) <= HOLD_BETA)
-    held_for = float(run.t[below[0]] if len(below) else run.t[-1])
-    failures = run.run.solver_failures
-    if run.run.terminated or len(beta) < window + 1:
-        reason = run.run.terminated or "run shorter than the window"
-        return HoldVerdict(False, held_for, float("inf"), beta[-window:], failures, reason)
-    y = tracked_outputs(run.run.x[-window:], DRIFT_TRACKED)
-    y_ref = tracked_outputs(drift.state3, DRIFT_TRACKED)
+    held_for = float(t[below[0]] if len(below) else t[-1])
+    failures = loop.solver_failures
+    late = int(np.sum(~np.asarray(loop.step_success, dtype=bool)[-window:]))
+    if loop.terminated or len(beta) < window + 1:
+        reason = loop.terminated or "run shorter than the window"
+        return HoldVerdict(False, held_for, float("inf"), beta[-window:], failures, reason, late)
+    y = tracked_outputs(x[-window:], DRIFT_TRACKED)
+    reference = drift.state3 if isinstance(drift, STDDrift) else np.asarray(drift, dtype=float).reshape(3)
+    y_ref = tracked_outputs(reference, DRIFT_TRACKED)
     err = float(np.max(np.abs(y - y_ref) / np.abs(y_ref)))
     reasons = []
     if np.any(np.abs(beta[-window:]) <= HOLD_BETA):
         reasons.append(f"|beta| fell to {np.rad2deg(np.min(np.abs(beta[-window:]))):.1f} deg")
     if err > HOLD_TOLERANCE:
-        reasons.append(f"tracked outputs {100 * err:.1f} % from the STD drift")
+        reasons.append(
+            f"tracked outputs {100 * err:.1f} % from the {'STD drift' if isinstance(drift, STDDrift) else 'reference'}"
+        )
     if failures:
         reasons.append(f"{failures} solver failures")
-    return HoldVerdict(not reasons, held_for, err, beta[-window:], failures, "; ".join(reasons))
+    return HoldVerdict(not reasons, held_for, err, beta[-window:], failures, "; ".join(reasons), late)
 
 
 @dataclass(frozen=True)
@@ -373,11 +440,14 @@ class IndependentRun:
         The closed loop.
     verdict : HoldVerdict
         Its verdict.
+    offset_free : OffsetFreeHistory or None
+        The offset-free variants' observer and target record, one row per step (None for the others).
     """
 
     name: str
     std: STDRun
     verdict: HoldVerdict
+    offset_free: OffsetFreeHistory | None = None
 
 
 def run_controller(
@@ -387,6 +457,7 @@ def run_controller(
     steps: int = INDEPENDENT_STEPS,
     dx0: Sequence[float] = INDEPENDENT_DX0,
     drive: Drive = INDEPENDENT_DRIVE,
+    penalty: PenaltyRule = "terminal_alpha",
 ) -> IndependentRun:
     """One controller of :data:`CONTROLLER_NAMES` in closed loop on the STD plant, and its verdict.
 
@@ -404,6 +475,8 @@ def run_controller(
         Initial offset from the STD drift (:func:`independent_initial_state`).
     drive : {"traction", "direct"}
         Drive rule of the actuator layer.
+    penalty : {"terminal_alpha", "exact"}
+        Penalty rule of the soft NMPCs (:func:`independent_nmpc_penalty`).
 
     Returns
     -------
@@ -416,15 +489,75 @@ def run_controller(
     """
     setup = independent_setup() if setup is None else setup
     plant = STDPlant(INDEPENDENT_VEHICLE) if plant is None else plant
-    ctrl = independent_controller(name, setup)
+    ctrl = independent_controller(name, setup, penalty)
     run = simulate_std(setup.system, ctrl, independent_initial_state(setup, dx0), steps, plant, drive)
-    return IndependentRun(name, run, hold_verdict(run, setup.drift))
+    history = ctrl.history if isinstance(ctrl, OffsetFreeMPC) else None
+    return IndependentRun(name, run, hold_verdict(run, setup.drift), history)
+
+
+@dataclass(frozen=True)
+class ModelRun:
+    """One controller on the fitted 3-DOF model itself (:func:`run_on_model`).
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`CONTROLLER_NAMES`.
+    run : ClosedLoopResult
+        The closed loop on the fitted model (1) (no mismatch, no actuator layer).
+    verdict : HoldVerdict
+        Its verdict against the fitted model's reference.
+    """
+
+    name: str
+    run: ClosedLoopResult
+    verdict: HoldVerdict
+
+
+def run_on_model(
+    name: str,
+    setup: IndependentSetup | None = None,
+    steps: int = INDEPENDENT_STEPS,
+    dx0: Sequence[float] = INDEPENDENT_DX0,
+    penalty: PenaltyRule = "terminal_alpha",
+) -> ModelRun:
+    """One controller in closed loop on the fitted 3-DOF model it was designed on: the baseline without mismatch.
+
+    It starts from the same measured state as :func:`run_controller` (the STD drift moved by ``dx0``, in
+    (v_y, gamma, v_x)) and is judged by :func:`hold_verdict` against the fitted model's reference.
+
+    Parameters
+    ----------
+    name : str
+        The controller (:func:`independent_controller`).
+    setup : IndependentSetup, optional
+        :func:`independent_setup` by default.
+    steps : int
+        Closed-loop steps, >= 1.
+    dx0 : 3 floats
+        Offset from the STD drift (m/s, rad/s, m/s).
+    penalty : {"terminal_alpha", "exact"}
+        Penalty rule of the soft NMPCs.
+
+    Returns
+    -------
+    ModelRun
+
+    Raises
+    ------
+    ValueError
+        An unknown name, or as :func:`drift.simulation.simulate`.
+    """
+    setup = independent_setup() if setup is None else setup
+    ctrl = independent_controller(name, setup, penalty)
+    start = setup.drift.state3 + np.asarray(dx0, dtype=float).reshape(3) - setup.system.x_ref
+    run = simulate(setup.system, ctrl, start, steps)
+    return ModelRun(name, run, hold_verdict(run, setup.system.x_ref))
 
 
 def _run_case(case: RunCase, setup: IndependentSetup) -> IndependentRun:
-    return run_controller(
-        case.name, setup, STDPlant(INDEPENDENT_VEHICLE, case.effects_off), case.steps, drive=case.drive
-    )
+    plant = STDPlant(INDEPENDENT_VEHICLE, case.effects_off)
+    return run_controller(case.name, setup, plant, case.steps, drive=case.drive, penalty=case.penalty)
 
 
 def _run_batch(cases: Sequence[RunCase], setup: IndependentSetup) -> list[IndependentRun]:
@@ -501,7 +634,8 @@ def independent_record(result: IndependentRun) -> dict:
     -------
     dict
         ``plant``, ``vehicle``, ``integrator``, ``drive``, ``effects_off``, ``held``, ``held_for`` (s),
-        ``settled_error_tracked`` (None if the run ended early), ``solver_failures``, ``reference_fallbacks``,
+        ``settled_error_tracked`` (None if the run ended early), ``solver_failures``, ``failures_last_2s``
+        (of them, those in the last window), ``reference_fallbacks``,
         ``rate_limited_steps``, ``acceleration_limited_steps``, ``drive_limited_steps``, ``reason``,
         ``rear_force_rms_error`` (N, commanded minus the STD's rear force over the last window), and
         ``trajectory``: ``dt`` (s),
@@ -519,6 +653,7 @@ def independent_record(result: IndependentRun) -> dict:
         "held_for": v.held_for,
         "settled_error_tracked": v.settled_error_tracked if np.isfinite(v.settled_error_tracked) else None,
         "solver_failures": v.solver_failures,
+        "failures_last_2s": v.failures_last_window,
         "reference_fallbacks": r.run.reference_fallbacks,
         "rate_limited_steps": int(np.sum(r.rate_limited)),
         "acceleration_limited_steps": int(np.sum(r.acceleration_limited)),
@@ -592,7 +727,11 @@ def rear_force_error(run: STDRun, window: int = HOLD_WINDOW) -> float:
 
 
 def effect_cases(
-    name: str, effects: Sequence[str] = EFFECTS, drive: Drive = INDEPENDENT_DRIVE, steps: int = INDEPENDENT_STEPS
+    name: str,
+    effects: Sequence[str] = EFFECTS,
+    drive: Drive = INDEPENDENT_DRIVE,
+    steps: int = INDEPENDENT_STEPS,
+    penalty: PenaltyRule = "terminal_alpha",
 ) -> list[RunCase]:
     """The cases of one controller with every effect on and with each of ``effects`` switched off in turn.
 
@@ -606,6 +745,8 @@ def effect_cases(
         Drive rule of the actuator layer.
     steps : int
         Closed-loop steps per run.
+    penalty : {"terminal_alpha", "exact"}
+        Penalty rule of the soft NMPCs (:func:`independent_nmpc_penalty`).
 
     Returns
     -------
@@ -613,12 +754,13 @@ def effect_cases(
         Every effect on first, then one case per effect.  Their verdicts compare with the matching STD drift
         of the full model, the drift the controller is asked to hold.
     """
-    return [RunCase(name, (), drive, steps)] + [RunCase(name, (e,), drive, steps) for e in effects]
+    return [RunCase(name, (), drive, steps, penalty)] + [RunCase(name, (e,), drive, steps, penalty) for e in effects]
 
 
 def effect_summary(result: IndependentRun) -> dict:
-    """One row of the effect table: ``held``, ``held_for`` (s), ``solver_failures``, ``settled_error_tracked``
-    (None if the run ended early), ``rear_force_rms_error`` (N) and ``reason``.
+    """One row of the effect table: ``effects_off``, ``drive``, ``held``, ``held_for`` (s), ``solver_failures``,
+    ``failures_last_2s``, ``settled_error_tracked`` (None if the run ended early), ``rear_force_rms_error`` (N)
+    and ``reason``.
 
     Parameters
     ----------
@@ -636,6 +778,7 @@ def effect_summary(result: IndependentRun) -> dict:
         "held": v.held,
         "held_for": v.held_for,
         "solver_failures": v.solver_failures,
+        "failures_last_2s": v.failures_last_window,
         "settled_error_tracked": v.settled_error_tracked if np.isfinite(v.settled_error_tracked) else None,
         "rear_force_rms_error": rear_force_error(result.std),
         "reason": v.reason,

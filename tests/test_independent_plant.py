@@ -1,0 +1,95 @@
+"""The study of notebook 10: the fitted car's proved terminal level, the baselines, the verdict, the penalty rules.
+
+The proved level is checked against an independent sampled search for a violation and against the closed
+forms of the set levels; the verdict against arctan(v_y / v_x) computed here from the recorded states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drift.control.terminal import alpha_input_set, alpha_state_set
+from drift.control.terminal_region import worst_decrease
+from drift.scenarios import nmpc_penalty
+from drift.studies.independent_plant import (
+    HOLD_BETA,
+    HOLD_WINDOW,
+    INDEPENDENT_ALPHA_HEADROOM,
+    RunCase,
+    effect_cases,
+    hold_verdict,
+    independent_nmpc_penalty,
+    independent_setup,
+    run_on_model,
+)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return independent_setup()
+
+
+def test_terminal_level_is_proved_and_no_sample_violates_it(setup):
+    cert = setup.certificate
+    assert cert.proved and setup.level_method == "proved"
+    assert setup.level == cert.alpha
+    assert 0 < cert.alpha <= INDEPENDENT_ALPHA_HEADROOM * setup.alpha.alpha
+    # the set levels, proved in ball arithmetic, agree with the closed forms in doubles to rounding
+    P, K = setup.terminal.P, setup.terminal.K
+    closed_x = alpha_state_set(P, setup.system.state_set.symmetric())
+    closed_u = alpha_input_set(P, K, setup.system.input_set.symmetric())
+    assert cert.alpha_state == pytest.approx(closed_x, rel=1e-9)
+    assert cert.alpha_input == pytest.approx(closed_u, rel=1e-9)
+    # an independent seeded search (another seed than the estimate's) finds no violation at the proved level
+    check = worst_decrease(setup.system, setup.terminal, cert.alpha, n_samples=3000, seed=11)
+    assert check.worst_margin <= 0
+    # and the bracket's upper end is not below the proved level
+    assert cert.decrease.alpha_unproved is None or cert.decrease.alpha_unproved >= cert.alpha
+
+
+def test_koopman_mpc_holds_its_own_model_by_the_criterion(setup):
+    m = run_on_model("kmpc_paper", setup, steps=HOLD_WINDOW + 50)
+    x = np.asarray(m.run.x)
+    beta = np.arctan2(x[:, 0], x[:, 2])
+    assert m.verdict.held and m.verdict.reason == ""
+    assert np.min(np.abs(beta[-HOLD_WINDOW:])) > HOLD_BETA
+    np.testing.assert_allclose(m.verdict.beta_last, beta[-HOLD_WINDOW:])
+    ref = setup.system.x_ref
+    err_beta = np.max(np.abs(beta[-HOLD_WINDOW:] / np.arctan2(ref[0], ref[2]) - 1))
+    err_gamma = np.max(np.abs(x[-HOLD_WINDOW:, 1] / ref[1] - 1))
+    assert m.verdict.settled_error_tracked == pytest.approx(max(err_beta, err_gamma), rel=1e-9)
+
+
+def test_verdict_against_a_far_reference_says_why(setup):
+    m = run_on_model("kmpc_paper", setup, steps=HOLD_WINDOW + 10)
+    far = setup.system.x_ref * np.array([1.0, 1.2, 1.0])  # a yaw rate 20 % higher
+    v = hold_verdict(m.run, far)
+    assert not v.held and "tracked outputs" in v.reason and v.settled_error_tracked > 0.1
+    short = hold_verdict(m.run, setup.system.x_ref, window=HOLD_WINDOW + 20)
+    assert not short.held and short.reason == "run shorter than the window"
+    with pytest.raises(ValueError, match="window"):
+        hold_verdict(m.run, far, window=0)
+
+
+def test_late_failures_count_only_the_last_window(setup):
+    m = run_on_model("nmpc_paper", setup, steps=HOLD_WINDOW + 60)
+    failed = np.flatnonzero(~np.asarray(m.run.step_success))
+    assert m.verdict.solver_failures == len(failed) > 0
+    assert m.verdict.failures_last_window == int(np.sum(failed >= len(m.run.step_success) - HOLD_WINDOW))
+    assert not m.verdict.held and "solver failures" in m.verdict.reason
+
+
+def test_penalty_rules(setup):
+    calibrated = nmpc_penalty(setup.system, setup.level)
+    exact = independent_nmpc_penalty(setup, "exact")
+    alpha_rule = independent_nmpc_penalty(setup, "terminal_alpha")
+    assert exact == calibrated
+    assert alpha_rule.terminal == setup.level and alpha_rule.state == calibrated.state
+    with pytest.raises(ValueError, match="penalty rule"):
+        independent_nmpc_penalty(setup, "huge")
+
+
+def test_effect_cases_carry_the_penalty_rule():
+    cases = effect_cases("nmpc_soft", ("wheel_spin",), penalty="exact")
+    assert cases == [RunCase("nmpc_soft", (), penalty="exact"), RunCase("nmpc_soft", ("wheel_spin",), penalty="exact")]
