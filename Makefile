@@ -13,6 +13,15 @@ NBCONVERT_FLAGS := --to notebook --execute --inplace \
 PIP_COMPILE_FLAGS := --generate-hashes --allow-unsafe --all-extras --all-build-deps \
 	--strip-extras --no-emit-index-url --no-emit-trusted-host --no-emit-find-links
 
+# OpenBLAS (numpy's and CasADi's, under IPOPT) and numpy's own loops pick their kernels by CPU (AVX2 or AVX-512),
+# and the kernels round differently, so that IPOPT and the SQP take different paths on hard steps and the notebooks'
+# numbers differ in their last digits from one machine to the next.  Pinning the AVX2 kernels, which every x86-64
+# CPU since 2013 runs, makes them the same on all (on a CPU without AVX-512 numpy's pin is a silent ImportWarning).
+ifeq ($(shell uname -m),x86_64)
+export OPENBLAS_CORETYPE ?= Haswell
+export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
+endif
+
 .DEFAULT_GOAL := help
 .PHONY: help venv figures report test lint format bench lock clean distclean
 

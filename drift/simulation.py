@@ -374,7 +374,10 @@ def simulate(
     """Run ``controller`` in closed loop for ``n_steps`` samples.
 
     The run stops early, with ``terminated`` set, if the plant leaves its
-    domain (v_x <= 0 or a non-finite state); no NaN is recorded.  The plant
+    domain (v_x <= 0 or a non-finite state); no NaN is recorded.  The controller
+    is reset, and if it has an ``initialize(dx0)`` method (the real-time
+    iteration's :meth:`~drift.control.rti.RTINMPC.initialize`) that is called
+    with dx(0) before the first sample, outside the timed steps.  The plant
     receives the commanded input saturated at its own friction limits
     (:func:`applied_input`); both are recorded.
 
@@ -412,6 +415,9 @@ def simulate(
     system.state_set.require(dx0, "initial state deviation dx0")
     plant = system if plant is None else plant
     controller.reset()
+    initialize = getattr(controller, "initialize", None)
+    if callable(initialize):  # a controller prepared before the first sample (the RTI's initialization)
+        initialize(dx0)
     dxs, dus, ok, status, fallback, times, iters = [dx0], [], [], [], [], [], []
     inner, ref_fb, applied, slack = [], [], [], []
     terminated = ""

@@ -1,9 +1,12 @@
 """The real-time iteration of Problem 1 (drift.control.rti) and the SQP's caps on its work per step.
 
-Behaviour only, never a timing: the RTI converges to the SQP's solution when it is called repeatedly at a
-fixed state (each call is one more SQP iteration from the shifted plan, and at a fixed state the shift of
-a converged plan of the steady state is that plan); the preparation phase is timed into its own list;
-a cap on the SQP's iterations keeps the best iterate and says so in the status.
+Behaviour only, never a timing: the classic RTI (``preparation="shift"``) converges to the SQP's solution
+when it is called repeatedly at a fixed state (each call is one more SQP iteration from the shifted plan,
+and at a fixed state the shift of a converged plan of the steady state is that plan); the advanced-step
+RTI, initialized before the first sample, answers every step with one feedback QP, says which of its
+preparations did not converge, and once the loop has settled its input is IPOPT's converged solution at
+the measured state; the preparation phase is timed into its own list; a cap on the SQP's iterations keeps
+the best iterate and says so in the status.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ def soft(nmpc_system) -> SQPNMPC:
 
 
 def test_rti_converges_to_the_sqp_solution_at_a_fixed_state(soft):
-    rti = RTINMPC(soft.reference, DEPENDABLE_SQP)
+    rti = RTINMPC(soft.reference, DEPENDABLE_SQP, preparation="shift")
     dx = np.array([-0.05, 0.01, -0.1])
     first = rti.solve(dx)
     assert first.status.startswith("rti:initial_sqp")
@@ -46,11 +49,30 @@ def test_rti_converges_to_the_sqp_solution_at_a_fixed_state(soft):
 
 def test_rti_closed_loop_is_close_to_the_sqp_and_reports_every_step(soft, nmpc_system):
     rti = RTINMPC(soft.reference, DEPENDABLE_SQP)
-    r = simulate(nmpc_system, rti, NMPC_DX0, 40)
-    assert r.status[0].startswith("rti:initial_sqp") and all(s == "rti:feedback" for s in r.status[1:])
-    assert r.solver_failures == 0 and not r.terminated
-    r0 = simulate(nmpc_system, soft, NMPC_DX0, 40)
-    assert np.max(np.abs(r.dx - r0.dx)) <= 0.1  # same controller, one iteration per sample (m/s, rad/s)
+    r = simulate(nmpc_system, rti, NMPC_DX0, 100)
+    # initialized before the first sample: every step is one feedback QP; the transient's preparations hit
+    # the SQP's iteration cap and the steps they prepared say so
+    assert rti.initialization_time is not None and rti.initialization_time > 0
+    assert all(s.startswith("rti:feedback") for s in r.status)
+    assert r.status[0] == f"rti:feedback <- {CAP_STATUS['max_iter']}"
+    assert len(rti.preparation_status) == len(rti.preparation_times) == 100
+    capped = [s == CAP_STATUS["max_iter"] for s in rti.preparation_status[:-1]]
+    assert capped == [s.endswith(CAP_STATUS["max_iter"]) for s in r.status[1:]] and any(capped)
+    assert r.solver_failures == 0 and r.reference_fallbacks == 0 and not r.terminated
+    r0 = simulate(nmpc_system, soft, NMPC_DX0, 100)
+    assert np.max(np.abs(r.dx - r0.dx)) <= 0.1  # the same problem, one QP per sample (m/s, rad/s)
+    # settled (steps 60-99), on the nominal plant the prediction is the plant: the feedback returns the
+    # converged solution for the state it measures, against a cold-started IPOPT on Problem 1 there
+    # (measured: 9e-8 N; the classic RTI's lags by one iteration, 7e-6 N)
+    ref = soft.reference
+    for k in range(60, 100, 8):
+        ref.reset()
+        assert np.max(np.abs(ref.solve(r.dx[k]).du - r.du[k])) <= 1e-6
+
+
+def test_bad_preparation_raises(soft):
+    with pytest.raises(ValueError, match="preparation"):
+        RTINMPC(soft.reference, DEPENDABLE_SQP, preparation="predict")
 
 
 def test_iteration_cap_keeps_the_best_iterate_and_says_so(soft, nmpc_system):

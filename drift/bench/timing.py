@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.rti import RTINMPC
 from ..control.sqp import CAP_STATUS
 from ..scenarios import PAPER_Q, PAPER_R
 from ..simulation import ClosedLoopResult, simulate
@@ -222,9 +223,14 @@ class BenchmarkResult:
     solver_ms : mapping case name -> ndarray (n_solves,)
         The solver's own time of each call (ms; the wall time where none is reported), all runs concatenated.
     extras : mapping case name -> dict
-        Entries added to a case's JSON form: for ``nmpc_rti`` ``preparation_median_ms``,
-        ``preparation_p99_ms`` and ``cost_ratio`` (closed-loop cost of the RTI over that of ``nmpc``, same
-        scenario and repeat, summed over the runs); for a peer that could not be set up ``setup_error``.
+        Entries added to a case's JSON form: for ``nmpc_rti`` ``preparation`` (which preparation the RTI
+        runs, :data:`drift.control.rti.RTI_PREPARATIONS`), ``preparation_median_ms``,
+        ``preparation_p99_ms``, ``preparation_max_ms``, ``preparation_status`` (status of the preparations
+        -> count), ``initialization_max_ms`` (the slowest :meth:`~drift.control.rti.RTINMPC.initialize`
+        before a run, not a step), ``cost_ratio`` (closed-loop cost of the RTI over that of ``nmpc``, same
+        scenario and repeat, summed over the runs) and ``cost_ratio_shift`` with
+        ``cost_ratio_shift_by_scenario`` (the same for the classic RTI, ``preparation="shift"``, run once
+        per scenario, untimed); for a peer that could not be set up ``setup_error``.
     preparation_ms : mapping case name -> ndarray
         Preparation time of each step of a real-time-iteration case (ms), for plots.
     steps_per_run : mapping case name -> int
@@ -475,6 +481,25 @@ def _scenario_summary(runs: Sequence[ClosedLoopResult]) -> dict:
     }
 
 
+def _classic_rti_cost(case: BenchmarkCase, cost: Mapping[tuple[str, int, str], float]) -> dict:
+    """The closed-loop cost of the classic RTI (``preparation="shift"``) on each scenario of ``case``, once,
+    over that of ``nmpc`` in the first repeat: ``cost_ratio_shift`` and ``cost_ratio_shift_by_scenario``."""
+    rti = case.controller
+    classic = RTINMPC(rti.reference, rti.settings, preparation="shift")
+    mine, theirs, by = 0.0, 0.0, {}
+    for sc in case.scenarios:
+        sqp = cost.get(("nmpc", 0, sc.label))
+        if not sqp:
+            continue
+        run = simulate(
+            case.system, classic, case.dx0, sc.n_steps or case.n_steps, plant=sc.plant, disturbance=sc.disturbance
+        )
+        c = closed_loop_cost(run)
+        by[sc.label] = c / sqp
+        mine, theirs = mine + c, theirs + sqp
+    return {"cost_ratio_shift": mine / theirs if theirs else None, "cost_ratio_shift_by_scenario": by}
+
+
 def run_benchmark(
     cases: Mapping[str, BenchmarkCase],
     mode: str = "quick",
@@ -517,6 +542,8 @@ def run_benchmark(
     runs: dict[str, list[ClosedLoopResult]] = {name: [] for name in live}  # the pooled runs
     pooled_by_label: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in live}
     prep: dict[str, list[float]] = {}
+    prep_status: dict[str, list[str]] = {}
+    init: dict[str, list[float]] = {}
     cost: dict[tuple[str, int, str], float] = {}
     by_label: dict[str, dict[str, list[ClosedLoopResult]]] = {name: {} for name in live}
     nominal: dict[str, ClosedLoopResult] = {}
@@ -540,17 +567,23 @@ def run_benchmark(
                     continue
                 runs[name].append(run)
                 pooled_by_label[name].setdefault(sc.label, []).append(1e3 * np.asarray(run.solve_time))
-                times = getattr(case.controller, "preparation_times", None)
-                if times is not None:
-                    prep.setdefault(name, []).extend(times)
+                if isinstance(case.controller, RTINMPC):
+                    prep.setdefault(name, []).extend(case.controller.preparation_times)
+                    prep_status.setdefault(name, []).extend(case.controller.preparation_status)
+                    init.setdefault(name, []).append(case.controller.initialization_time)
     stats = {name: TimingStats.from_runs(name, runs[name], live[name].paper_ms) for name in live}
     extras: dict[str, dict] = {n: {"setup_error": c.setup_error} for n, c in cases.items() if c.setup_error}
     by_scenario = {n: {label: _scenario_summary(rs) for label, rs in by_label[n].items()} for n in live}
     for name, times in prep.items():
         p = 1e3 * np.asarray(times)
+        statuses = prep_status[name]
         extras.setdefault(name, {}).update(
+            preparation=live[name].controller.preparation,
             preparation_median_ms=float(np.median(p)) if p.size else None,
             preparation_p99_ms=float(np.percentile(p, 99)) if p.size else None,
+            preparation_max_ms=float(p.max()) if p.size else None,
+            preparation_status={st: statuses.count(st) for st in sorted(set(statuses))},
+            initialization_max_ms=max(1e3 * t for t in init[name] if t is not None) if any(init[name]) else None,
         )
     if "nmpc_rti" in live:
         pairs = [(k, cost.get(("nmpc",) + k[1:])) for k in cost if k[0] == "nmpc_rti"]
@@ -561,6 +594,7 @@ def run_benchmark(
         for label, summary in by_scenario["nmpc_rti"].items():
             mine = [(cost[k], c) for k, c in pairs if k[2] == label]
             summary["cost_ratio"] = sum(a for a, _ in mine) / sum(b for _, b in mine) if mine else None
+        extras["nmpc_rti"].update(_classic_rti_cost(live["nmpc_rti"], cost))
     return BenchmarkResult(
         stats=stats,
         agreement=agreement(nominal, first),
@@ -638,10 +672,25 @@ def format_table(result: BenchmarkResult | Mapping) -> str:
             f"capped steps {s.get('capped_steps', 0)}"
         )
     if "nmpc_rti" in d and d["nmpc_rti"].get("cost_ratio") is not None:
+        rti = d["nmpc_rti"]
         lines.append(
-            f"nmpc_rti: preparation median {d['nmpc_rti']['preparation_median_ms']:.3f} ms; closed-loop cost "
-            f"RTI / SQP {d['nmpc_rti']['cost_ratio']:.4f}"
+            f"nmpc_rti ({rti.get('preparation', '?')} preparation): preparation median "
+            f"{rti['preparation_median_ms']:.3f} ms, p99 {rti.get('preparation_p99_ms', float('nan')):.3f} ms, "
+            f"max {rti.get('preparation_max_ms', float('nan')):.3f} ms; closed-loop cost RTI / SQP "
+            f"{rti['cost_ratio']:.4f}"
         )
+        if rti.get("cost_ratio_shift") is not None:
+            lines.append(f"nmpc_rti: the classic RTI (shift preparation), cost / SQP {rti['cost_ratio_shift']:.4f}")
+        if rti.get("preparation_status"):
+            lines.append(
+                "nmpc_rti: preparations "
+                + ", ".join(f"{k} {v}" for k, v in rti["preparation_status"].items())
+                + (
+                    f"; initialization before each run at most {rti['initialization_max_ms']:.3f} ms"
+                    if rti.get("initialization_max_ms") is not None
+                    else ""
+                )
+            )
         by = {lab: v.get("cost_ratio") for lab, v in d["nmpc_rti"]["by_scenario"].items()}
         if len(by) > 1:
             lines.append(

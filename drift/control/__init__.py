@@ -29,7 +29,7 @@ Modules
 :mod:`~drift.control.sqp`
     :class:`SQPNMPC`: the real-time path of Problem 1 (:class:`SQPSettings`).
 :mod:`~drift.control.rti`
-    :class:`RTINMPC`: its real-time iteration (one SQP iteration per sample, preparation and feedback).
+    :class:`RTINMPC`: its real-time iteration (one QP per sample; advanced-step or shift preparation).
 :mod:`~drift.control.sqp_functions`
     The CasADi functions of one SQP iteration.
 :mod:`~drift.control.sqp_slack_qp`
@@ -104,7 +104,7 @@ from .offset_free import (
     tightened_boxes,
     tracked_outputs,
 )
-from .rti import RTINMPC
+from .rti import RTI_PREPARATIONS, RTINMPC, RTIPreparation
 from .soft_constraints import box_centre_width, box_slacks, relative_box_multipliers, require_constraints
 from .sqp import (
     CAP_POLICIES,
@@ -222,6 +222,8 @@ __all__ = [
     "CAP_POLICIES",
     "CAP_STATUS",
     "RTINMPC",
+    "RTIPreparation",
+    "RTI_PREPARATIONS",
     "Problem1Solver",
     "SQPOutcome",
     "SQPSettings",

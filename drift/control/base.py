@@ -259,7 +259,12 @@ class ControlResult:
 
 
 class Controller(Protocol):
-    """What :func:`drift.simulation.simulate` needs of a controller (deviation coordinates)."""
+    """What :func:`drift.simulation.simulate` needs of a controller (deviation coordinates).
+
+    A controller may also have ``initialize(dx0)``, which :func:`~drift.simulation.simulate` calls once
+    after :meth:`reset` with the initial deviation, before the first sample (e.g.
+    :meth:`drift.control.rti.RTINMPC.initialize`).
+    """
 
     def solve(self, dx: np.ndarray) -> ControlResult:
         """Input for the measured state deviation.

@@ -1,12 +1,12 @@
-"""Real-time iteration (RTI) of Problem 1, eqs. (18)-(19): one SQP iteration per sample, split in two phases.
+"""Real-time iteration (RTI) of Problem 1, eqs. (18)-(19): one QP per sample with the measured state.
 
 :class:`RTINMPC` runs the SQP of :class:`drift.control.sqp.SQPNMPC` (same compiled functions, same
 condensed QP, same soft constraints) the way acados' ``SQP_RTI`` and ACADO's RTI scheme do (Diehl, Bock &
-Schloeder, 2005): one full QP step per sample, no line search, split into
+Schloeder, 2005): one full QP step per sample with the measured state, no line search, split into
 
 * a **preparation phase**, run after the input of step k has been returned and before dx(k+1) is measured:
-  the plan (X, U) and the multipliers are shifted by one step; the prediction map is linearized around the
-  shifted plan, whose first state is the *predicted* dx(k+1) = X[1]; the QP is condensed onto the inputs
+  a plan whose first state is the *predicted* dx(k+1) (the shifted plan, or the SQP's solution for the
+  predicted state: ``preparation`` below) is linearized; the QP is condensed onto the inputs
   with the initial value as a parameter (initial-value embedding): with d0 = dx(k+1) - X[0],
 
       q(d0) = q_0 + H_ux d0,    rows:  lo - A_x d0 <= A dU <= hi - A_x d0,
@@ -22,17 +22,33 @@ multipliers are priced below the weights (:meth:`~drift.control.sqp_slack_qp.Sla
 soft QP; indefinite stage blocks are reflected as in the SQP.  The new plan is the linear prediction
 X + dX (with the measured state as X[0]), the multipliers those of the QP (the SQP's recovery).
 
-Initialization: the first step after :meth:`RTINMPC.reset` (and after a failure) has no prepared QP; it is
-solved by the converged SQP (``status`` ``"rti:initial_sqp -> <SQP status>"``; its time is its latency),
-which gives the RTI a converged plan to track.  Failure policy: a QP that DAQP does not solve, or a
-non-finite linearization, hands the step to the converged SQP (and with it, if needed, to the IPOPT
-reference), with ``reference_fallback=True`` and status ``"rti:<reason> -> <SQP status>"``.
+Two preparations (``preparation``):
+
+* ``"advanced_step"`` (default; the advanced-step RTI of Nurkanovic, Zanelli, Albin & Diehl, 2019, its
+  level D): the preparation first solves Problem 1 for the *predicted* state dx(k+1) = f(dx(k), u(k)) + d
+  with the converged (capped) SQP, warm-started from the shifted plan, and linearizes and condenses around
+  that solution; the feedback phase is one QP in d0 = dx(k+1) - (predicted dx(k+1)), so that where the
+  model predicts the plant the feedback returns the converged SQP's input, and elsewhere its first-order
+  correction.  The preparation's work is bounded as the SQP's is (:class:`~drift.control.sqp.SQPSettings`).
+* ``"shift"`` (the classic RTI of Diehl, Bock & Schloeder): the preparation linearizes around the shifted
+  plan itself, one SQP iteration per sample in all.
+
+Initialization: :meth:`RTINMPC.initialize` (called by :func:`drift.simulation.simulate` with dx(0) before
+the first sample, as an RTI is initialized before its loop starts) solves Problem 1 at dx(0) with the
+converged SQP and prepares the first QP around it; its time is :attr:`RTINMPC.initialization_time`, not
+a step's latency.  Without it (and after a failure) a step has no prepared QP and is solved by the
+converged SQP (``status`` ``"rti:initial_sqp -> <SQP status>"``; its time is its latency).  Failure
+policy: a QP that DAQP does not solve, or a non-finite linearization, hands the step to the converged SQP
+(and with it, if needed, to the IPOPT reference), with ``reference_fallback=True`` and status
+``"rti:<reason> -> <SQP status>"``; a preparation whose SQP fails leaves no prepared QP
+(``"rti:preparation_<SQP status>"`` on the next step).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import replace
+from typing import Literal, get_args
 
 import daqp
 import numpy as np
@@ -44,7 +60,11 @@ from .soft_constraints import box_slacks
 from .sqp import SQPNMPC, SQPSettings, _merit
 from .validation import deviation_vector
 
-__all__ = ["RTINMPC"]
+__all__ = ["RTINMPC", "RTIPreparation", "RTI_PREPARATIONS"]
+
+RTIPreparation = Literal["advanced_step", "shift"]
+RTI_PREPARATIONS: tuple[str, ...] = get_args(RTIPreparation)
+"""The preparations of :class:`RTINMPC` (module docstring)."""
 
 _KN = INPUT_UNIT
 
@@ -79,16 +99,23 @@ class RTINMPC:
     reference : NMPC
         The problem, as for :class:`~drift.control.sqp.SQPNMPC` (hard or soft constraints).
     settings : SQPSettings
-        Settings of the SQP that initializes the RTI and answers the steps it cannot (its QP tolerances
-        are the RTI's).
+        Settings of the SQP that initializes the RTI, runs the advanced-step preparation and answers the
+        steps it cannot (its QP tolerances are the RTI's).
+    preparation : {"advanced_step", "shift"}
+        What the preparation linearizes around (module docstring).
 
     Raises
     ------
     ValueError
-        As :class:`~drift.control.sqp.SQPNMPC`.
+        As :class:`~drift.control.sqp.SQPNMPC`, or ``preparation`` is not one of :data:`RTI_PREPARATIONS`.
     """
 
-    def __init__(self, reference: NMPC, settings: SQPSettings = SQPSettings()) -> None:
+    def __init__(
+        self, reference: NMPC, settings: SQPSettings = SQPSettings(), preparation: RTIPreparation = "advanced_step"
+    ) -> None:
+        if preparation not in RTI_PREPARATIONS:
+            raise ValueError(f"preparation must be one of {RTI_PREPARATIONS}, got {preparation!r}")
+        self.preparation = preparation
         self.sqp = SQPNMPC(reference, settings)
         self.reference = reference
         self.settings = settings
@@ -98,6 +125,11 @@ class RTINMPC:
         self._soft_ws = _Workspace(settings) if self.soft else None
         self.preparation_times: list[float] = []
         """Wall time of each preparation phase since the last :meth:`reset` (s)."""
+        self.preparation_status: list[str] = []
+        """Status of each preparation since the last :meth:`reset`: ``"shift"``, or the status of the SQP
+        that solved the predicted state (``"sqp:converged"``, a cap, or a fallback to IPOPT)."""
+        self.initialization_time: float | None = None
+        """Wall time of the last :meth:`initialize` since the last :meth:`reset` (s); None if none ran."""
         self.reset()
 
     @property
@@ -110,16 +142,68 @@ class RTINMPC:
         self.sqp.reset()
         self._prep: dict | None = None
         self._status = ""
+        self._prepared_by: ControlResult | None = None
         self.preparation_times = []
+        self.preparation_status = []
+        self.initialization_time = None
+
+    def initialize(self, dx0: np.ndarray, target: Target | None = None) -> ControlResult:
+        """Before the first sample: solve Problem 1 at dx(0) with the converged SQP and prepare the first QP.
+
+        Parameters
+        ----------
+        dx0 : ndarray (3,)
+            Initial deviation x(0) - x_ref (m/s, rad/s, m/s), known before the loop starts.
+        target : Target, optional
+            Steady-state target and model disturbance of the first sample.
+
+        Returns
+        -------
+        ControlResult
+            The converged SQP's answer at dx0 (its input is the one the first feedback returns when the
+            state measured at the first sample is dx0).  Its wall time, with the preparation, is
+            :attr:`initialization_time`.
+
+        Raises
+        ------
+        ValueError
+            dx0 is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
+        """
+        t0 = time.perf_counter()
+        self.reset()
+        res = self.sqp.solve(deviation_vector(dx0), require_target(target))
+        self._prepared_by = res
+        if res.success and self.sqp._X is not None:
+            self._prep = self._condense(self.sqp._X, self.sqp._U)
+            self._status = "non_finite_model" if self._prep is None else ""
+        else:
+            self._status = f"preparation_{res.status}"
+        self.initialization_time = time.perf_counter() - t0
+        return res
 
     # ---------------------------------------------------------------- preparation
-    def _prepare(self) -> None:
-        """Shift the plan and linearize and condense around it (module docstring); sets ``_prep``."""
+    def _prepare(self, dx: np.ndarray, du: np.ndarray, target: Target) -> None:
+        """After the input du (kN) for dx(k): prepare the QP of the next sample (module docstring); sets ``_prep``."""
         t0 = time.perf_counter()
         s = self.sqp
-        X, U = s._shifted_guess(s._X[1])
-        self._prep = self._condense(X, U)
-        self._status = "non_finite_model" if self._prep is None else ""
+        self._prepared_by = None
+        if self.preparation == "shift":
+            X, U = s._shifted_guess(s._X[1])
+            self._prep = self._condense(X, U)
+            self._status = "non_finite_model" if self._prep is None else ""
+            self.preparation_status.append("shift")
+        else:
+            predicted = s._f(dx, du).dx_next + target.d
+            res = s.solve(predicted, target) if np.all(np.isfinite(predicted)) else None
+            self._prepared_by = res
+            self.preparation_status.append("non_finite_prediction" if res is None else res.status)
+            if res is None or not res.success or s._X is None:
+                self._prep = None
+                self._status = "preparation_" + ("non_finite_prediction" if res is None else res.status)
+                s._X = s._U = None
+            else:
+                self._prep = self._condense(s._X, s._U)
+                self._status = "non_finite_model" if self._prep is None else ""
         self.preparation_times.append(time.perf_counter() - t0)
 
     def _condense(self, X: np.ndarray, U: np.ndarray) -> dict | None:
@@ -226,10 +310,12 @@ class RTINMPC:
         Returns
         -------
         ControlResult
-            ``status`` ``"rti:feedback"`` (or the initialization / fallback statuses of the module
-            docstring); ``solve_time`` is the feedback phase's wall time (s), the latency of the step;
+            ``status`` ``"rti:feedback"``, or ``"rti:feedback <- <SQP status>"`` when the SQP that
+            prepared the QP (advanced step, initialization) did not converge (a cap, or IPOPT answered it:
+            then ``reference_fallback`` is True); or the initialization / fallback statuses of the module
+            docstring.  ``solve_time`` is the feedback phase's wall time (s), the latency of the step;
             ``solver_time`` DAQP's part of it; ``iterations`` 1.  The preparation that follows is timed
-            into :attr:`preparation_times`.
+            into :attr:`preparation_times`, its status into :attr:`preparation_status`.
 
         Raises
         ------
@@ -245,14 +331,14 @@ class RTINMPC:
             failed = self._prep is None and bool(self._status)  # the last preparation failed
             tag = f"rti:{self._status}" if failed else "rti:initial_sqp"
             res = self._tagged(s.solve(dx, target), tag, t0, fallback=failed)
-            self._after_sqp(res)
+            self._after_sqp(dx, res, target)
             return res
         fb = self._feedback(dx)
         if fb is None:
             reason = self._status
             s._X = s._U = None  # no warm start from the failed preparation
             res = self._tagged(s.solve(dx, target), f"rti:qp_{reason}", t0, fallback=True)
-            self._after_sqp(res)
+            self._after_sqp(dx, res, target)
             return res
         dU, d0, nu, lam_t, slacks, _ = fb
         p = self._prep
@@ -273,10 +359,12 @@ class RTINMPC:
         cost = float(e0 @ self.reference.Q @ e0) + float(m.cost)
         if self.soft:
             cost += self.reference.penalty.state * m.box_slack + self.reference.penalty.terminal * m.terminal_violation
+        by = self._prepared_by  # the SQP that prepared this QP (advanced step, initialization), if any
+        prepared = "" if by is None or by.status == "sqp:converged" else f" <- {by.status}"
         result = ControlResult(
             du=du.copy(),
             success=True,
-            status="rti:feedback",
+            status=f"rti:feedback{prepared}",
             solve_time=t_feedback,
             iterations=1,
             dx_pred=X.copy(),
@@ -284,14 +372,15 @@ class RTINMPC:
             cost=cost,
             solver_time=t_feedback,
             slack=self.reference.plan_slack(X, target),
+            reference_fallback=by is not None and by.reference_fallback,
         )
-        self._prepare()
+        self._prepare(dx, U[0], target)
         return result
 
-    def _after_sqp(self, res: ControlResult) -> None:
+    def _after_sqp(self, dx: np.ndarray, res: ControlResult, target: Target) -> None:
         """After a step answered by the converged SQP: prepare the next QP around its plan, if it left one."""
         if self.sqp._X is not None and res.success:
-            self._prepare()
+            self._prepare(dx, res.du / _KN, target)
         else:
             self._prep = None
 
