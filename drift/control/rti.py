@@ -160,9 +160,9 @@ class RTINMPC:
         Returns
         -------
         ControlResult
-            The converged SQP's answer at dx0 (its input is the one the first feedback returns when the
-            state measured at the first sample is dx0).  Its wall time, with the preparation, is
-            :attr:`initialization_time`.
+            The SQP's answer at dx0.  If it converged, the first feedback at a measured dx0 returns its
+            input; if a cap stopped it, that feedback takes one more full QP step from its best iterate.
+            Its wall time, with the preparation, is :attr:`initialization_time`.
 
         Raises
         ------
