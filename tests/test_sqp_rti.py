@@ -6,7 +6,8 @@ and at a fixed state the shift of a converged plan of the steady state is that p
 RTI, initialized before the first sample, answers every step with one feedback QP, says which of its
 preparations did not converge, and once the loop has settled its input is IPOPT's converged solution at
 the measured state; the preparation phase is timed into its own list; a cap on the SQP's iterations keeps
-the best iterate and says so in the status.
+the best iterate and says so in the status; the QP with the terminal slack alone is the soft QP where the
+state rows are priced below their weight.
 """
 
 from __future__ import annotations
@@ -104,3 +105,36 @@ def test_hard_qp_first_gives_the_same_steps(soft, nmpc_system):
 def test_bad_new_settings_raise(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         SQPSettings(**bad)
+
+
+def test_terminal_slack_qp_is_the_soft_qp_where_the_state_rows_are_priced_below_their_weight():
+    # a random strictly convex condensed QP (n = 6 inputs, 4 state rows, a terminal row the origin violates)
+    from drift.control.base import SoftPenalty
+    from drift.control.daqp_solver import DAQP_INF, solve_dense_qp
+    from drift.control.sqp_slack_qp import SlackQP
+
+    rng = np.random.default_rng(7)
+    n, ns = 6, 4
+    M = rng.normal(size=(n, n))
+    H, q = M @ M.T + n * np.eye(n), rng.normal(size=n)
+    A = rng.normal(size=(ns + 1, n))
+    hi = np.append(np.full(ns, 5.0), -1.0)  # the terminal row needs a_t'dU <= -1
+    lo = np.append(np.full(ns, -5.0), -DAQP_INF)
+    lbu, ubu = np.full(n, -10.0), np.full(n, 10.0)
+    qp = SlackQP(n, np.full(ns, 0.5), True, SoftPenalty(state=100.0, terminal=3.0), 1e-2)
+    s_k = np.append(np.zeros(ns), 1.0)
+    full = solve_dense_qp(*qp.assemble(H, q, A, lo, hi, lbu, ubu, s_k))
+    term = solve_dense_qp(*qp.assemble_terminal(H, q, A, lo, hi, lbu, ubu, s_k[-1]))
+    assert full.optimal and term.optimal and qp.boxes_exact(term.lam[n + 1 :])
+    dU_f, nu_f, lt_f, s_f = qp.split(full.x, full.lam)
+    dU_t, nu_t, lt_t, s_t = qp.split_terminal(term.x, term.lam)
+    assert s_t[-1] > 0  # the terminal slack is used: the weight 3 is below the row's price
+    assert np.allclose(dU_t, dU_f, atol=1e-8) and np.allclose(s_t, s_f, atol=1e-8)
+    assert np.allclose(nu_t, nu_f, atol=1e-6) and abs(lt_t - lt_f) <= 1e-6
+    # a state weight below the state rows' price is not exact: the soft QP must answer
+    cheap = SlackQP(n, np.full(ns, 0.5), True, SoftPenalty(state=1e-6, terminal=3.0), 1e-2)
+    tight_hi, tight_lo = np.append(np.full(ns, 0.01), -1.0), np.append(np.full(ns, -0.01), -DAQP_INF)
+    t2 = solve_dense_qp(*cheap.assemble_terminal(H, q, A, tight_lo, tight_hi, lbu, ubu, 1.0))
+    assert not (t2.optimal and cheap.boxes_exact(t2.lam[n + 1 :]))
+    with pytest.raises(ValueError, match="terminal row"):
+        SlackQP(n, np.full(ns, 0.5), False, SoftPenalty(1.0, 1.0), 1e-2).assemble_terminal(H, q, A, lo, hi, lbu, ubu, 0)

@@ -164,7 +164,11 @@ class SQPSettings:
     """Soft constraints only: at an iterate that needs no slack, solve the QP without slacks first (30
     variables instead of 73 for the paper's N = 15) and keep its solution when its multipliers are priced
     below the penalty weights (:meth:`~drift.control.sqp_slack_qp.SlackQP.is_exact`): it is then the soft
-    QP's solution, with zero slacks.  Otherwise, or if it is infeasible, the soft QP is solved.  Default: True."""
+    QP's solution, with zero slacks.  Otherwise, at an iterate that needs no slack of Delta X (the terminal
+    slack alone, as in the transient from outside Omega), solve the QP with the terminal slack alone (31
+    variables) and keep it when its state rows are priced below the state weight
+    (:meth:`~drift.control.sqp_slack_qp.SlackQP.boxes_exact`).  Otherwise, or if a smaller QP is infeasible,
+    the soft QP is solved.  Default: True."""
 
     def __post_init__(self) -> None:
         ints = {"max_iter": 1, "max_backtracks": 1, "qp_iter_limit": 1}
@@ -379,6 +383,15 @@ class SQPNMPC:
                     if qp.optimal and self._slack_qp.is_exact(qp.lam[n:]):
                         dU, nu, lam_t = qp.x, qp.lam[n : n + ns], float(qp.lam[-1]) if self.has_terminal else 0.0
                         slacks = np.zeros(self._slack_qp.m)
+                if dU is None and st.hard_qp_first and self.has_terminal and not s_k[:-1].any():
+                    # the terminal slack alone, kept if the state rows are priced below their weight
+                    qp = self._solve_qp(
+                        *self._slack_qp.assemble_terminal(
+                            Hc, q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k[-1]
+                        )
+                    )
+                    if qp.optimal and self._slack_qp.boxes_exact(qp.lam[n + 1 :]):
+                        dU, nu, lam_t, slacks = self._slack_qp.split_terminal(qp.x, qp.lam)
                 if dU is None:
                     qp = self._solve_qp(
                         *self._slack_qp.assemble(Hc, q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k)

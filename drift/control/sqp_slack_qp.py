@@ -76,6 +76,11 @@ class SlackQP:
         self._w = np.concatenate([np.full(ns, penalty.state), np.full(nt, penalty.terminal)])
         inf_s, inf_r = np.full(m, DAQP_INF), np.full(ns, DAQP_INF)
         self._bu_fixed, self._bl_fixed = (inf_s, inf_r), (np.zeros(m), -inf_r)
+        if nt:  # the QP with the terminal slack alone: y = [dU; s_f], the state rows hard
+            self._At = np.zeros((ns + 1, n + 1))
+            self._At[ns, n] = -1.0
+            self._Ht = np.zeros((n + 1, n + 1))
+            self._Ht[n, n] = self.reg
 
     @property
     def weights(self) -> np.ndarray:
@@ -128,6 +133,88 @@ class SlackQP:
         bl = np.concatenate([lbu, zeros_s, minus_inf_r, lo[:ns], lo[ns:]])
         return self._H, f, self._A, bu, bl
 
+    def assemble_terminal(
+        self,
+        H: np.ndarray,
+        q: np.ndarray,
+        A: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        lbu: np.ndarray,
+        ubu: np.ndarray,
+        s_f: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The QP with the terminal slack alone, for an iterate that needs no slack of Delta X.
+
+        Its decision vector is y = [dU; s_f] (n + 1); the state rows are the hard QP's, the terminal row
+        a'dU - s_f <= hi, and s_f is priced as in :meth:`assemble` (w_f s_f + reg/2 (s_f - s_f,k)^2).
+        Where its state-row multipliers are priced below the state weight (:meth:`boxes_exact`) its
+        solution, with zero state slacks, is the soft QP's (the soft QP is strictly convex, and that point
+        satisfies its KKT conditions).
+
+        Parameters
+        ----------
+        H, q, A, lo, hi, lbu, ubu : ndarray
+            As :meth:`assemble`; needs the terminal row.
+        s_f : float
+            The terminal slack that the current iterate needs (>= 0), the centre of the regularization.
+
+        Returns
+        -------
+        H, f, A, bupper, blower : ndarray
+            The QP in y = [dU; s_f] (the matrices are buffers reused by the next call).
+
+        Raises
+        ------
+        ValueError
+            The QP has no terminal row.
+        """
+        if not self.nt:
+            raise ValueError("assemble_terminal needs the terminal row (has_terminal=True)")
+        n, ns = self.n, self.ns
+        self._Ht[:n, :n] = H
+        self._At[:, :n] = A[: ns + 1]
+        f = np.append(q, self._w[ns] - self.reg * s_f)
+        bu = np.concatenate([ubu, [DAQP_INF], hi[: ns + 1]])
+        bl = np.concatenate([lbu, [0.0], lo[: ns + 1]])
+        return self._Ht, f, self._At, bu, bl
+
+    def split_terminal(self, x: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """As :meth:`split`, for a solution of :meth:`assemble_terminal` (the state slacks are zero).
+
+        Parameters
+        ----------
+        x : ndarray (n + 1,)
+            DAQP's primal solution [dU; s_f].
+        lam : ndarray (n + 1 + ns + 1,)
+            DAQP's multipliers: simple bounds, then the state rows and the terminal row.
+
+        Returns
+        -------
+        dU, nu, lam_terminal, s
+            As :meth:`split`; ``s`` (m,) is zero but for its last entry, s_f.
+        """
+        n, ns = self.n, self.ns
+        s = np.zeros(self.m)
+        s[-1] = x[n]
+        return x[:n], lam[n + 1 : n + 1 + ns], float(lam[-1]), s
+
+    def boxes_exact(self, row_multipliers: np.ndarray) -> bool:
+        """Whether each state row is priced at most at the state weight, w_x >= h |nu| (the state part of
+        :meth:`is_exact`).
+
+        Parameters
+        ----------
+        row_multipliers : ndarray (>= 3(N-1),)
+            Multipliers of the state rows first (further entries are ignored).
+
+        Returns
+        -------
+        bool
+        """
+        ns = self.ns
+        return bool(np.all(self._h * np.abs(row_multipliers[:ns]) <= self._w[:ns]))
+
     def is_exact(self, row_multipliers: np.ndarray) -> bool:
         """Whether a solution of the hard QP (no slacks) solves this soft QP at an iterate that needs no slack.
 
@@ -143,9 +230,8 @@ class SlackQP:
         -------
         bool
         """
-        ns, w = self.ns, self._w
-        ok = bool(np.all(self._h * np.abs(row_multipliers[:ns]) <= w[:ns]))
-        return ok and (not self.nt or float(row_multipliers[ns]) <= w[ns])
+        ns = self.ns
+        return self.boxes_exact(row_multipliers) and (not self.nt or float(row_multipliers[ns]) <= self._w[ns])
 
     def split(self, x: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         """The input step, the state-row and terminal multipliers, and the slacks of a soft QP solution.
