@@ -45,7 +45,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -147,7 +147,7 @@ down to the largest level it proves, within 1 %)."""
 PenaltyRule = Literal["terminal_alpha", "exact"]
 """Penalty rule of the soft NMPCs on the fitted car (module docstring)."""
 
-PENALTY_RULES: tuple[str, ...] = ("terminal_alpha", "exact")
+PENALTY_RULES: tuple[str, ...] = get_args(PenaltyRule)
 """The values of :data:`PenaltyRule`."""
 
 INDEPENDENT_FALLBACK_IPOPT = IpoptSettings(max_iter=20)
