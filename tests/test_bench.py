@@ -54,6 +54,7 @@ STAT_KEYS = (
 def cases() -> dict[str, BenchmarkCase]:
     """All six cases on 5-step loops; the Koopman side repeated twice."""
     built = build_cases("quick", n_steps=STEPS, repeats=1)
+    built = {n: replace(c, watchdog_s=5.0) if c.watchdog_s else c for n, c in built.items()}  # a shorter watch
     return {n: replace(c, repeats=2) if n in KOOPMAN_CASES else c for n, c in built.items()}
 
 
@@ -94,9 +95,15 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
     assert list(d["nmpc_rti"]["by_scenario"]) == [*PAPER_CASE_LABELS, "disturbance (47)"]
     assert all(v["cost_ratio"] > 0 for v in d["nmpc_rti"]["by_scenario"].values())
     assert d["steps_per_run"] == {n: STEPS for n in result.repeats}  # min(STEPS, QUICK_PEER_STEPS[peer])
-    # a peer that refuses the problem is recorded with its error, never dropped
-    fatrop = d["peers"]["fatrop"]
-    assert fatrop.get("setup_error") or fatrop["n_solves"] == STEPS
+    # a peer that refuses the problem would be recorded with its error, never dropped; given the NLP in
+    # stage order, hpipm and fatrop set up and run, each CasADi peer under the watchdog: a step that does not
+    # return is recorded, and the steps before it are timed
+    for name in CASADI_PEERS:
+        peer = d["peers"][name]
+        assert not peer.get("setup_error") and peer["watchdog_s"] == 5.0
+        hung = [h["step"] for h in peer["hangs"]]
+        assert peer["n_solves"] == (hung[0] if hung else STEPS), name
+        assert all(h["scenario"] == "nominal" and h["repeat"] == 0 for h in peer["hangs"])
     for name in CASE_NAMES:
         entry = _case(d, name)
         assert all(k in entry for k in STAT_KEYS), (name, set(STAT_KEYS) - set(entry))

@@ -1,14 +1,16 @@
-"""The do-mpc peer poses the reference NMPC's Problem 1: same first inputs, same closed loop, failures reported."""
+"""The peers pose the reference NMPC's Problem 1: the do-mpc peer (same first inputs, same closed loop, failures
+reported) and the CasADi plugins on the NLP in stage order (the same program, the same solution)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from drift.bench.peers import DoMPCPeer
+from drift.bench.peers import CASADI_PEERS, DoMPCPeer, StageWiseSolver, casadi_peer
 from drift.control.nmpc import NMPC
+from drift.control.nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, stage_order
 from drift.scenarios import NMPC_DX0 as DX0
-from drift.scenarios import paper_nmpc
+from drift.scenarios import dependable_nmpc, paper_nmpc
 from drift.simulation import simulate
 
 # Half-widths of the box of test states around the reference (m/s, rad/s, m/s), about 10 % of the
@@ -106,3 +108,62 @@ def test_bad_input(nmpc, peer, nmpc_system):
         peer.solve(np.array([0.0, np.nan, 0.0]))
     with pytest.raises(ValueError, match="finite 3-vector"):
         peer.solve(np.zeros(2))
+
+
+@pytest.fixture(scope="module")
+def soft_nmpc(nmpc_system) -> NMPC:
+    """The IPOPT NMPC of Problem 1 with soft constraints (the benchmark's reference)."""
+    return dependable_nmpc("soft", nmpc_system).reference
+
+
+@pytest.mark.parametrize("variant", ["soft", "hard", "hard_no_terminal"])
+def test_stage_order_reorders_the_same_program(variant, nmpc_system, soft_nmpc, rng):
+    ctrl = {"soft": soft_nmpc, "hard": paper_nmpc(nmpc_system)}.get(variant) or paper_nmpc(nmpc_system, terminal=False)
+    N, nlp = ctrl.N, ctrl._nlp
+    oracle = nlp.solver.oracle()
+    order = stage_order(N, ctrl.constraints == "soft", ctrl.terminal is not None)
+    n_z, n_g = oracle.size1_in(0), oracle.size1_out(1)
+    assert sorted(order.variables) == list(range(n_z)) and sorted(order.constraints) == list(range(n_g))
+    staged = StageWiseSolver(oracle, order, "sqpmethod", {"qpsol": "qrqp"}, nlp.lbg, nlp.ubg).solver.oracle()
+    z, dx0 = rng.normal(size=n_z), rng.normal(size=3) * 0.1
+    f_z, g_z = (np.asarray(v).ravel() for v in oracle(z, dx0)[:2])
+    f_w, g_w = (np.asarray(v).ravel() for v in staged(z[order.variables], dx0)[:2])
+    assert f_w[0] == pytest.approx(f_z[0], rel=1e-12)
+    np.testing.assert_allclose(g_w, order.signs * g_z[order.constraints], rtol=1e-12, atol=1e-12)
+    # stage by stage, the reordered rows start with the gap-closing rows x(k+1) - f~(x(k), u(k)), in the
+    # NLP's scaled units, computed here from the prediction map itself
+    f = ctrl.prediction_step()
+    X = (z[: 3 * (N + 1)].reshape(N + 1, 3)) * NLP_STATE_SCALE
+    U = (z[3 * (N + 1) : 3 * (N + 1) + 2 * N].reshape(N, 2)) * NLP_INPUT_SCALE
+    row, per_stage = 0, [3 + 3] + [3 + (6 if variant == "soft" else 0)] * (N - 1)
+    for k in range(N):
+        gap = (X[k + 1] - np.asarray(f(X[k], U[k])).ravel()) / NLP_STATE_SCALE
+        np.testing.assert_allclose(g_w[row : row + 3], gap, rtol=1e-10, atol=1e-10)
+        row += per_stage[k]
+    assert row + int(ctrl.terminal is not None) == n_g
+
+
+def test_fatrop_needs_the_stage_order_and_then_finds_ipopts_solution(soft_nmpc):
+    peer_def = CASADI_PEERS["fatrop"]
+    assert peer_def.layout == "stage_wise"
+    with pytest.raises(RuntimeError, match="fatrop"):
+        casadi_peer(soft_nmpc, peer_def.plugin, peer_def.options, layout="nmpc")
+    ref = soft_nmpc.solve(np.asarray(DX0))
+    assert ref.success
+    z_opt = soft_nmpc._z.copy()
+    peer = casadi_peer(soft_nmpc, *peer_def)
+    nlp = peer._nlp
+    sol = nlp.solver(x0=z_opt, p=np.asarray(DX0), lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    stats = nlp.solver.stats()
+    assert stats["success"] and isinstance(stats["return_status"], str)
+    assert float(sol["f"]) == pytest.approx(ref.cost, rel=1e-8)
+    # the solution comes back in the NMPC's order: its first input is IPOPT's
+    u0 = np.asarray(sol["x"]).ravel()[3 * (soft_nmpc.N + 1) : 3 * (soft_nmpc.N + 1) + 2] * NLP_INPUT_SCALE
+    np.testing.assert_allclose(u0, ref.du, atol=1e-3)
+
+
+def test_casadi_peer_rejects_bad_input(soft_nmpc):
+    with pytest.raises(ValueError, match="layout"):
+        casadi_peer(soft_nmpc, "fatrop", {}, layout="stagewise")
+    with pytest.raises(ValueError, match="NMPC"):
+        casadi_peer(object(), "fatrop", {})

@@ -5,7 +5,9 @@ Modules
 :mod:`~drift.bench.cases`
     The six cases: the real-time paths and the peers that solve the same problems.
 :mod:`~drift.bench.peers`
-    :class:`DoMPCPeer`: Problem 1 posed in do-mpc.
+    :class:`DoMPCPeer`: Problem 1 posed in do-mpc; :func:`casadi_peer`: its NLP solved by other CasADi plugins.
+:mod:`~drift.bench.isolation`
+    :func:`simulate_watched`: a peer's closed loop in a child process, a solve that never returns recorded.
 :mod:`~drift.bench.timing`
     Interleaved runs, per-step statistics, ratios, agreement (:func:`run_benchmark`).
 :mod:`~drift.bench.cli`
@@ -24,6 +26,8 @@ from .cases import (
     NMPC_CASES,
     PAPER_KMPC_MS,
     PAPER_NMPC_MS,
+    PEER_REPEATS,
+    PEER_STEP_BUDGET_S,
     QUICK_PEER_STEPS,
     QUICK_SCENARIO_STEPS,
     BenchmarkCase,
@@ -32,7 +36,8 @@ from .cases import (
     paper_scenarios,
 )
 from .cli import main
-from .peers import CASADI_PEERS, DoMPCPeer, casadi_peer
+from .isolation import WatchedRun, simulate_watched
+from .peers import CASADI_PEERS, PEER_LAYOUTS, CasadiPeer, DoMPCPeer, PeerLayout, StageWiseSolver, casadi_peer
 from .timing import (
     MEAN_RATIOS,
     RATIOS,
@@ -54,7 +59,15 @@ __all__ = [
     "QUICK_PEER_STEPS",
     "QUICK_SCENARIO_STEPS",
     "CASADI_PEERS",
+    "PEER_LAYOUTS",
+    "PEER_REPEATS",
+    "PEER_STEP_BUDGET_S",
+    "CasadiPeer",
+    "PeerLayout",
+    "StageWiseSolver",
+    "WatchedRun",
     "casadi_peer",
+    "simulate_watched",
     "RTI_COST_TOLERANCE",
     "TARGETS_MAX_MS",
     "closed_loop_cost",

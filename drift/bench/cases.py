@@ -20,9 +20,10 @@ The cases, each one controller on one closed loop of the paper, built once
 
 A case runs one or more :class:`Scenario` s: the nominal loop, and in full
 mode also the perturbed plants of Figs. 9-10 and 16-17 and the disturbance
-(47) (:func:`paper_scenarios`).  Quick mode, notebook 09's, fits a time budget of tens of
+(47) (:func:`paper_scenarios`); the fast paths run each scenario several times (:data:`MODES`), the peers
+once (:data:`PEER_REPEATS`).  Quick mode, notebook 09's, fits a time budget of tens of
 seconds: the fast paths run the nominal loop three times (300 steps), the peers once and over
-fewer steps (:data:`QUICK_PEER_STEPS`: they take 5-250 ms per step), and ``nmpc`` and
+fewer steps (:data:`QUICK_PEER_STEPS`: they take up to 250 ms per step), and ``nmpc`` and
 ``nmpc_rti`` also run the five other cases once, over :data:`QUICK_SCENARIO_STEPS` steps, for
 the RTI's closed-loop cost ratio on the six cases (those runs are kept out of the pooled
 statistics: ``Scenario.pooled``).
@@ -65,6 +66,8 @@ __all__ = [
     "QUICK_SCENARIO_STEPS",
     "BENCH_SQP",
     "MODES",
+    "PEER_REPEATS",
+    "PEER_STEP_BUDGET_S",
     "Scenario",
     "BenchmarkCase",
     "paper_scenarios",
@@ -92,13 +95,14 @@ QUICK_PEER_STEPS = {
     "peers.casadi_sqp_qrqp": 10,
     "peers.casadi_sqp_osqp": 5,
     "peers.casadi_sqp_daqp": 5,
-    "peers.casadi_sqp_hpipm": 5,
-    "peers.fatrop": 5,
+    "peers.casadi_sqp_hpipm": 40,
+    "peers.fatrop": 40,
 }
 """Peer -> closed-loop steps of its single run in quick mode (at most ``n_steps``).  The first steps are the
 transient, the dearest part of the loop; the ratios to the fast paths compare the same steps
 (:meth:`drift.bench.timing.BenchmarkResult.ratios`).  IPOPT and do-mpc take 10-40 ms per step there, the
-CasADi ``sqpmethod`` peers 50-250 ms."""
+CasADi ``sqpmethod`` peers 30-250 ms; fatrop 10-90 ms and hpipm, which fails in its first iteration, under
+1 ms."""
 
 QUICK_SCENARIO_STEPS = 80
 """Steps of the single runs of ``nmpc`` and ``nmpc_rti`` on the five cases besides the nominal one in quick
@@ -116,8 +120,18 @@ CASE_NAMES = NMPC_CASES + KOOPMAN_CASES
 """All cases, in the order of the tables."""
 
 MODES = {"quick": (3, 3), "full": (5, 5)}
-"""Mode -> (repeats of the NMPC cases, repeats of the Koopman cases); in quick mode the peers run once
-(:data:`QUICK_PEER_STEPS`)."""
+"""Mode -> (repeats of the fast paths' runs per scenario, NMPC side and Koopman side); the peers run
+each scenario once (:data:`PEER_REPEATS`), in quick mode over fewer steps (:data:`QUICK_PEER_STEPS`)."""
+
+PEER_STEP_BUDGET_S = 30.0
+"""Seconds a step of a CasADi ``nlpsol`` peer may take before the benchmark records it as hung
+(:attr:`BenchmarkCase.watchdog_s`): about 100 times the slowest step seen of any peer.  These peers run in
+a child process because fatrop, given Problem 1 in stage order, does not return from some solves."""
+
+PEER_REPEATS = 1
+"""Runs of each scenario per peer in both modes (unless ``repeats`` is given): a peer's run costs up to
+250 ms per step, and the ratios compare medians over the steps both cases timed, which one run per
+scenario gives."""
 
 
 @dataclass(frozen=True)
@@ -182,6 +196,9 @@ class BenchmarkCase:
     setup_error : str
         Why the controller could not be built (a peer that refuses the problem); ``""`` if it was.  Such a
         case is recorded with its error and not timed.
+    watchdog_s : float, optional
+        Run the closed loops in a child process (:func:`drift.bench.isolation.simulate_watched`), a step
+        that has not returned after this many seconds recorded as hung; None: in the benchmark's process.
     """
 
     label: str
@@ -193,6 +210,7 @@ class BenchmarkCase:
     paper_ms: float
     scenarios: tuple[Scenario, ...] = (Scenario("nominal"),)
     setup_error: str = ""
+    watchdog_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("n_steps", "repeats"):
@@ -201,6 +219,8 @@ class BenchmarkCase:
                 raise ValueError(f"BenchmarkCase.{name} must be an integer >= 1, got {v!r}")
         if not self.scenarios:
             raise ValueError("BenchmarkCase.scenarios must not be empty")
+        if self.watchdog_s is not None and not self.watchdog_s > 0:
+            raise ValueError(f"BenchmarkCase.watchdog_s must be None or > 0, got {self.watchdog_s!r}")
 
 
 def paper_scenarios(system: TransformedSystem, n_steps: int) -> tuple[Scenario, ...]:
@@ -301,20 +321,22 @@ def build_cases(mode: str = "quick", n_steps: int = 300, repeats: int | None = N
         ),
     }
     for name in CASADI_PEER_CASES[mode]:
-        plugin, options = CASADI_PEERS[name]
+        peer = CASADI_PEERS[name]
         try:
-            ctrl, error = casadi_peer(soft_ref, plugin, options), ""
+            ctrl, error = casadi_peer(soft_ref, *peer), ""
         except RuntimeError as exc:
             lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
             ctrl, error = soft_ref, next((ln for ln in lines if "Assertion" in ln), lines[-1] if lines else "")[:300]
         cases[f"peers.{name}"] = BenchmarkCase(
-            f"NMPC, Problem 1 (soft), CasADi {plugin} {options.get('qpsol', '')}".strip(),
+            f"NMPC, Problem 1 (soft), CasADi {peer.plugin} {peer.options.get('qpsol', '')}".strip()
+            + (", stage-wise NLP" if peer.layout == "stage_wise" else ""),
             controller=ctrl,
             setup_error=error,
+            watchdog_s=PEER_STEP_BUDGET_S,
             **loop_n,
         )
-    if quick:  # the peers once each, over fewer steps (notebook 09's time budget)
-        for name in [n for n in cases if n.startswith("peers.")]:
-            once = {} if repeats is not None else {"repeats": 1}
-            cases[name] = replace(cases[name], n_steps=min(int(n_steps), QUICK_PEER_STEPS[name]), **once)
+    for name in [n for n in cases if n.startswith("peers.")]:  # once per scenario; quick: over fewer steps
+        once = {} if repeats is not None else {"repeats": PEER_REPEATS}
+        steps = {"n_steps": min(int(n_steps), QUICK_PEER_STEPS[name])} if quick else {}
+        cases[name] = replace(cases[name], **steps, **once)
     return cases

@@ -45,7 +45,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m drift.bench")
         Exit status 0 (argparse exits with 2 on bad arguments).
     """
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument("--full", action="store_true", help="5 repeats and the paper's scenarios (minutes)")
+    parser.add_argument(
+        "--full",
+        action="store_true",
+        help="the paper's six cases, 5 runs of each for the fast paths, one per peer (tens of minutes)",
+    )
     parser.add_argument("--json", action="store_true", help="print the JSON form instead of the table")
     parser.add_argument("--output", type=Path, help="also write the JSON form to this file")
     parser.add_argument("--steps", type=_positive_int, default=300, help="closed-loop steps per run (300)")

@@ -73,17 +73,17 @@ import copy
 import io
 import time
 import warnings
-from typing import Any
+from typing import Any, Literal, NamedTuple, get_args
 
 import casadi as ca
 import numpy as np
 
 from ..control.base import ControlResult
 from ..control.nmpc import NMPC, IpoptSettings
-from ..control.nmpc_nlp import Problem1NLP
+from ..control.nmpc_nlp import Problem1NLP, StageOrder, stage_order
 from ..control.validation import deviation_vector
 
-__all__ = ["CASADI_PEERS", "DoMPCPeer", "casadi_peer"]
+__all__ = ["CASADI_PEERS", "PEER_LAYOUTS", "PeerLayout", "CasadiPeer", "DoMPCPeer", "StageWiseSolver", "casadi_peer"]
 
 _SQP_OPTIONS = {
     "print_header": False,
@@ -94,27 +94,116 @@ _SQP_OPTIONS = {
 }
 
 
-def _sqpmethod(qpsol: str, qp_options: dict[str, Any]) -> tuple[str, dict[str, Any]]:
-    return "sqpmethod", {**_SQP_OPTIONS, "qpsol": qpsol, "qpsol_options": {"error_on_fail": False, **qp_options}}
+PeerLayout = Literal["nmpc", "stage_wise"]
+"""Order of the NLP handed to a CasADi peer (:func:`casadi_peer`)."""
+
+PEER_LAYOUTS: tuple[str, ...] = get_args(PeerLayout)
+"""The layouts of :data:`PeerLayout`."""
 
 
-CASADI_PEERS: dict[str, tuple[str, dict[str, Any]]] = {
+class CasadiPeer(NamedTuple):
+    """A CasADi ``nlpsol`` peer of the NMPC: plugin, options and the layout of the NLP it is given."""
+
+    plugin: str
+    options: dict[str, Any]
+    layout: PeerLayout = "nmpc"
+
+
+def _sqpmethod(qpsol: str, qp_options: dict[str, Any], layout: PeerLayout = "nmpc") -> CasadiPeer:
+    options = {**_SQP_OPTIONS, "qpsol": qpsol, "qpsol_options": {"error_on_fail": False, **qp_options}}
+    return CasadiPeer("sqpmethod", options, layout)
+
+
+CASADI_PEERS: dict[str, CasadiPeer] = {
     "casadi_sqp_qrqp": _sqpmethod("qrqp", {"print_iter": False, "print_header": False, "print_info": False}),
     "casadi_sqp_osqp": _sqpmethod("osqp", {"osqp": {"verbose": False}}),
     "casadi_sqp_daqp": _sqpmethod("daqp", {}),
-    "casadi_sqp_hpipm": _sqpmethod("hpipm", {}),
-    "fatrop": ("fatrop", {"structure_detection": "auto", "fatrop.print_level": 0}),
+    "casadi_sqp_hpipm": _sqpmethod("hpipm", {}, "stage_wise"),
+    "fatrop": CasadiPeer(
+        "fatrop", {"structure_detection": "auto", "fatrop.print_level": 0, "fatrop.max_iter": 200}, "stage_wise"
+    ),
 }
-"""Peer name -> (``nlpsol`` plugin, options) for :func:`casadi_peer`: CasADi's ``sqpmethod`` (exact
-Hessian, reflected to convexity as in the SQP of :mod:`drift.control.sqp`, at most 100 iterations) with
-the QP plugins qrqp, osqp, daqp and hpipm of the casadi wheel, and fatrop with its structure detection.
-Measured on Problem 1 with soft constraints (casadi 3.8): qrqp solves most steps and reports
-``Non_Regular_Sensitivities`` on the others; daqp often needs the 100 iterations; hpipm and fatrop refuse
-the NLP at setup (they need the stage-wise OCP layout, which the NMPC's NLP, all states then all inputs,
-is not)."""
+"""Peer name -> :class:`CasadiPeer` for :func:`casadi_peer`: CasADi's ``sqpmethod`` (exact Hessian,
+reflected to convexity as in the SQP of :mod:`drift.control.sqp`, at most 100 iterations) with the QP
+plugins qrqp, osqp, daqp and hpipm of the casadi wheel, and fatrop (an interior-point method on the
+Riccati structure) with its structure detection and IPOPT's iteration budget (200).  hpipm and fatrop
+are given the NLP in stage order (:func:`drift.control.nmpc_nlp.stage_order`): in the NMPC's order (all
+states, then all inputs) both refuse it at setup.  How each fares on the closed loop is measured by the
+benchmark (notebook 09)."""
 
 
-def casadi_peer(nmpc: NMPC, plugin: str, options: dict[str, Any]) -> NMPC:
+class StageWiseSolver:
+    """An ``nlpsol`` on the NLP of Problem 1 in its stage-wise order, called in the NMPC's order.
+
+    The NMPC calls its solver with z, g and their bounds in the layout of
+    :func:`drift.control.nmpc_nlp.problem1_nlp` (all states, then all inputs, then the slacks); this solver
+    reorders them (:func:`drift.control.nmpc_nlp.stage_order`), calls the structure-exploiting plugin on
+    the reordered program and returns its solution in the NMPC's order.
+
+    Parameters
+    ----------
+    oracle : casadi.Function
+        The NMPC's NLP, ``(x, p) -> (f, g)`` (its ``nlpsol``'s oracle).
+    order : StageOrder
+        The stage-wise permutation of that NLP.
+    plugin : str
+        ``nlpsol`` plugin.
+    options : dict
+        Its options.  For fatrop, ``"equality"`` is added from the bounds when a solve first needs it.
+    lbg, ubg : ndarray (n_g,)
+        The NMPC's bounds of g (for fatrop's ``"equality"``).
+    """
+
+    def __init__(
+        self,
+        oracle: ca.Function,
+        order: StageOrder,
+        plugin: str,
+        options: dict[str, Any],
+        lbg: np.ndarray,
+        ubg: np.ndarray,
+    ) -> None:
+        self.order = order
+        self._inverse = np.argsort(order.variables)
+        w = ca.SX.sym("w", len(order.variables))
+        p = ca.SX.sym("p", oracle.size1_in(1))
+        f, g = oracle.call([w[self._inverse.tolist()], p])[:2]
+        g = ca.diag(ca.DM(order.signs)) @ g[order.constraints.tolist()]
+        lo, hi = self._g_bounds(lbg, ubg)
+        if plugin == "fatrop" and "equality" not in options:
+            options = {**options, "equality": [bool(a == b) for a, b in zip(lo, hi)]}
+        self.solver = ca.nlpsol(f"peer_{plugin}_stage_wise", plugin, {"x": w, "p": p, "f": f, "g": g}, options)
+
+    def _g_bounds(self, lbg: Any, ubg: Any) -> tuple[np.ndarray, np.ndarray]:
+        o = self.order
+        lo, hi = np.asarray(lbg, dtype=float)[o.constraints], np.asarray(ubg, dtype=float)[o.constraints]
+        return np.where(o.signs > 0, lo, -hi), np.where(o.signs > 0, hi, -lo)
+
+    def __call__(self, *, x0: Any, p: Any, lbx: Any, ubx: Any, lbg: Any, ubg: Any) -> dict[str, ca.DM]:
+        """Solve; the arguments and the solution (``x``, ``f``, ``g``, ``lam_x``, ``lam_g``) in the NMPC's order."""
+        v = self.order.variables
+        lo, hi = self._g_bounds(lbg, ubg)
+        x0, lbx, ubx = (np.asarray(a, dtype=float).ravel()[v] for a in (x0, lbx, ubx))
+        sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lo, ubg=hi)
+        out = dict(sol)
+        for key in ("x", "lam_x"):
+            out[key] = ca.DM(np.asarray(sol[key]).ravel()[self._inverse])
+        for key in ("g", "lam_g"):
+            back = np.empty(len(self.order.constraints))
+            back[self.order.constraints] = np.asarray(sol[key]).ravel() * self.order.signs
+            out[key] = ca.DM(back)
+        return out
+
+    def stats(self) -> dict[str, Any]:
+        """The plugin's statistics; a numeric ``return_status`` (fatrop's) is replaced by CasADi's unified status."""
+        stats = dict(self.solver.stats())
+        if not isinstance(stats.get("return_status"), str):
+            code = stats.get("return_status")
+            stats["return_status"] = f"{stats.get('unified_return_status', 'unknown')} ({code})"
+        return stats
+
+
+def casadi_peer(nmpc: NMPC, plugin: str, options: dict[str, Any], layout: PeerLayout = "nmpc") -> NMPC:
     """The NLP of ``nmpc`` solved by another CasADi ``nlpsol`` plugin (a copy of ``nmpc``; same statuses, fallback).
 
     Parameters
@@ -126,6 +215,9 @@ def casadi_peer(nmpc: NMPC, plugin: str, options: dict[str, Any]) -> NMPC:
     options : dict
         Its options (``print_time`` and ``show_eval_warnings`` off and ``record_time`` on are added, so that
         ``solver_time`` is reported and a NaN in an evaluation is a failed step, not a printed warning).
+    layout : {"nmpc", "stage_wise"}
+        ``"nmpc"``: the NLP as the NMPC poses it; ``"stage_wise"``: the same NLP with its variables and
+        constraints in stage order (:class:`StageWiseSolver`), as structure-exploiting plugins need.
 
     Returns
     -------
@@ -135,18 +227,24 @@ def casadi_peer(nmpc: NMPC, plugin: str, options: dict[str, Any]) -> NMPC:
     Raises
     ------
     ValueError
-        ``nmpc`` is not an NMPC.
+        ``nmpc`` is not an NMPC, or an unknown ``layout``.
     RuntimeError
         The plugin cannot be set up on this NLP (CasADi's error).
     """
     if not isinstance(nmpc, NMPC):
         raise ValueError(f"nmpc must be a drift.control.nmpc.NMPC, got {type(nmpc).__name__}")
+    if layout not in PEER_LAYOUTS:
+        raise ValueError(f"layout must be one of {PEER_LAYOUTS}, got {layout!r}")
     nlp = nmpc._nlp
-    if plugin == "fatrop" and "equality" not in options:
-        options = {**options, "equality": [bool(lo == hi) for lo, hi in zip(nlp.lbg, nlp.ubg)]}
     opts = {"print_time": False, "record_time": True, "show_eval_warnings": False, **options}
     with contextlib.redirect_stderr(io.StringIO()):  # a refused NLP: CasADi's warnings, then its error
-        solver = ca.nlpsol(f"peer_{plugin}", plugin, nlp.solver.oracle(), opts)
+        if layout == "stage_wise":
+            order = stage_order(nmpc.N, nmpc.constraints == "soft", nmpc.terminal is not None)
+            solver = StageWiseSolver(nlp.solver.oracle(), order, plugin, opts, nlp.lbg, nlp.ubg)
+        else:
+            if plugin == "fatrop" and "equality" not in opts:
+                opts["equality"] = [bool(lo == hi) for lo, hi in zip(nlp.lbg, nlp.ubg)]
+            solver = ca.nlpsol(f"peer_{plugin}", plugin, nlp.solver.oracle(), opts)
     peer = copy.copy(nmpc)
     peer._nlp = Problem1NLP(solver, nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg, nlp.terminal_row)
     peer.reset()

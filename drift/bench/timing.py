@@ -21,8 +21,9 @@ modelling layer included) and the time the solver reports for itself
 Quick mode (default, notebook 09's): the nominal loops, 3 runs of each fast path, one shorter run of
 each peer (:data:`drift.bench.cases.QUICK_PEER_STEPS`), and single short runs of ``nmpc`` and
 ``nmpc_rti`` on the five other cases for the RTI's cost ratio (kept out of the pooled statistics).
-Full mode (``--full``): 5 repeats of every case, each over the nominal loop, the four perturbed plants
-of Figs. 9-10 and 16-17 (:data:`drift.scenarios.PAPER_PERTURBATIONS`) and the disturbance (47).  The
+Full mode (``--full``): every case over the nominal loop, the four perturbed plants of Figs. 9-10 and
+16-17 (:data:`drift.scenarios.PAPER_PERTURBATIONS`) and the disturbance (47), 300 steps each, 5 runs of
+each of these six cases for the fast paths and one for each peer.  The
 ratios compare two cases over the steps both timed (the scenarios both ran, the first steps of each
 run up to the shorter run's length), so that a peer timed over the transient only is compared with the
 fast path's transient.  The same run also measures how closely the fast paths follow their references
@@ -45,6 +46,7 @@ from ..control.sqp import CAP_STATUS
 from ..scenarios import PAPER_Q, PAPER_R
 from ..simulation import ClosedLoopResult, simulate
 from .cases import CASE_NAMES, PAPER_KMPC_MS, PAPER_NMPC_MS, BenchmarkCase
+from .isolation import simulate_watched
 
 __all__ = [
     "TARGETS_MS",
@@ -230,7 +232,10 @@ class BenchmarkResult:
         before a run, not a step), ``cost_ratio`` (closed-loop cost of the RTI over that of ``nmpc``, same
         scenario and repeat, summed over the runs) and ``cost_ratio_shift`` with
         ``cost_ratio_shift_by_scenario`` (the same for the classic RTI, ``preparation="shift"``, run once
-        per scenario, untimed); for a peer that could not be set up ``setup_error``.
+        per scenario, untimed); for a peer that could not be set up ``setup_error``; for a case run under a
+        watchdog (:attr:`~drift.bench.cases.BenchmarkCase.watchdog_s`) ``watchdog_s`` and ``hangs``
+        (scenario, repeat and index of each step that did not return; the steps before it are timed), and
+        ``run_error`` if no step of it finished.
     preparation_ms : mapping case name -> ndarray
         Preparation time of each step of a real-time-iteration case (ms), for plots.
     steps_per_run : mapping case name -> int
@@ -283,7 +288,7 @@ class BenchmarkResult:
             return float(stat(ta) / stat(tb))
         return getattr(self.stats[a], pooled) / getattr(self.stats[b], pooled)
 
-    def ratios(self) -> dict[str, float]:
+    def ratios(self) -> dict[str, float | None]:
         """Ratios of the median wall times (:data:`RATIOS`), of the means (:data:`MEAN_RATIOS`),
         and the paper's 512 / 4.5 (``paper_nmpc_over_kmpc``), each over the steps both cases timed
         (:meth:`matched_times`; the quotient of the pooled statistics where no per-step times are held).
@@ -292,7 +297,8 @@ class BenchmarkResult:
         -------
         dict str -> float
             The ratios (dimensionless), keyed by the names of :data:`RATIOS`
-            and :data:`MEAN_RATIOS`, ``<peer>_over_nmpc`` for every CasADi peer timed, and
+            and :data:`MEAN_RATIOS`, ``<peer>_over_nmpc`` for every CasADi peer timed (None for one that
+            solved none of its steps: its time is that of failing), and
             ``paper_nmpc_over_kmpc``.
         """
         st = self.stats
@@ -300,9 +306,11 @@ class BenchmarkResult:
         out.update(
             {k: self._ratio(a, b, np.mean, "mean_ms") for k, (a, b) in MEAN_RATIOS.items() if a in st and b in st}
         )
-        for name in st:  # every peer of Problem 1 against the capped SQP
+        for name in st:  # every peer of Problem 1 against the capped SQP; none for a peer that solved no step
             if name.startswith("peers.casadi") or name == "peers.fatrop":
-                out[f"{name.removeprefix('peers.')}_over_nmpc"] = self._ratio(name, "nmpc", np.median, "median_ms")
+                solved = st[name].failures < st[name].n_solves
+                ratio = self._ratio(name, "nmpc", np.median, "median_ms") if solved else None
+                out[f"{name.removeprefix('peers.')}_over_nmpc"] = ratio
         out["paper_nmpc_over_kmpc"] = PAPER_NMPC_MS / PAPER_KMPC_MS
         return out
 
@@ -536,9 +544,11 @@ def run_benchmark(
     if missing:
         raise ValueError(f"benchmark cases missing: {missing} (expected {list(CASE_NAMES)})")
     live = {n: c for n, c in cases.items() if not c.setup_error}
-    for case in live.values():  # untimed first call, then simulate() resets
-        case.controller.solve(np.asarray(case.dx0, dtype=float))
-        case.controller.reset()
+    for case in live.values():  # untimed first call, then simulate() resets (a watched case: in its child)
+        if case.watchdog_s is None:
+            case.controller.solve(np.asarray(case.dx0, dtype=float))
+            case.controller.reset()
+    hangs: dict[str, list[dict]] = {}
     runs: dict[str, list[ClosedLoopResult]] = {name: [] for name in live}  # the pooled runs
     pooled_by_label: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in live}
     prep: dict[str, list[float]] = {}
@@ -557,9 +567,18 @@ def run_benchmark(
                 if progress is not None:
                     progress(name, rep, sc.label)
                 steps = sc.n_steps or case.n_steps
-                run = simulate(
-                    case.system, case.controller, case.dx0, steps, plant=sc.plant, disturbance=sc.disturbance
-                )
+                loop = (case.system, case.controller, case.dx0, steps)
+                if case.watchdog_s is None:
+                    run = simulate(*loop, plant=sc.plant, disturbance=sc.disturbance)
+                else:
+                    watched = simulate_watched(*loop, sc.plant, sc.disturbance, budget_s=case.watchdog_s)
+                    if watched.hung_step is not None:
+                        hangs.setdefault(name, []).append(
+                            {"scenario": sc.label, "repeat": rep, "step": watched.hung_step}
+                        )
+                    run = watched.run
+                    if run is None:
+                        continue
                 by_label[name].setdefault(sc.label, []).append(run)
                 nominal.setdefault(name, run)
                 cost[(name, rep, sc.label)] = closed_loop_cost(run)
@@ -571,8 +590,16 @@ def run_benchmark(
                     prep.setdefault(name, []).extend(case.controller.preparation_times)
                     prep_status.setdefault(name, []).extend(case.controller.preparation_status)
                     init.setdefault(name, []).append(case.controller.initialization_time)
-    stats = {name: TimingStats.from_runs(name, runs[name], live[name].paper_ms) for name in live}
+    timed = {n for n in live if any(len(r.solve_time) for r in runs[n])}
+    stats = {name: TimingStats.from_runs(name, runs[name], live[name].paper_ms) for name in live if name in timed}
     extras: dict[str, dict] = {n: {"setup_error": c.setup_error} for n, c in cases.items() if c.setup_error}
+    for name, case in live.items():
+        if case.watchdog_s is not None:
+            extras.setdefault(name, {}).update(hangs=hangs.get(name, []), watchdog_s=case.watchdog_s)
+        if name not in timed:
+            extras.setdefault(name, {})["run_error"] = "no step finished: " + "; ".join(
+                f"{h['scenario']} run {h['repeat'] + 1} hung at step {h['step']}" for h in hangs.get(name, [])
+            )
     by_scenario = {n: {label: _scenario_summary(rs) for label, rs in by_label[n].items()} for n in live}
     for name, times in prep.items():
         p = 1e3 * np.asarray(times)
@@ -603,8 +630,8 @@ def run_benchmark(
         repeats={name: cases[name].repeats for name in cases},
         machine=machine_info(),
         by_scenario=by_scenario,
-        wall_ms={n: 1e3 * np.concatenate([r.solve_time for r in runs[n]]) for n in live},
-        solver_ms={n: 1e3 * np.concatenate([r.solver_time for r in runs[n]]) for n in live},
+        wall_ms={n: 1e3 * np.concatenate([r.solve_time for r in runs[n]]) for n in timed},
+        solver_ms={n: 1e3 * np.concatenate([r.solver_time for r in runs[n]]) for n in timed},
         extras=extras,
         preparation_ms={n: 1e3 * np.asarray(t) for n, t in prep.items()},
         steps_per_run={name: int(case.n_steps) for name, case in cases.items()},
@@ -656,15 +683,22 @@ def format_table(result: BenchmarkResult | Mapping) -> str:
     for name in names:
         s = d["peers"][name.removeprefix("peers.")] if name.startswith("peers.") else d[name]
         if s.get("median_ms") is None:
-            lines.append(f"{name:25} not timed: {s.get('setup_error', 'no run')}")
+            lines.append(f"{name:25} not timed: {s.get('setup_error') or s.get('run_error', 'no run')}")
             continue
-        ratio = f"{d['ratios'][peer_of[name][0]]:.1f}x {peer_of[name][1]}" if name in peer_of else "-"
+        value = d["ratios"].get(peer_of[name][0]) if name in peer_of else None
+        ratio = f"{value:.1f}x {peer_of[name][1]}" if value is not None else "-"
         runs = f"{s['runs']}x{steps.get(name, d['steps'])}"
         lines.append(
             f"{name:25} {runs:>8} {s['median_ms']:8.4f} {s['p95_ms']:8.4f} {s['mean_ms']:8.4f} "
             f"{s['solver_median_ms']:8.4f} {s['failures']:4d} {s['reference_fallbacks']:5d} "
             f"{s['paper_ms']:6.1f}  {ratio}"
         )
+    for peer, s in d["peers"].items():
+        for h in s.get("hangs", []):
+            lines.append(
+                f"peers.{peer}: {h['scenario']} run {h['repeat'] + 1} hung at step {h['step']} (no return within "
+                f"{s['watchdog_s']:.0f} s; the steps before it are timed)"
+            )
     for name in TARGETS_MS:
         s = d[name]
         lines.append(

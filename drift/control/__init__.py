@@ -19,7 +19,7 @@ Modules
 :mod:`~drift.control.nmpc`
     :class:`NMPC`: Problem 1 (18)-(19) with CasADi and IPOPT, hard or soft constraints, a steady-state target.
 :mod:`~drift.control.nmpc_nlp`
-    The NLP of Problem 1 as IPOPT sees it (:func:`problem1_nlp`).
+    The NLP of Problem 1 as IPOPT sees it (:func:`problem1_nlp`), and in stage order (:func:`stage_order`).
 :mod:`~drift.control.ipopt_settings`
     IPOPT's options (:class:`IpoptSettings`) and its "acceptable" status.
 :mod:`~drift.control.soft_constraints`
@@ -77,7 +77,7 @@ from .daqp_solver import DAQP_EXITFLAGS, DAQP_INF, DAQP_OPTIMAL, DenseQPSolution
 from .decrease_bounds import DecreaseFunctions, origin_cube, taylor_box_bound
 from .ipopt_settings import IPOPT_ACCEPTABLE, IpoptSettings
 from .nmpc import NMPC, require_target
-from .nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, Problem1NLP, problem1_nlp
+from .nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, Problem1NLP, StageOrder, problem1_nlp, stage_order
 from .offset_free import (
     DRIFT_TRACKED,
     TARGET_FLAGS,
@@ -187,7 +187,9 @@ __all__ = [
     "NLP_INPUT_SCALE",
     "NLP_STATE_SCALE",
     "Problem1NLP",
+    "StageOrder",
     "problem1_nlp",
+    "stage_order",
     "box_centre_width",
     "box_slacks",
     "relative_box_multipliers",

@@ -27,7 +27,7 @@ from .base import INPUT_UNIT, SoftPenalty
 from .soft_constraints import box_centre_width
 from .terminal import TerminalIngredients
 
-__all__ = ["NLP_STATE_SCALE", "NLP_INPUT_SCALE", "Problem1NLP", "problem1_nlp"]
+__all__ = ["NLP_STATE_SCALE", "NLP_INPUT_SCALE", "Problem1NLP", "StageOrder", "problem1_nlp", "stage_order"]
 
 NLP_STATE_SCALE = np.array([1.0, 0.1, 1.0])
 """State deviations per unit of the NLP's state variables (m/s, rad/s, m/s): IPOPT sees O(1) numbers."""
@@ -152,3 +152,80 @@ def problem1_nlp(
         ubx[off + 2 * k : off + 2 * k + 2] = input_box.ub / NLP_INPUT_SCALE
     lbx[off + 2 * N :] = 0.0  # slacks >= 0
     return Problem1NLP(solver, lbx, ubx, np.array(lbg), np.array(ubg), off if has_term else -1)
+
+
+class StageOrder(NamedTuple):
+    """The NLP of Problem 1 reordered stage by stage (:func:`stage_order`).
+
+    Attributes
+    ----------
+    variables : ndarray of int (n_z,)
+        Position in z of each entry of the reordered vector w: w = z[variables].
+    constraints : ndarray of int (n_g,)
+        Position in g of each reordered constraint row.
+    signs : ndarray (n_g,)
+        +1 or -1 per reordered row: the dynamics rows (18b) change sign, to the form
+        dx(tau+1) - f~(dx(tau), dU(tau)) = 0 of a gap-closing constraint.
+    """
+
+    variables: np.ndarray
+    constraints: np.ndarray
+    signs: np.ndarray
+
+
+def stage_order(horizon: int, soft: bool, terminal: bool) -> StageOrder:
+    """The permutation that gives the NLP of :func:`problem1_nlp` the stage-wise layout of an optimal-control problem.
+
+    Structure-exploiting solvers (fatrop's structure detection, HPIPM) need the variables stage by stage,
+    w = [dx(0), dU(0), dx(1), dU(1), s(1), ..., dx(N-1), dU(N-1), s(N-1), dx(N), s_f], and the constraints
+    of each stage after its gap-closing rows: for tau = 0..N-1 the dynamics (18b) of tau, then (18c)
+    (tau = 0) or the soft rows of (18e) of that stage (tau >= 1); last (18f).  The slacks s(tau) of a
+    soft stage are its controls beside dU(tau), and s_f is a control of stage N.  The program is the same:
+    only the order of variables and rows changes (and the sign of the dynamics rows).
+
+    Parameters
+    ----------
+    horizon : int
+        N >= 1.
+    soft : bool
+        The NLP has the slacks of soft constraints.
+    terminal : bool
+        The NLP has the terminal row (18f).
+
+    Returns
+    -------
+    StageOrder
+
+    Raises
+    ------
+    ValueError
+        ``horizon`` < 1.
+    """
+    N = int(horizon)
+    if N < 1 or N != horizon:
+        raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+    soft, terminal = bool(soft), bool(terminal)
+    off = 3 * (N + 1)  # first input in z; first general row after the dynamics in g
+    slack0 = off + 2 * N
+    box0 = off + int(terminal)  # first soft row of (18e) in g
+    var: list[int] = []
+    rows: list[int] = []
+    signs: list[float] = []
+    for k in range(N):
+        var += list(range(3 * k, 3 * k + 3)) + list(range(off + 2 * k, off + 2 * k + 2))
+        rows += list(range(3 * (k + 1), 3 * (k + 2)))
+        signs += [-1.0] * 3
+        if k == 0:
+            rows += [0, 1, 2]
+            signs += [1.0] * 3
+        elif soft:
+            var += list(range(slack0 + 3 * (k - 1), slack0 + 3 * k))
+            rows += list(range(box0 + 6 * (k - 1), box0 + 6 * k))
+            signs += [1.0] * 6
+    var += list(range(3 * N, 3 * N + 3))
+    if soft and terminal:
+        var.append(slack0 + 3 * (N - 1))
+    if terminal:
+        rows.append(off)
+        signs.append(1.0)
+    return StageOrder(np.array(var), np.array(rows), np.array(signs))

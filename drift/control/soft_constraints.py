@@ -15,6 +15,8 @@ mode, the slacks a plan needs and the conversion of the hard problem's multiplie
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from ..vehicle.constraints import Box
@@ -67,7 +69,8 @@ def box_centre_width(box: Box) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     centre, half_width : ndarray (3,)
-        (ub + lb) / 2 and (ub - lb) / 2 (m/s, rad/s, m/s).
+        (ub + lb) / 2 and (ub - lb) / 2 (m/s, rad/s, m/s); read-only arrays, computed once per box (the
+        SQP asks for them in every iteration).
 
     Raises
     ------
@@ -75,11 +78,19 @@ def box_centre_width(box: Box) -> tuple[np.ndarray, np.ndarray]:
         A bound is not finite or a row has zero width (a row without a finite positive width has no
         relative unit).
     """
+    return _centre_width(box)
+
+
+@lru_cache(maxsize=64)
+def _centre_width(box: Box) -> tuple[np.ndarray, np.ndarray]:
     lb, ub = box.lb, box.ub
     h = 0.5 * (ub - lb)
     if not (np.all(np.isfinite(lb)) and np.all(np.isfinite(ub)) and np.all(h > 0)):
         raise ValueError(f"soft state constraints need finite bounds of positive width, got {box!r}")
-    return 0.5 * (ub + lb), h
+    c = 0.5 * (ub + lb)
+    c.setflags(write=False)
+    h.setflags(write=False)
+    return c, h
 
 
 def box_slacks(dx: np.ndarray, box: Box) -> np.ndarray:

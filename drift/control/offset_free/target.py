@@ -24,6 +24,7 @@ import numpy as np
 
 from ...vehicle.constraints import Box
 from ..base import INPUT_UNIT, Target
+from ..codegen import compile_function
 from ..validation import finite_tuple, require_matrix
 from ._step import require_step
 from .margin import TargetMargin
@@ -169,7 +170,9 @@ class SteadyStateTarget:
         x = ca.DM(self.x_ref) + dx
         h_ref = ca.DM(tracked_outputs(self.x_ref, self.tracked))
         r = ca.vertcat(step(dx, du) + d - dx, tracked_outputs(x, self.tracked) - h_ref)
-        self._residual = ca.Function("target_residual", [z, d], [r, ca.jacobian(r, z)])
+        residual = ca.Function("target_residual", [z, d], [r, ca.densify(ca.jacobian(r, z))])
+        self._jacobian_shape = residual.size_out(1)
+        self._residual = compile_function(residual).numeric  # compiled C: called several times per step
         J0 = self._evaluate(np.zeros(5), np.zeros(3))[1]
         if not np.linalg.cond(J0) < 1e12:
             raise ValueError(
@@ -276,8 +279,8 @@ class SteadyStateTarget:
         return self._evaluate(z, np.asarray(d, float))[0]
 
     def _evaluate(self, z: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r, J = self._residual(z, d)
-        return np.array(r.full()).ravel(), np.array(J.full())
+        r, J = self._residual(z, d)  # reused buffers: copied
+        return r.copy(), J.reshape(self._jacobian_shape, order="F").copy()
 
     def _newton(self, z: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, float, int]:
         """Damped Newton from ``z``: (z, max |residual|, iterations); stops where a step cannot reduce the residual."""
