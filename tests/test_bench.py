@@ -149,6 +149,14 @@ def test_ratios_are_quotients_of_the_medians_and_targets_follow_them(run):
     for case, target in TARGETS_MS.items():
         assert d["targets"][f"{case}_met"] == (d[case]["median_ms"] <= target)
         assert d["targets"][f"{case}_max_met"] == (d[case]["max_ms"] <= TARGETS_MAX_MS[case])
+    # the peer-ratio targets of the issue: do-mpc over the SQP, cvxpy + Clarabel over the Koopman-MPC
+    for key, least, (a, b) in (
+        ("do_mpc_over_nmpc", 20.0, RATIOS["do_mpc_over_nmpc"]),
+        ("cvxpy_clarabel_over_kmpc", 150.0, RATIOS["cvxpy_clarabel_over_kmpc"]),
+    ):
+        quotient = _case(d, a)["median_ms"] / _case(d, b)["median_ms"]
+        assert d["targets"][f"{key}_target"] == least and d["targets"][f"{key}_met"] == (quotient >= least)
+    assert "ratio targets: do_mpc_over_nmpc" in format_table(result)
 
 
 def test_runs_are_interleaved_case_by_case(run, cases):

@@ -123,9 +123,10 @@ MODES = {"quick": (3, 3), "full": (5, 5)}
 """Mode -> (repeats of the fast paths' runs per scenario, NMPC side and Koopman side); the peers run
 each scenario once (:data:`PEER_REPEATS`), in quick mode over fewer steps (:data:`QUICK_PEER_STEPS`)."""
 
-PEER_STEP_BUDGET_S = 30.0
+PEER_STEP_BUDGET_S = 10.0
 """Seconds a step of a CasADi ``nlpsol`` peer may take before the benchmark records it as hung
-(:attr:`BenchmarkCase.watchdog_s`): about 100 times the slowest step seen of any peer.  These peers run in
+(:attr:`BenchmarkCase.watchdog_s`): about 40 times the slowest step seen of these peers (sqpmethod with
+daqp at its 100 iterations, 150-250 ms).  These peers run in
 a child process because fatrop, given Problem 1 in stage order, does not return from some solves."""
 
 PEER_REPEATS = 1

@@ -51,6 +51,7 @@ from .isolation import simulate_watched
 __all__ = [
     "TARGETS_MS",
     "TARGETS_MAX_MS",
+    "TARGET_RATIOS",
     "RTI_COST_TOLERANCE",
     "closed_loop_cost",
     "RATIOS",
@@ -68,6 +69,10 @@ TARGETS_MS = {"nmpc": 0.5, "nmpc_rti": 0.1, "kmpc": 0.02}
 
 TARGETS_MAX_MS = {"nmpc": 10.0, "nmpc_rti": 1.0, "kmpc": 1.0}
 """Largest wall time per step that the fast paths aim at (ms)."""
+
+TARGET_RATIOS = {"do_mpc_over_nmpc": 20.0, "cvxpy_clarabel_over_kmpc": 150.0}
+"""Ratio of :data:`RATIOS` -> the least value the fast paths aim at against their first peer (median over the
+steps both timed)."""
 
 RTI_COST_TOLERANCE = 0.02
 """Target of ``nmpc_rti.cost_ratio``: the RTI's closed-loop cost within 2 % of the converged SQP's."""
@@ -315,14 +320,17 @@ class BenchmarkResult:
         return out
 
     def targets(self) -> dict[str, float | bool]:
-        """The median targets of :data:`TARGETS_MS` (ms) and whether the fast paths meet them.
+        """The targets of :data:`TARGETS_MS`, :data:`TARGETS_MAX_MS`, :data:`TARGET_RATIOS` and
+        :data:`RTI_COST_TOLERANCE`, and whether the fast paths meet them.
 
         Returns
         -------
         dict str -> float or bool
             For each case of :data:`TARGETS_MS`: ``<case>_median_ms``, the
             target (ms), and ``<case>_met``, whether the case's median wall
-            time is at most the target.
+            time is at most the target; ``<case>_max_ms`` and ``<case>_max_met`` for its largest step;
+            for each ratio of :data:`TARGET_RATIOS` that was measured ``<ratio>_target`` and
+            ``<ratio>_met``; ``nmpc_rti_cost_ratio_tolerance`` and ``nmpc_rti_cost_met``.
         """
         out: dict[str, float | bool] = {}
         for case, target in TARGETS_MS.items():
@@ -330,6 +338,11 @@ class BenchmarkResult:
             out[f"{case}_met"] = bool(self.stats[case].median_ms <= target)
             out[f"{case}_max_ms"] = TARGETS_MAX_MS[case]
             out[f"{case}_max_met"] = bool(self.stats[case].max_ms <= TARGETS_MAX_MS[case])
+        ratios = self.ratios()
+        for key, least in TARGET_RATIOS.items():
+            if ratios.get(key) is not None:
+                out[f"{key}_target"] = least
+                out[f"{key}_met"] = bool(ratios[key] >= least)
         ratio = self.extras.get("nmpc_rti", {}).get("cost_ratio")
         if ratio is not None:
             out["nmpc_rti_cost_ratio_tolerance"] = RTI_COST_TOLERANCE
@@ -743,6 +756,13 @@ def format_table(result: BenchmarkResult | Mapping) -> str:
         "median targets: " + ", ".join(f"{k} <= {v} ms {met[k]}" for k, v in TARGETS_MS.items()),
         "max targets: " + ", ".join(f"{k} <= {v} ms {met_max[k]}" for k, v in TARGETS_MAX_MS.items()),
     ]
+    against = [
+        f"{k} {r[k]:.1f} >= {v:g} {'met' if t[f'{k}_met'] else 'not met'}"
+        for k, v in TARGET_RATIOS.items()
+        if f"{k}_met" in t
+    ]
+    if against:
+        lines.append("ratio targets: " + ", ".join(against))
     for name in names:
         by = (d["peers"][name.removeprefix("peers.")] if name.startswith("peers.") else d[name])["by_scenario"]
         if len(by) > 1:
