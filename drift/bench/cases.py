@@ -125,9 +125,9 @@ each scenario once (:data:`PEER_REPEATS`), in quick mode over fewer steps (:data
 
 PEER_STEP_BUDGET_S = 10.0
 """Seconds a step of a CasADi ``nlpsol`` peer may take before the benchmark records it as hung
-(:attr:`BenchmarkCase.watchdog_s`): about 40 times the slowest step seen of these peers (sqpmethod with
-daqp at its 100 iterations, 150-250 ms).  These peers run in
-a child process because fatrop, given Problem 1 in stage order, does not return from some solves."""
+(:attr:`BenchmarkCase.watchdog_s`): six times the slowest step measured of these peers (sqpmethod with
+osqp, 1.7 s, in a ``--full`` run; the others stay under 0.3 s).  These peers run in a child process because
+fatrop, given Problem 1 in stage order, does not return from some solves."""
 
 PEER_REPEATS = 1
 """Runs of each scenario per peer in both modes (unless ``repeats`` is given): a peer's run costs up to

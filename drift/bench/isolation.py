@@ -155,6 +155,6 @@ def simulate_watched(
         return WatchedRun(ClosedLoopResult(system=system, **done), None, float(budget_s))
     before = None
     if hung >= 1:  # the steps before the hung one, run again (deterministic) for their result
-        done, again = _watch(system, controller, dx0, hung, plant, disturbance, float(budget_s), warm_up)
+        done, _ = _watch(system, controller, dx0, hung, plant, disturbance, float(budget_s), warm_up)
         before = None if done is None else ClosedLoopResult(system=system, **done)
     return WatchedRun(before, hung, float(budget_s))

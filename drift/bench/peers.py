@@ -149,7 +149,8 @@ class StageWiseSolver:
     plugin : str
         ``nlpsol`` plugin.
     options : dict
-        Its options.  For fatrop, ``"equality"`` is added from the bounds when a solve first needs it.
+        Its options.  For fatrop, ``"equality"`` (which rows are equalities) is derived from the bounds
+        unless given.
     lbg, ubg : ndarray (n_g,)
         The NMPC's bounds of g (for fatrop's ``"equality"``).
     """
