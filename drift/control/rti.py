@@ -174,8 +174,7 @@ class RTINMPC:
         res = self.sqp.solve(deviation_vector(dx0), require_target(target))
         self._prepared_by = res
         if res.success and self.sqp._X is not None:
-            self._prep = self._condense(self.sqp._X, self.sqp._U)
-            self._status = "non_finite_model" if self._prep is None else ""
+            self._prepare_around(self.sqp._X, self.sqp._U)
         else:
             self._status = f"preparation_{res.status}"
         self.initialization_time = time.perf_counter() - t0
@@ -188,23 +187,26 @@ class RTINMPC:
         s = self.sqp
         self._prepared_by = None
         if self.preparation == "shift":
-            X, U = s._shifted_guess(s._X[1])
-            self._prep = self._condense(X, U)
-            self._status = "non_finite_model" if self._prep is None else ""
+            self._prepare_around(*s._shifted_guess(s._X[1]))
             self.preparation_status.append("shift")
         else:
             predicted = s._f(dx, du).dx_next + target.d
             res = s.solve(predicted, target) if np.all(np.isfinite(predicted)) else None
             self._prepared_by = res
-            self.preparation_status.append("non_finite_prediction" if res is None else res.status)
+            status = "non_finite_prediction" if res is None else res.status
+            self.preparation_status.append(status)
             if res is None or not res.success or s._X is None:
                 self._prep = None
-                self._status = "preparation_" + ("non_finite_prediction" if res is None else res.status)
+                self._status = f"preparation_{status}"
                 s._X = s._U = None
             else:
-                self._prep = self._condense(s._X, s._U)
-                self._status = "non_finite_model" if self._prep is None else ""
+                self._prepare_around(s._X, s._U)
         self.preparation_times.append(time.perf_counter() - t0)
+
+    def _prepare_around(self, X: np.ndarray, U: np.ndarray) -> None:
+        """The prepared QP around the plan (X, U); its status ``"non_finite_model"`` if it cannot be built."""
+        self._prep = self._condense(X, U)
+        self._status = "non_finite_model" if self._prep is None else ""
 
     def _condense(self, X: np.ndarray, U: np.ndarray) -> dict | None:
         s, N, n = self.sqp, self.N, 2 * self.N
