@@ -20,7 +20,7 @@ from drift.koopman import daqp_mpc
 from drift.koopman.daqp_mpc import DaqpKoopmanMPC
 from drift.koopman.mpc import KoopmanMPC, QPSolve
 from drift.koopman.qp import condensed_qp, daqp_form
-from drift.scenarios import KOOPMAN_DX0, paper_koopman_design
+from drift.scenarios import KOOPMAN_DX0, PAPER_DISTURBANCE, paper_koopman_design
 from drift.simulation import simulate
 from drift.studies.formulations import TIGHT_TOLERANCES
 
@@ -75,7 +75,15 @@ def test_same_optimum_as_problem2_on_many_states(design, terminal):
     assert isinstance(fast, DaqpKoopmanMPC)
     qp = fast.qp
     mu = np.linalg.eigvalsh(2.0 * qp.H)[0]  # strong convexity modulus of (34a) in U (per N^2)
-    n = {"feasible": 0, "infeasible_qp": 0, "outside": 0, "input_active": 0, "state_active": 0, "terminal_active": 0}
+    n = {
+        "feasible": 0,
+        "infeasible_qp": 0,
+        "certified": 0,
+        "outside": 0,
+        "input_active": 0,
+        "state_active": 0,
+        "terminal_active": 0,
+    }
     rng = np.random.default_rng(SEED)
     for dx in np.vstack([_states(d, rng), _edge_states(d, fast, rng)]):
         p2.reset()
@@ -87,9 +95,14 @@ def test_same_optimum_as_problem2_on_many_states(design, terminal):
             assert b.status == "infeasible_initial_state" and b.fallback == "saturated_feedback"
             assert not b.reference_fallback
             continue
-        if not a.success:  # the QP itself is infeasible: DAQP says so, the reference confirms it
+        if not a.success:  # the QP itself is infeasible: DAQP says so and proves it, or the reference confirms it
             n["infeasible_qp"] += 1
-            assert b.reference_fallback and b.status.startswith("daqp:infeasible -> clarabel:")
+            if b.status == "daqp:infeasible_certified":
+                n["certified"] += 1
+                assert not b.reference_fallback and fast.last_certificate.infeasible
+                assert fast.last_certificate.margin > 1e-6
+            else:
+                assert b.reference_fallback and b.status.startswith("daqp:infeasible -> clarabel:")
             assert b.fallback == "saturated_feedback"
             continue
         n["feasible"] += 1
@@ -118,6 +131,7 @@ def test_same_optimum_as_problem2_on_many_states(design, terminal):
     assert n["outside"] == 20
     if terminal:
         assert n["feasible"] >= 60 and n["infeasible_qp"] >= 100
+        assert n["certified"] >= 0.9 * n["infeasible_qp"]  # the proof is found for nearly every infeasible QP
         assert n["terminal_active"] >= 20 and n["input_active"] >= 25
     else:
         assert n["feasible"] >= 200 and n["state_active"] >= 7 and n["input_active"] >= 90
@@ -164,6 +178,23 @@ def test_daqp_failure_falls_back_to_the_reference_path(design):
     assert set(run.status) == {"daqp:iteration_limit -> clarabel:Solved"}
     assert np.max(np.abs(run.du - good.du)) <= 0.05  # Clarabel at its default tolerance (see test_koopman_mpc.py)
     assert np.all(run.solver_time < run.solve_time)  # Clarabel's own time, inside the wall time of the step
+
+
+def test_certified_infeasible_steps_apply_the_fallback_the_reference_would(design):
+    """Disturbance (47): the steps where Problem 3 is infeasible, proved by the certificate or confirmed by Clarabel."""
+    d = design
+    dist = PAPER_DISTURBANCE.function(0, 300)
+    proved = d.controller(solver="daqp")
+    run = simulate(d.system, proved, KOOPMAN_DX0, 300, disturbance=dist)
+    confirmed = simulate(
+        d.system, d.controller(solver="daqp", certify_infeasibility=False), KOOPMAN_DX0, 300, disturbance=dist
+    )
+    failed = np.flatnonzero(~run.step_success)
+    assert len(failed) >= 3 and np.array_equal(failed, np.flatnonzero(~confirmed.step_success))
+    assert {run.status[k] for k in failed} == {"daqp:infeasible_certified"} and run.reference_fallbacks == 0
+    assert {confirmed.status[k] for k in failed} == {"daqp:infeasible -> clarabel:PrimalInfeasible"}
+    assert [run.fallback[k] for k in failed] == [confirmed.fallback[k] for k in failed]
+    np.testing.assert_array_equal(run.du_applied, confirmed.du_applied)  # the same loop, without Clarabel
 
 
 def test_non_finite_daqp_output_is_never_applied(design, monkeypatch):
@@ -258,6 +289,8 @@ def test_bad_arguments_raise(design):
         d.controller(solver="daqp", daqp_settings={"bogus": 1})
     with pytest.raises(ValueError, match="warm_start"):
         d.controller(solver="daqp", warm_start="yes")
+    with pytest.raises(ValueError, match="certify_infeasibility"):
+        d.controller(solver="daqp", certify_infeasibility=1)
     with pytest.raises(ValueError, match="reference must be a KoopmanMPC"):
         DaqpKoopmanMPC(d.controller(solver="daqp"))
     with pytest.raises(ValueError, match="A_D must have shape"):

@@ -19,9 +19,9 @@ import pytest
 
 from drift.control.rti import RTINMPC
 from drift.control.sqp import CAP_STATUS, SQPNMPC, SQPSettings
-from drift.scenarios import NMPC_DX0, dependable_nmpc
+from drift.scenarios import NMPC_DX0, PAPER_PERTURBATIONS, dependable_nmpc
 from drift.scenarios.dependable import DEPENDABLE_SQP
-from drift.simulation import simulate
+from drift.simulation import perturbed_plant, simulate
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +68,23 @@ def test_rti_closed_loop_is_close_to_the_sqp_and_reports_every_step(soft, nmpc_s
     ref = soft.reference
     for k in range(60, 100, 8):
         ref.reset()
+        assert np.max(np.abs(ref.solve(r.dx[k]).du - r.du[k])) <= 1e-6
+
+
+def test_stopping_at_a_step_of_0_1_newton_leaves_the_plan_at_ipopts_solution(soft, nmpc_system):
+    """DEPENDABLE_SQP stops at a step of 1e-4 kN: on a perturbed plant (mu - 0.05) the settled steps take two
+    iterations (the default 1e-5 takes three), and the input is the cold-started IPOPT's at the measured state."""
+    plant = perturbed_plant(nmpc_system, **PAPER_PERTURBATIONS["mu-0.05"])
+    soft.reset()
+    r = simulate(nmpc_system, soft, NMPC_DX0, 120, plant=plant)
+    settled = r.iterations[80:]
+    assert set(r.status[80:]) == {"sqp:converged"} and np.all(settled == 2)
+    tight = SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, step_tol=1e-5))
+    assert simulate(nmpc_system, tight, NMPC_DX0, 120, plant=plant).iterations[80:].min() == 3
+    ref = soft.reference
+    for k in range(80, 120, 10):
+        ref.reset()
+        # measured: 2e-8 N, as with the default 1e-5
         assert np.max(np.abs(ref.solve(r.dx[k]).du - r.du[k])) <= 1e-6
 
 

@@ -73,7 +73,17 @@ from .certificate import (
     proved_set_levels,
 )
 from .codegen import DEFAULT_FLAGS, CompiledFunction, NumericFunction, codegen_dir, compile_function
-from .daqp_solver import DAQP_EXITFLAGS, DAQP_INF, DAQP_OPTIMAL, DenseQPSolution, daqp_status, solve_dense_qp
+from .daqp_solver import (
+    DAQP_EXITFLAGS,
+    DAQP_INF,
+    DAQP_INFEASIBLE,
+    DAQP_OPTIMAL,
+    DenseQPSolution,
+    InfeasibilityCertificate,
+    InfeasibilityCheck,
+    daqp_status,
+    solve_dense_qp,
+)
 from .decrease_bounds import DecreaseFunctions, origin_cube, taylor_box_bound
 from .ipopt_settings import IPOPT_ACCEPTABLE, IpoptSettings
 from .nmpc import NMPC, require_target
@@ -116,7 +126,7 @@ from .sqp import (
     SQPSettings,
     problem1_controller,
 )
-from .sqp_functions import MERIT_TERMS, MeritTerms, cholesky_sx, problem_functions
+from .sqp_functions import MERIT_TERMS, SX_OPTIONS, MeritTerms, cholesky_sx, problem_functions
 from .sqp_slack_qp import SlackQP
 from .terminal import (
     Controllability,
@@ -177,7 +187,10 @@ __all__ = [
     "DAQP_EXITFLAGS",
     "DAQP_INF",
     "DAQP_OPTIMAL",
+    "DAQP_INFEASIBLE",
     "DenseQPSolution",
+    "InfeasibilityCertificate",
+    "InfeasibilityCheck",
     "daqp_status",
     "solve_dense_qp",
     "IPOPT_ACCEPTABLE",
@@ -231,6 +244,7 @@ __all__ = [
     "SQPSettings",
     "problem1_controller",
     "MERIT_TERMS",
+    "SX_OPTIONS",
     "MeritTerms",
     "cholesky_sx",
     "problem_functions",

@@ -153,6 +153,19 @@ class Target:
                 raise ValueError(f"Target.{name} must be a finite vector of {n} entries, got {getattr(self, name)!r}")
             object.__setattr__(self, name, v)
 
+    @classmethod
+    def zero(cls) -> Target:
+        """``Target()`` with read-only arrays, safe to share (the paper's problem).
+
+        Returns
+        -------
+        Target
+        """
+        t = cls()
+        for v in (t.dx, t.du, t.d):
+            v.setflags(write=False)
+        return t
+
     @property
     def vector(self) -> np.ndarray:
         """[dx_s; du_s; d] (8,), the parameter vector of the solvers."""

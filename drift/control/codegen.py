@@ -133,7 +133,10 @@ class NumericFunction:
             The compiled function reports an evaluation error.
         """
         for buf, x in zip(self._in, inputs):
-            buf[:] = np.ravel(x, order="F")
+            if type(x) is np.ndarray and x.ndim == 1:  # flat already (the SQP's calls): copied as is
+                buf[:] = x
+            else:
+                buf[:] = np.ravel(x, order="F")
         if self._c is not None:
             if self._c(*self._ptrs, 0) != 0:
                 raise RuntimeError(f"{self.name}: evaluation failed")

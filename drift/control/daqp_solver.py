@@ -9,16 +9,32 @@ infinity, the names of its exit flags, and a named result.
 DAQP solves  minimize 0.5 x'Hx + f'x  subject to  blower <= [x; A x] <= bupper,
 where the first n entries of the bounds are simple bounds on x and the
 others bound the rows of A.
+
+DAQP's verdict "infeasible" comes without a certificate (its multipliers are not one).
+:class:`InfeasibilityCheck` supplies one: a phase-1 QP, solved by DAQP, gives multipliers y of the
+rows, and a Farkas-type inequality, evaluated in the original constraint space, proves from y
+that no x of the box satisfies the rows (see :meth:`InfeasibilityCheck.certify`).
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import daqp
 import numpy as np
 
-__all__ = ["DAQP_INF", "DAQP_EXITFLAGS", "DAQP_OPTIMAL", "daqp_status", "DenseQPSolution", "solve_dense_qp"]
+__all__ = [
+    "DAQP_INF",
+    "DAQP_EXITFLAGS",
+    "DAQP_OPTIMAL",
+    "DAQP_INFEASIBLE",
+    "daqp_status",
+    "DenseQPSolution",
+    "solve_dense_qp",
+    "InfeasibilityCertificate",
+    "InfeasibilityCheck",
+]
 
 DAQP_INF = 1e30
 """DAQP's infinity: a bound of this magnitude is inactive."""
@@ -38,6 +54,9 @@ DAQP_EXITFLAGS = {
 
 DAQP_OPTIMAL = 1
 """The exit flag of an optimal solution."""
+
+DAQP_INFEASIBLE = -1
+"""The exit flag of DAQP's verdict "infeasible" (a verdict without a certificate: see :class:`InfeasibilityCheck`)."""
 
 
 def daqp_status(flag: int) -> str:
@@ -122,3 +141,144 @@ def solve_dense_qp(
     return DenseQPSolution(
         x, info["lam"], flag, DAQP_EXITFLAGS.get(flag) or daqp_status(flag), info["iterations"], info["solve_time"]
     )
+
+
+class InfeasibilityCertificate(NamedTuple):
+    """What :meth:`InfeasibilityCheck.certify` proved about  lb <= x <= ub, blower <= A x <= bupper.
+
+    Attributes
+    ----------
+    infeasible : bool
+        Whether the constraints are proved infeasible: ``margin`` exceeds the check's tolerance.
+    margin : float
+        A proved lower bound on the largest row violation, max_i max(blower_i - a_i'x, a_i'x - bupper_i, 0),
+        of every x in the box (in the units of the rows; -inf if the multipliers prove nothing).
+    multipliers : ndarray (m,)
+        The phase-1 multipliers y of the rows (> 0: upper bound, < 0: lower bound) the proof uses.
+    status : str
+        DAQP's status of the phase-1 QP.
+    iterations : int
+        Its active-set iterations.
+    """
+
+    infeasible: bool
+    margin: float
+    multipliers: np.ndarray
+    status: str
+    iterations: int
+
+
+class InfeasibilityCheck:
+    """A checked infeasibility certificate for  lb <= x <= ub, blower <= A x <= bupper  (fixed A and box).
+
+    The phase-1 QP  minimize 0.5 (||s||^2 + delta ||x||^2)  subject to  lb <= x <= ub,
+    blower <= A x + s <= bupper  is always feasible; DAQP solves it on a persistent, warm-started
+    workspace set up once, and only the row bounds change per call.  Its multipliers y of the rows
+    are then checked, independently of how they were found (a Farkas lemma with the box): every x
+    of the box has
+
+        min over the box of (A'y)'x  <=  y'A x  <=  beta(y) + v(x) ||y||_1,
+        beta(y) = sum over y_i > 0 of y_i bupper_i + sum over y_i < 0 of y_i blower_i,
+
+    where v(x) is the largest row violation of x.  So every x of the box violates some row by at
+    least  margin = (min over the box of (A'y)'x - beta(y)) / ||y||_1, less a bound on the rounding
+    of these sums.  A margin above ``tol`` proves the constraints infeasible to that tolerance.
+
+    Parameters
+    ----------
+    A : ndarray (m, n)
+        Constraint rows.
+    lb, ub : ndarray (n,)
+        The box, finite, lb <= ub.
+    delta : float
+        Weight of ||x||^2 in the phase-1 QP (> 0, which DAQP needs); small, since it perturbs the
+        multipliers.  Default 1e-6.
+    tol : float
+        Smallest margin taken as proof, > 0.  Default 1e-6, DAQP's default primal tolerance: no x
+        satisfies the rows to DAQP's tolerance.
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not match, a box that is not finite or empty, a ``delta`` or ``tol`` that is
+        not positive and finite.
+    RuntimeError
+        DAQP's setup fails.
+    """
+
+    def __init__(self, A: np.ndarray, lb: np.ndarray, ub: np.ndarray, delta: float = 1e-6, tol: float = 1e-6) -> None:
+        A = np.array(A, dtype=float, ndmin=2)
+        m, n = A.shape
+        lb, ub = np.array(lb, dtype=float).reshape(-1), np.array(ub, dtype=float).reshape(-1)
+        if lb.shape != (n,) or ub.shape != (n,):
+            raise ValueError(f"lb and ub must have {n} entries (the columns of A), got {lb.size} and {ub.size}")
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(lb)) and np.all(np.isfinite(ub))):
+            raise ValueError("A and the box lb <= x <= ub must be finite")
+        if np.any(lb > ub):
+            raise ValueError(f"the box is empty: lb > ub at entries {np.flatnonzero(lb > ub).tolist()}")
+        for name, v in (("delta", delta), ("tol", tol)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        self.A, self.lb, self.ub, self.delta, self.tol = A, lb, ub, float(delta), float(tol)
+        self._n, self._m = n, m
+        self._box_abs = np.maximum(np.abs(lb), np.abs(ub))
+        H = np.diag(np.concatenate([np.full(n, float(delta)), np.ones(m)]))
+        A1 = np.ascontiguousarray(np.hstack([A, np.eye(m)]))
+        free = np.full(m, DAQP_INF)
+        self._bupper = np.concatenate([ub, free, np.zeros(m)])
+        self._blower = np.concatenate([lb, -free, np.zeros(m)])
+        self._model = daqp.Model()
+        flag, _ = self._model.setup(H, np.zeros(n + m), A1, self._bupper, self._blower)
+        if flag < 0:
+            raise RuntimeError(f"DAQP setup of the phase-1 QP failed with exit flag {flag} ({daqp_status(flag)})")
+
+    def certify(self, blower: np.ndarray, bupper: np.ndarray) -> InfeasibilityCertificate:
+        """Try to prove  lb <= x <= ub, blower <= A x <= bupper  infeasible.
+
+        Parameters
+        ----------
+        blower, bupper : ndarray (m,)
+            Bounds of the rows; entries of magnitude >= :data:`DAQP_INF` are absent.
+
+        Returns
+        -------
+        InfeasibilityCertificate
+            ``infeasible`` is True only with a proof (a margin above ``tol``); False says only that
+            none was found (always so for feasible constraints).
+
+        Raises
+        ------
+        ValueError
+            Bounds that do not have m entries or are NaN.
+        """
+        m = self._m
+        if np.shape(blower) != (m,) or np.shape(bupper) != (m,):
+            raise ValueError(f"blower and bupper must have {m} entries, got {np.shape(blower)}, {np.shape(bupper)}")
+        if np.isnan(blower).any() or np.isnan(bupper).any():
+            raise ValueError("blower and bupper must not be NaN")
+        rows = slice(self._n + m, None)
+        self._blower[rows], self._bupper[rows] = np.maximum(blower, -DAQP_INF), np.minimum(bupper, DAQP_INF)
+        self._model.update(blower=self._blower, bupper=self._bupper)
+        _, _, flag, info = self._model.solve()
+        y = np.array(info["lam"][rows])
+        status, iterations = daqp_status(flag), int(info["iterations"])
+        up, lo = y > 0, y < 0
+        norm = float(np.abs(y).sum())
+        if (
+            flag < DAQP_OPTIMAL
+            or not (norm > 0 and math.isfinite(norm))
+            or np.any(np.abs(bupper[up]) >= DAQP_INF)
+            or np.any(np.abs(blower[lo]) >= DAQP_INF)
+        ):
+            return InfeasibilityCertificate(False, -math.inf, y, status, iterations)
+        terms = np.concatenate([y[up] * bupper[up], y[lo] * blower[lo]])
+        r = self.A.T @ y
+        box_min = np.minimum(r * self.lb, r * self.ub)
+        # rounding of the two sums and of A'y: a few units of the last place of their absolute sums
+        rounding = (
+            8
+            * np.finfo(float).eps
+            * (m * float(np.abs(terms).sum()) + (m + self._n) * float((np.abs(self.A.T) @ np.abs(y)) @ self._box_abs))
+        )
+        margin = (float(box_min.sum()) - float(terms.sum()) - rounding) / norm
+        return InfeasibilityCertificate(margin > self.tol, margin, y, status, iterations)

@@ -654,6 +654,9 @@ class _IpoptRun(NamedTuple):
     solver_time: float | None
 
 
+_ZERO_TARGET = Target.zero()
+
+
 def require_target(target: Target | None) -> Target:
     """The target of a solve: ``None`` is ``Target()`` (the paper's problem).
 
@@ -665,6 +668,8 @@ def require_target(target: Target | None) -> Target:
     Returns
     -------
     Target
+        ``target``, or for None the read-only :meth:`Target.zero() <drift.control.base.Target.zero>`
+        (one instance: a solve asks for it every step).
 
     Raises
     ------
@@ -672,7 +677,7 @@ def require_target(target: Target | None) -> Target:
         ``target`` is neither None nor a :class:`~drift.control.base.Target`.
     """
     if target is None:
-        return Target()
+        return _ZERO_TARGET
     if not isinstance(target, Target):
         raise ValueError(f"target must be a drift.control.base.Target or None, got {type(target).__name__}")
     return target

@@ -73,7 +73,7 @@ from .base import INPUT_UNIT, ControlResult, Target
 from .codegen import NumericFunction, compile_function
 from .daqp_solver import DenseQPSolution, solve_dense_qp
 from .nmpc import NMPC, require_target
-from .soft_constraints import box_centre_width, box_slacks
+from .soft_constraints import box_centre_width
 from .sqp_functions import MeritTerms, problem_functions
 from .sqp_slack_qp import SlackQP
 from .validation import deviation_vector
@@ -227,6 +227,8 @@ class SQPOutcome:
     iterates : tuple of ndarray (N, 2)
         Inputs (kN) of the warm start and of every accepted iterate, in order (filled when a cap stops
         the SQP, for :attr:`SQPSettings.cap_policy` ``"best_iterate"``).
+    merit : MeritTerms or None
+        The merit terms at (X, U), evaluated by the ``merit`` function (set for a converged outcome).
     """
 
     converged: bool
@@ -235,6 +237,7 @@ class SQPOutcome:
     X: np.ndarray
     U: np.ndarray
     iterates: tuple = ()
+    merit: MeritTerms | None = None
 
 
 def _merit(m: np.ndarray) -> MeritTerms:
@@ -285,7 +288,8 @@ class SQPNMPC:
         self.soft = reference.constraints == "soft"
         self._slack_qp = None
         if self.soft:
-            h = np.tile(box_centre_width(reference.state_box)[1], N - 1)
+            self._box_c, self._box_h = box_centre_width(reference.state_box)
+            h = np.tile(self._box_h, N - 1)
             self._slack_qp = SlackQP(2 * N, h, self.has_terminal, reference.penalty, st.slack_regularization)
         U = reference.input_box
         self._lbU, self._ubU = np.tile(U.lb / _KN, N), np.tile(U.ub / _KN, N)
@@ -312,10 +316,15 @@ class SQPNMPC:
         X, U, ref = self._X, self._U, self.reference
         u_last = ref.feedback(X[-1], self._target) / _KN if self.has_terminal else U[-1]
         x_last = self._f(X[-1], u_last).dx_next + self._target.d
-        if not np.all(np.isfinite(x_last)):
+        if not math.isfinite(x_last.sum()):
             x_last = X[-1]
-        self._lam = np.vstack([self._lam[1:], self._lam[-1]])
-        return np.vstack([dx, X[2:], x_last]), np.vstack([U[1:], u_last])
+        lam = np.empty_like(self._lam)
+        lam[:-1], lam[-1] = self._lam[1:], self._lam[-1]
+        self._lam = lam
+        Xs, Us = np.empty_like(X), np.empty_like(U)
+        Xs[0], Xs[1:-1], Xs[-1] = dx, X[2:], x_last
+        Us[:-1], Us[-1] = U[1:], u_last
+        return Xs, Us
 
     # ------------------------------------------------------------------ SQP
     def _solve_qp(self, H, q, A, bu, bl) -> DenseQPSolution:
@@ -355,10 +364,10 @@ class SQPNMPC:
             if lin is None:
                 lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), np.array([self._mu]), th)
             blocks = lin.blocks
-            if not (np.isfinite(lin.G.sum()) and np.isfinite(blocks.sum()) and np.isfinite(lin.hi.sum())):
+            if not math.isfinite(lin.G.sum() + blocks.sum() + lin.hi.sum()):  # a NaN or inf in any of them
                 return SQPOutcome(False, "non_finite_model", it, X, U)
             S = lin.S.reshape(n + 1, -1).T
-            if not np.isfinite(S.sum()):
+            if not math.isfinite(S.sum()):
                 S, blocks = self._clipped_square_root(lin.G, blocks)
                 blocks = blocks.ravel()
             Haug = S.T @ S
@@ -367,10 +376,11 @@ class SQPNMPC:
             Uf = U.ravel()
             m0 = _merit(lin.merit)
             Hc = np.ascontiguousarray(Haug[:n, :n])
-            if soft:
-                s_k = box_slacks(X[1:N], self.reference.state_box).ravel()
+            if soft:  # the slacks the iterate needs: box_slacks of X[1:N], then s_f
+                s_k = np.empty(self._slack_qp.m)
+                s_k[:ns] = np.maximum(np.abs(X[1:N] - self._box_c) / self._box_h - 1.0, 0.0).ravel()
                 if self.has_terminal:
-                    s_k = np.append(s_k, m0.terminal_violation)
+                    s_k[ns] = m0.terminal_violation
                 dU = None
                 if st.hard_qp_first and not s_k.any():  # the hard QP answers if its multipliers are priced below w
                     qp = self._solve_qp(
@@ -429,7 +439,7 @@ class SQPNMPC:
                 viol0 = rho[0] * m0.defect_l1 + rho[1] * m0.box_l1 + rho[2] * m0.terminal_violation
                 slope = min(float(q @ dU) - viol0, 0.0)
             phi0 = m0.cost + viol0
-            small = np.max(np.abs(dU)) <= st.step_tol and np.max(np.abs(dX)) <= st.step_tol
+            small = np.abs(dU).max() <= st.step_tol and np.abs(dX).max() <= st.step_tol
             step, lam_prev, mu_prev = 1.0, self._lam.copy(), self._mu
             for _ in range(st.max_backtracks):
                 Xt = X.copy()
@@ -442,7 +452,7 @@ class SQPNMPC:
                 else:
                     lin = self._lin(Xt.ravel(), Ut.ravel(), self._lam.ravel(), np.array([self._mu]), th)
                     mt = lin.merit
-                if np.isfinite(mt.sum()):
+                if math.isfinite(mt.sum()):
                     phit = self._phi(_merit(mt), rho)
                     if phit <= phi0 + st.armijo * step * slope + st.merit_slack * max(abs(phi0), 1.0):
                         break
@@ -466,7 +476,7 @@ class SQPNMPC:
             m, tol = _merit(mt), st.feasibility_tol
             feasible = soft or (m.box_l1 <= tol and m.terminal_violation <= tol)
             if small and step == 1.0 and m.defect_max <= tol and feasible:
-                return SQPOutcome(True, "converged", it, X, U)
+                return SQPOutcome(True, "converged", it, X, U, merit=m)
         return SQPOutcome(False, "max_iter", st.max_iter, X, U, tuple(seen))
 
     # ------------------------------------------------------------ interface
@@ -526,7 +536,7 @@ class SQPNMPC:
         X, U = out.X, out.U
         self._X, self._U, self._age = X, U, 0
         du_pred = U * _KN
-        m = _merit(self._merit(X.ravel(), U.ravel(), self._theta).merit)
+        m = out.merit if out.merit is not None else _merit(self._merit(X.ravel(), U.ravel(), self._theta).merit)
         e0 = dx - target.dx
         cost = float(e0 @ ref.Q @ e0) + float(m.cost)
         if self.soft:

@@ -74,6 +74,7 @@ class SlackQP:
         self._H = np.zeros((n + m, n + m))
         self._H[n:, n:] = self.reg * np.eye(m)
         self._w = np.concatenate([np.full(ns, penalty.state), np.full(nt, penalty.terminal)])
+        self._w_state = self._w[:ns]
         inf_s, inf_r = np.full(m, DAQP_INF), np.full(ns, DAQP_INF)
         self._bu_fixed, self._bl_fixed = (inf_s, inf_r), (np.zeros(m), -inf_r)
         if nt:  # the QP with the terminal slack alone: y = [dU; s_f], the state rows hard
@@ -213,7 +214,7 @@ class SlackQP:
         bool
         """
         ns = self.ns
-        return bool(np.all(self._h * np.abs(row_multipliers[:ns]) <= self._w[:ns]))
+        return bool((self._h * np.abs(row_multipliers[:ns]) <= self._w_state).all())
 
     def is_exact(self, row_multipliers: np.ndarray) -> bool:
         """Whether a solution of the hard QP (no slacks) solves this soft QP at an iterate that needs no slack.

@@ -25,10 +25,17 @@ Reliability: DAQP's answer is used only if its exit flag is 1 (optimal) and
 the solution is finite.  Otherwise the step is solved by the reference
 (usually Problem 3 with Clarabel), which also holds the plan of the documented
 fallback input; the result says so (``reference_fallback=True``, status
-``"daqp:<exit flag> -> <reference solver>:<status>"``).  With hard constraints a
-state outside Delta X_D goes to the reference directly, which reports the failure
-(``"infeasible_initial_state"``) and applies its fallback; with soft ones it is
-solved like any other.  This is the way :class:`drift.control.sqp.SQPNMPC` holds
+``"daqp:<exit flag> -> <reference solver>:<status>"``).  One verdict is settled without the
+reference: when DAQP reports the hard Problem 3 infeasible, a phase-1 QP on a second DAQP
+workspace (:class:`~drift.control.daqp_solver.InfeasibilityCheck`) looks for a Farkas certificate
+and checks it in the original constraint space.  If it proves that every input plan of Delta U_D
+violates a state or terminal row by more than DAQP's primal tolerance, the step fails with status
+``"daqp:infeasible_certified"`` and the reference's documented fallback input
+(``reference_fallback=False``: the reference did not solve it); the proved margin is kept in
+:attr:`DaqpKoopmanMPC.last_certificate`.  Without a proof the reference solves the step as before.
+With hard constraints a state outside Delta X_D goes to the reference directly, which reports the
+failure (``"infeasible_initial_state"``) and applies its fallback; with soft ones it is solved like
+any other.  This is the way :class:`drift.control.sqp.SQPNMPC` holds
 its IPOPT reference.
 
 Soft constraints: the slacks are the last entries of DAQP's variable, with simple bounds 0 <= s and
@@ -61,7 +68,13 @@ import daqp
 import numpy as np
 
 from ..control.base import ControlResult, SoftPenalty, Target
-from ..control.daqp_solver import DAQP_OPTIMAL, daqp_status
+from ..control.daqp_solver import (
+    DAQP_INFEASIBLE,
+    DAQP_OPTIMAL,
+    InfeasibilityCertificate,
+    InfeasibilityCheck,
+    daqp_status,
+)
 from .mpc import KoopmanMPC
 from .qp import daqp_form
 from .soft import calibrate_penalty
@@ -117,23 +130,37 @@ class DaqpKoopmanMPC:
         DAQP settings (e.g. ``{"iter_limit": 100, "primal_tol": 1e-8}``), keys
         of ``daqp.Model().settings``; default DAQP's own (primal tolerance
         1e-6 on the unit rows, i.e. 1e-6 kN = 1 mN).
+    certify_infeasibility : bool
+        With hard constraints, settle DAQP's verdict "infeasible" by a checked certificate when one
+        is found (default True; see the module docstring); False has the reference confirm every
+        such verdict.  Soft constraints make Problem 3 feasible, and the setting has no effect.
+
+    Attributes
+    ----------
+    last_certificate : InfeasibilityCertificate or None
+        The certificate of the last step DAQP reported infeasible (None before one).
 
     Raises
     ------
     ValueError
-        ``reference`` is not a KoopmanMPC, ``warm_start`` is not a bool, or a
-        DAQP setting is unknown.
+        ``reference`` is not a KoopmanMPC, ``warm_start`` or ``certify_infeasibility`` is not a bool,
+        or a DAQP setting is unknown.
     RuntimeError
         DAQP's setup fails.
     """
 
     def __init__(
-        self, reference: KoopmanMPC, warm_start: bool = True, daqp_settings: Mapping[str, Any] | None = None
+        self,
+        reference: KoopmanMPC,
+        warm_start: bool = True,
+        daqp_settings: Mapping[str, Any] | None = None,
+        certify_infeasibility: bool = True,
     ) -> None:
         if not isinstance(reference, KoopmanMPC):
             raise ValueError(f"reference must be a KoopmanMPC, got {type(reference).__name__}")
-        if not isinstance(warm_start, (bool, np.bool_)):
-            raise ValueError(f"warm_start must be a bool, got {warm_start!r}")
+        for name, flag in (("warm_start", warm_start), ("certify_infeasibility", certify_infeasibility)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ValueError(f"{name} must be a bool, got {flag!r}")
         self.reference = reference
         self.constraints = reference.constraints
         self._hard = reference.penalty is None
@@ -184,6 +211,9 @@ class DaqpKoopmanMPC:
         self._success_fields = dict(success=True, status="optimal", fallback="", reference_fallback=False, slack=0.0)
         self._pending_plan: np.ndarray | None = None  # DAQP's last solution, not yet handed to the reference
         self._cold = True
+        self.certify_infeasibility = bool(certify_infeasibility)
+        self._check = InfeasibilityCheck(form.A, form.lb, form.ub) if self._hard and certify_infeasibility else None
+        self.last_certificate: InfeasibilityCertificate | None = None
 
     def _probe_buffers(self) -> bool:
         """Whether DAQP reads the bounds from this controller's buffers, so that updating f alone refreshes them.
@@ -265,6 +295,8 @@ class DaqpKoopmanMPC:
             model.update(f=self._f, blower=self._blower, bupper=self._bupper)
         V, fval, flag, info = model.solve()
         if flag != DAQP_OPTIMAL:
+            if flag == DAQP_INFEASIBLE and self._check is not None:
+                return self._certified(t0, target, info)
             return self._from_reference(daqp_status(flag), t0, target)
         if not (math.isfinite(fval) and math.isfinite(V.dot(V))):
             return self._from_reference("non_finite_solution", t0, target)
@@ -311,6 +343,24 @@ class DaqpKoopmanMPC:
         if self._pending_plan is not None:
             self.reference.set_plan(self._plan_of(self._pending_plan), 0)
             self._pending_plan = None
+
+    def _certified(self, t0: float, target: Target | None, info: Mapping[str, Any]) -> ControlResult:
+        """After DAQP's "infeasible": the fallback if the phase-1 certificate proves it, else the reference."""
+        n = len(self.form.lb)
+        self.last_certificate = cert = self._check.certify(self._blower[n:], self._bupper[n:])
+        if not cert.infeasible:
+            return self._from_reference(daqp_status(DAQP_INFEASIBLE), t0, target)
+        self._cold = True
+        self._hand_plan_to_reference()
+        du, how = self.reference.fallback(self._zx.copy(), target)
+        return ControlResult.failed(
+            du,
+            how,
+            "daqp:infeasible_certified",
+            time.perf_counter() - t0,
+            info["iterations"] + cert.iterations,
+            info["solve_time"],
+        )
 
     def _from_reference(self, daqp_reason: str, t0: float, target: Target | None) -> ControlResult:
         """Solve the step with the reference after a DAQP failure (its fallback if that fails too)."""
@@ -375,4 +425,7 @@ class DaqpKoopmanMPC:
             self._cold = True
 
     def __repr__(self) -> str:
-        return f"DaqpKoopmanMPC(N={self.horizon}, reference={self.reference!r}, warm_start={self.warm_start})"
+        return (
+            f"DaqpKoopmanMPC(N={self.horizon}, reference={self.reference!r}, warm_start={self.warm_start}, "
+            f"certify_infeasibility={self.certify_infeasibility})"
+        )

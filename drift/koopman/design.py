@@ -79,6 +79,7 @@ class KoopmanDesign:
         constraints: ConstraintMode = "hard",
         penalty: SoftPenalty | None = None,
         target_margin: tuple[Sequence[float], Sequence[float]] | None = None,
+        certify_infeasibility: bool = True,
     ) -> KoopmanMPC | DaqpKoopmanMPC:
         """A fresh Koopman-MPC (``terminal=True``) or the MPC without (33f) and (34c).
 
@@ -112,6 +113,9 @@ class KoopmanDesign:
             dx+ = A_D dx + B_D du + d, for any constant target (dx_s, du_s, d) inside the margins that
             is a steady state of that model, with hard constraints.  Nothing is claimed about the
             nonlinear plant (11), a model error or a moving target.
+        certify_infeasibility : bool
+            ``"daqp"`` only: settle DAQP's verdict "infeasible" by a checked certificate, without
+            the reference (default True; :class:`~drift.koopman.daqp_mpc.DaqpKoopmanMPC`).
 
         Returns
         -------
@@ -156,7 +160,9 @@ class KoopmanDesign:
             penalty=penalty,
         )
         if solver == "daqp":
-            return DaqpKoopmanMPC(mpc, warm_start=warm_start, daqp_settings=daqp_settings)
+            return DaqpKoopmanMPC(
+                mpc, warm_start=warm_start, daqp_settings=daqp_settings, certify_infeasibility=certify_infeasibility
+            )
         return mpc
 
     def lqr(self) -> LinearFeedback:

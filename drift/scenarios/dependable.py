@@ -88,12 +88,20 @@ the inputs by up to 40 % of the room to the nearest bound; the terminal sets kee
 PENALTY_SEED = 7
 """Seed of the calibration directions of :func:`border_states`."""
 
-DEPENDABLE_SQP = SQPSettings(max_iter=8, max_backtracks=6, cap_policy="best_iterate")
+DEPENDABLE_SQP = SQPSettings(max_iter=8, max_backtracks=6, cap_policy="best_iterate", step_tol=1e-4)
 """SQP settings of the soft NMPC: its work per step capped at 8 iterations and 6 backtracks; a step that hits
 a cap returns the best iterate (a feasible plan of the soft problem, status ``"sqp:iteration_cap"`` or
 ``"sqp:backtrack_cap"``), not the IPOPT reference.  A cold start far outside the proved terminal region (the
 paper's Delta x_0 has V = 35 462, 209 alpha) would need about 45 iterations to converge; the shifted warm
-start converges within the cap on most later steps (notebook 09 counts the capped steps and their cost)."""
+start converges within the cap on most later steps (notebook 09 counts the capped steps and their cost).
+
+It stops at a step of 1e-4 (0.1 N on the inputs), not the default 1e-5.  Near the solution the SQP converges
+quadratically, so the point after a step of 0.1 N is far closer than 0.1 N to the solution; with the default
+the steps of a settled loop on a perturbed plant end 1.5e-5, 7e-12, and the last iteration only confirms
+convergence.  Measured on the bench's six cases (300 steps each, the SQP run to 1e-5): where a step below 1e-4
+was followed by further iterations, they moved the point by at most 9.3e-6 (kN, m/s, rad/s), below the default
+tolerance itself.  On the perturbed plant mu - 0.05 the settled inputs are a cold-started IPOPT's at the
+measured state to 2e-8 N, as with the default (tests/test_sqp_rti.py)."""
 
 DEPENDABLE_IPOPT = IpoptSettings(max_iter=500, options=(("ipopt.mu_strategy", "adaptive"),))
 """IPOPT settings of the soft NMPC's reference: with the monotone barrier update IPOPT needs more than 500
