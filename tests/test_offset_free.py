@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from drift.control.base import ControlResult, Target
+from drift.control.nmpc import require_target
 from drift.control.offset_free import (
     DRIFT_TRACKED,
     TARGET_FLAGS,
@@ -423,3 +424,16 @@ def test_wrapper_arguments(system, gain_K):
     assert ofc.tracked == ("vy", "gamma")
     with pytest.raises(ValueError, match="state deviation"):
         ofc.solve(np.zeros(2))
+
+
+def test_the_shared_zero_target_cannot_be_changed():
+    zero = require_target(None)
+    assert zero is require_target(None) and zero.is_zero  # one instance, the paper's problem
+    np.testing.assert_array_equal(zero.vector, np.zeros(8))
+    for v in (zero.dx, zero.du, zero.d):
+        with pytest.raises(ValueError, match="read-only"):
+            v[0] = 1.0
+    t = Target(dx=np.ones(3))
+    assert require_target(t) is t
+    with pytest.raises(ValueError, match="Target or None"):
+        require_target("zero")
