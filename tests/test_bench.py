@@ -369,3 +369,35 @@ def test_ratios_compare_the_steps_both_cases_timed(run):
     assert unmatched.ratios()["ipopt_reference_over_nmpc"] == pytest.approx(
         result.stats["peers.ipopt_reference"].median_ms / result.stats["nmpc"].median_ms
     )
+
+
+class _Counting:
+    """A controller that records its calls (solve with the state, reset) and passes them on."""
+
+    def __init__(self, inner):
+        self.inner, self.calls = inner, []
+
+    def solve(self, dx, target=None):
+        self.calls.append(("solve", tuple(np.round(dx, 12))))
+        return self.inner.solve(dx)
+
+    def reset(self):
+        self.calls.append(("reset",))
+        self.inner.reset()
+
+
+def test_every_in_process_run_starts_with_an_untimed_step(cases):
+    """After a forked peer the parent's pages fault on first write: each run is preceded by one untimed solve."""
+    counting = _Counting(cases["kmpc"].controller)
+    needed = ("nmpc", "nmpc_rti", "peers.ipopt_reference", "peers.cvxpy_clarabel")  # the agreement and the targets
+    only = {
+        n: replace(c, controller=counting) if n == "kmpc" else c if n in needed else replace(c, setup_error="not run")
+        for n, c in cases.items()
+    }
+    result = run_benchmark(only, mode="quick")
+    dx0 = ("solve", tuple(np.round(np.asarray(cases["kmpc"].dx0, dtype=float), 12)))
+    per_run = [dx0, ("reset",)]  # the untimed step, then simulate() resets before the timed steps
+    runs = [counting.calls[i : i + STEPS + 2] for i in range(0, len(counting.calls), STEPS + 2)]
+    assert len(runs) == 2 and all(r[:2] == per_run and len(r) == STEPS + 2 for r in runs)
+    assert all(c[0] == "solve" for r in runs for c in r[2:])
+    assert result.as_dict()["kmpc"]["n_solves"] == 2 * STEPS  # the untimed steps are not in the statistics

@@ -10,10 +10,16 @@ and ``kmpc`` (Problem 3 with DAQP) against IPOPT, do-mpc, cvxpy + Clarabel
 and Clarabel (the cases of :mod:`drift.bench.cases`).
 
 Every controller is built once, outside the timing, and solves one untimed
-step before the runs (first-call overheads); :func:`drift.simulation.simulate`
-resets it before each run.  The runs are interleaved (case A repeat 1, case B
-repeat 1, ..., case A repeat 2, ...), so that a change of machine load hits
-all cases alike.  The statistics are over all closed-loop steps of all runs:
+step before each run (first-call overheads); :func:`drift.simulation.simulate`
+resets it before the run.  The untimed step is made before every run, not only the first: the
+peers under the watchdog run in forked child processes (:mod:`drift.bench.isolation`), and after a
+fork the parent's first writes to each memory page fault (copy on write).  Measured: the first run
+of the SQP after a fork took 1 700 to 12 000 more minor page faults than the run before it, and
+its first step 2 to 110 ms longer; in two full runs without this warm-up, the SQP's runs that
+followed a fork had their slowest step at 5.0 to 10.4 ms, its other runs at 3.4 to 5.5 ms.  A
+controller that runs every sample, as a real-time one does, keeps its pages resident.  The runs are
+interleaved (case A repeat 1, case B repeat 1, ..., case A repeat 2, ...), so that a change of
+machine load hits all cases alike.  The statistics are over all closed-loop steps of all runs:
 the wall time of each controller call (``ClosedLoopResult.solve_time``,
 modelling layer included) and the time the solver reports for itself
 (``solver_time``; equal to the wall time where a solver reports none).
@@ -557,10 +563,6 @@ def run_benchmark(
     if missing:
         raise ValueError(f"benchmark cases missing: {missing} (expected {list(CASE_NAMES)})")
     live = {n: c for n, c in cases.items() if not c.setup_error}
-    for case in live.values():  # untimed first call, then simulate() resets (a watched case: in its child)
-        if case.watchdog_s is None:
-            case.controller.solve(np.asarray(case.dx0, dtype=float))
-            case.controller.reset()
     hangs: dict[str, list[dict]] = {}
     runs: dict[str, list[ClosedLoopResult]] = {name: [] for name in live}  # the pooled runs
     pooled_by_label: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in live}
@@ -581,7 +583,8 @@ def run_benchmark(
                     progress(name, rep, sc.label)
                 steps = sc.n_steps or case.n_steps
                 loop = (case.system, case.controller, case.dx0, steps)
-                if case.watchdog_s is None:
+                if case.watchdog_s is None:  # untimed step, then simulate() resets (a watched case: in its child)
+                    case.controller.solve(np.asarray(case.dx0, dtype=float))
                     run = simulate(*loop, plant=sc.plant, disturbance=sc.disturbance)
                 else:
                     watched = simulate_watched(*loop, sc.plant, sc.disturbance, budget_s=case.watchdog_s)
