@@ -7,6 +7,7 @@ asserted anywhere.
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 from dataclasses import replace
@@ -375,10 +376,11 @@ class _Counting:
     """A controller that records its calls (solve with the state, reset) and passes them on."""
 
     def __init__(self, inner):
-        self.inner, self.calls = inner, []
+        self.inner, self.calls, self.frozen = inner, [], []
 
     def solve(self, dx, target=None):
         self.calls.append(("solve", tuple(np.round(dx, 12))))
+        self.frozen.append(gc.get_freeze_count())
         return self.inner.solve(dx)
 
     def reset(self):
@@ -401,3 +403,5 @@ def test_every_in_process_run_starts_with_an_untimed_step(cases):
     assert len(runs) == 2 and all(r[:2] == per_run and len(r) == STEPS + 2 for r in runs)
     assert all(c[0] == "solve" for r in runs for c in r[2:])
     assert result.as_dict()["kmpc"]["n_solves"] == 2 * STEPS  # the untimed steps are not in the statistics
+    # the setup's objects are frozen during the runs (no full collection of them in a step), and thawed after
+    assert min(counting.frozen) > 0 and gc.get_freeze_count() == 0

@@ -17,7 +17,12 @@ fork the parent's first writes to each memory page fault (copy on write).  Measu
 of the SQP after a fork took 1 700 to 12 000 more minor page faults than the run before it, and
 its first step 2 to 110 ms longer; in two full runs without this warm-up, the SQP's runs that
 followed a fork had their slowest step at 5.0 to 10.4 ms, its other runs at 3.4 to 5.5 ms.  A
-controller that runs every sample, as a real-time one does, keeps its pages resident.  The runs are
+controller that runs every sample, as a real-time one does, keeps its pages resident.  For the same
+reason the objects of the setup are frozen (:func:`gc.freeze`) before the runs: the benchmark's
+process holds every case at once (CasADi, cvxpy and do-mpc objects), far more than a controller's
+own process.  Measured with :data:`gc.callbacks` in a process holding the full mode's cases: a full
+collection of 63 ms fell into a step of the first SQP run (its slowest step, 64 ms; 5.3 ms with
+the freeze, and no full collection).  The collector still collects what the runs allocate.  The runs are
 interleaved (case A repeat 1, case B repeat 1, ..., case A repeat 2, ...), so that a change of
 machine load hits all cases alike.  The statistics are over all closed-loop steps of all runs:
 the wall time of each controller call (``ClosedLoopResult.solve_time``,
@@ -38,6 +43,7 @@ fast path's transient.  The same run also measures how closely the fast paths fo
 
 from __future__ import annotations
 
+import gc
 import importlib.metadata
 import os
 import platform
@@ -573,39 +579,45 @@ def run_benchmark(
     by_label: dict[str, dict[str, list[ClosedLoopResult]]] = {name: {} for name in live}
     nominal: dict[str, ClosedLoopResult] = {}
     most = max(sc.repeats or c.repeats for c in live.values() for sc in c.scenarios)
-    for rep in range(most):
-        for j in range(max(len(c.scenarios) for c in live.values())):
-            for name, case in live.items():
-                if j >= len(case.scenarios) or rep >= (case.scenarios[j].repeats or case.repeats):
-                    continue
-                sc = case.scenarios[j]
-                if progress is not None:
-                    progress(name, rep, sc.label)
-                steps = sc.n_steps or case.n_steps
-                loop = (case.system, case.controller, case.dx0, steps)
-                if case.watchdog_s is None:  # untimed step, then simulate() resets (a watched case: in its child)
-                    case.controller.solve(np.asarray(case.dx0, dtype=float))
-                    run = simulate(*loop, plant=sc.plant, disturbance=sc.disturbance)
-                else:
-                    watched = simulate_watched(*loop, sc.plant, sc.disturbance, budget_s=case.watchdog_s)
-                    if watched.hung_step is not None:
-                        hangs.setdefault(name, []).append(
-                            {"scenario": sc.label, "repeat": rep, "step": watched.hung_step}
-                        )
-                    run = watched.run
-                    if run is None:
+    gc.collect()  # the setup's garbage, then every object of the setup out of the collector's sweeps
+    gc.freeze()
+    try:
+        for rep in range(most):
+            for j in range(max(len(c.scenarios) for c in live.values())):
+                for name, case in live.items():
+                    if j >= len(case.scenarios) or rep >= (case.scenarios[j].repeats or case.repeats):
                         continue
-                by_label[name].setdefault(sc.label, []).append(run)
-                nominal.setdefault(name, run)
-                cost[(name, rep, sc.label)] = closed_loop_cost(run)
-                if not sc.pooled:
-                    continue
-                runs[name].append(run)
-                pooled_by_label[name].setdefault(sc.label, []).append(1e3 * np.asarray(run.solve_time))
-                if isinstance(case.controller, RTINMPC):
-                    prep.setdefault(name, []).extend(case.controller.preparation_times)
-                    prep_status.setdefault(name, []).extend(case.controller.preparation_status)
-                    init.setdefault(name, []).append(case.controller.initialization_time)
+                    sc = case.scenarios[j]
+                    if progress is not None:
+                        progress(name, rep, sc.label)
+                    steps = sc.n_steps or case.n_steps
+                    loop = (case.system, case.controller, case.dx0, steps)
+                    if case.watchdog_s is None:  # untimed step, then simulate() resets (a watched case: in its child)
+                        case.controller.solve(np.asarray(case.dx0, dtype=float))
+                        run = simulate(*loop, plant=sc.plant, disturbance=sc.disturbance)
+                    else:
+                        watched = simulate_watched(*loop, sc.plant, sc.disturbance, budget_s=case.watchdog_s)
+                        if watched.hung_step is not None:
+                            hangs.setdefault(name, []).append(
+                                {"scenario": sc.label, "repeat": rep, "step": watched.hung_step}
+                            )
+                        run = watched.run
+                        if run is None:
+                            continue
+                    by_label[name].setdefault(sc.label, []).append(run)
+                    nominal.setdefault(name, run)
+                    cost[(name, rep, sc.label)] = closed_loop_cost(run)
+                    if not sc.pooled:
+                        continue
+                    runs[name].append(run)
+                    pooled_by_label[name].setdefault(sc.label, []).append(1e3 * np.asarray(run.solve_time))
+                    if isinstance(case.controller, RTINMPC):
+                        prep.setdefault(name, []).extend(case.controller.preparation_times)
+                        prep_status.setdefault(name, []).extend(case.controller.preparation_status)
+                        init.setdefault(name, []).append(case.controller.initialization_time)
+    finally:
+        gc.unfreeze()
+
     timed = {n for n in live if any(len(r.solve_time) for r in runs[n])}
     stats = {name: TimingStats.from_runs(name, runs[name], live[name].paper_ms) for name in live if name in timed}
     extras: dict[str, dict] = {n: {"setup_error": c.setup_error} for n, c in cases.items() if c.setup_error}
