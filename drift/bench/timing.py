@@ -9,22 +9,22 @@ with peers that solve the same problem: the fast paths ``nmpc`` (SQP + DAQP)
 and ``kmpc`` (Problem 3 with DAQP) against IPOPT, do-mpc, cvxpy + Clarabel
 and Clarabel (the cases of :mod:`drift.bench.cases`).
 
-Every controller is built once, outside the timing, and solves one untimed
-step before each run (first-call overheads); :func:`drift.simulation.simulate`
-resets it before the run.  The untimed step is made before every run, not only the first: the
-peers under the watchdog run in forked child processes (:mod:`drift.bench.isolation`), and after a
-fork the parent's first writes to each memory page fault (copy on write).  Measured: the first run
-of the SQP after a fork took 1 700 to 12 000 more minor page faults than the run before it, and
-its first step 2 to 110 ms longer; in two full runs without this warm-up, the SQP's runs that
-followed a fork had their slowest step at 5.0 to 10.4 ms, its other runs at 3.4 to 5.5 ms.  A
-controller that runs every sample, as a real-time one does, keeps its pages resident.  For the same
-reason the objects of the setup are frozen (:func:`gc.freeze`) before the runs: the benchmark's
+Every controller is built once, outside the timing, and solves one untimed step before each run
+(first-call overheads); :func:`drift.simulation.simulate` resets it before the run.  The untimed
+step is made before every run, not only the first: the peers under the watchdog run in forked
+child processes (:mod:`drift.bench.isolation`), and after a fork the parent's first writes to each
+memory page fault (copy on write).  Measured: the first run of the SQP after a fork took 1 700 to
+12 000 more minor page faults than the run before it, and its first step 2 to 110 ms longer; in two
+full runs without this warm-up, the SQP's runs that followed a fork had their slowest step at 5.0
+to 10.4 ms, its other runs at 3.4 to 5.5 ms.  A controller that runs every sample, as a real-time
+one does, keeps its pages resident.  For the same reason every object alive before a run (the
+setup's, and the earlier runs' results) is frozen (:func:`gc.freeze`) before it: the benchmark's
 process holds every case at once (CasADi, cvxpy and do-mpc objects), far more than a controller's
-own process.  Measured with :data:`gc.callbacks` in a process holding the full mode's cases: a full
-collection of 63 ms fell into a step of the first SQP run (its slowest step, 64 ms; 5.3 ms with
-the freeze, and no full collection).  The collector still collects what the runs allocate.  The runs are
-interleaved (case A repeat 1, case B repeat 1, ..., case A repeat 2, ...), so that a change of
-machine load hits all cases alike.  The statistics are over all closed-loop steps of all runs:
+own process.  Measured with :data:`gc.callbacks` in a process holding the full mode's cases: a
+full collection of 63 ms fell into a step of the first SQP run (its slowest step, 64 ms; 5.3 ms
+with the freeze, and no full collection).  The collector still collects what each run allocates.
+The runs are interleaved (case A repeat 1, case B repeat 1, ..., case A repeat 2, ...), so that a
+change of machine load hits all cases alike.  The statistics are over all closed-loop steps of all runs:
 the wall time of each controller call (``ClosedLoopResult.solve_time``,
 modelling layer included) and the time the solver reports for itself
 (``solver_time``; equal to the wall time where a solver reports none).
@@ -579,8 +579,6 @@ def run_benchmark(
     by_label: dict[str, dict[str, list[ClosedLoopResult]]] = {name: {} for name in live}
     nominal: dict[str, ClosedLoopResult] = {}
     most = max(sc.repeats or c.repeats for c in live.values() for sc in c.scenarios)
-    gc.collect()  # the setup's garbage, then every object of the setup out of the collector's sweeps
-    gc.freeze()
     try:
         for rep in range(most):
             for j in range(max(len(c.scenarios) for c in live.values())):
@@ -592,6 +590,8 @@ def run_benchmark(
                         progress(name, rep, sc.label)
                     steps = sc.n_steps or case.n_steps
                     loop = (case.system, case.controller, case.dx0, steps)
+                    gc.collect()  # the garbage so far, then every live object out of the collector's sweeps
+                    gc.freeze()
                     if case.watchdog_s is None:  # untimed step, then simulate() resets (a watched case: in its child)
                         case.controller.solve(np.asarray(case.dx0, dtype=float))
                         run = simulate(*loop, plant=sc.plant, disturbance=sc.disturbance)
