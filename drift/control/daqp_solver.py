@@ -159,6 +159,8 @@ class InfeasibilityCertificate(NamedTuple):
         DAQP's status of the phase-1 QP.
     iterations : int
         Its active-set iterations.
+    solve_time : float
+        DAQP's own solve time of the phase-1 QP (s).
     """
 
     infeasible: bool
@@ -166,6 +168,7 @@ class InfeasibilityCertificate(NamedTuple):
     multipliers: np.ndarray
     status: str
     iterations: int
+    solve_time: float
 
 
 class InfeasibilityCheck:
@@ -261,7 +264,7 @@ class InfeasibilityCheck:
         self._model.update(blower=self._blower, bupper=self._bupper)
         _, _, flag, info = self._model.solve()
         y = np.array(info["lam"][rows])
-        status, iterations = daqp_status(flag), int(info["iterations"])
+        status, iterations, seconds = daqp_status(flag), int(info["iterations"]), float(info["solve_time"])
         up, lo = y > 0, y < 0
         norm = float(np.abs(y).sum())
         if (
@@ -270,7 +273,7 @@ class InfeasibilityCheck:
             or np.any(np.abs(bupper[up]) >= DAQP_INF)
             or np.any(np.abs(blower[lo]) >= DAQP_INF)
         ):
-            return InfeasibilityCertificate(False, -math.inf, y, status, iterations)
+            return InfeasibilityCertificate(False, -math.inf, y, status, iterations, seconds)
         terms = np.concatenate([y[up] * bupper[up], y[lo] * blower[lo]])
         r = self.A.T @ y
         box_min = np.minimum(r * self.lb, r * self.ub)
@@ -281,4 +284,4 @@ class InfeasibilityCheck:
             * (m * float(np.abs(terms).sum()) + (m + self._n) * float((np.abs(self.A.T) @ np.abs(y)) @ self._box_abs))
         )
         margin = (float(box_min.sum()) - float(terms.sum()) - rounding) / norm
-        return InfeasibilityCertificate(margin > self.tol, margin, y, status, iterations)
+        return InfeasibilityCertificate(margin > self.tol, margin, y, status, iterations, seconds)

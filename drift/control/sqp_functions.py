@@ -31,7 +31,8 @@ __all__ = ["SX_OPTIONS", "MERIT_TERMS", "MeritTerms", "cholesky_sx", "problem_fu
 
 SX_OPTIONS = {"cse": True}
 """Options of the SX functions: common subexpressions eliminated (the stage Hessian shares most of its terms
-with f~ and its Jacobian; measured: 5408 instructions become 4071, and a linearization takes 28 % less time)."""
+with f~ and its Jacobian; measured on the paper's N = 15: the stage function's 5408 instructions become 4071,
+and a compiled call of the linearization takes 33 instead of 48.6 us, with bit-identical outputs)."""
 
 MERIT_TERMS = ("cost", "defect_l1", "box_l1", "terminal_violation", "defect_max", "box_slack")
 """Entries of the ``merit`` output of the functions of :func:`problem_functions`, in order."""

@@ -48,9 +48,9 @@ unconstrained optimum and loses ~1e-4 in absolute accuracy); the hard path uses 
 Timing: ``ControlResult.solve_time`` is the wall time of
 :meth:`DaqpKoopmanMPC.solve` up to the construction of its result (the lazy fields are computed
 outside it, when read: they are not needed to apply the input);
-``solver_time`` is DAQP's own reported solve time (without the LDP update),
-or the reference solver's when the reference answered.  ``iterations`` are
-those of the solver whose answer is returned.
+``solver_time`` is DAQP's own reported solve time (without the LDP update; with the phase-1 QP's
+for a certified infeasible step), or the reference solver's when the reference answered.
+``iterations`` are those of the solver whose answer is returned (both QPs' for a certified step).
 
 Obtain one from a design with ``design.controller(solver="daqp")``
 (:meth:`drift.koopman.design.KoopmanDesign.controller`).
@@ -359,7 +359,7 @@ class DaqpKoopmanMPC:
             "daqp:infeasible_certified",
             time.perf_counter() - t0,
             info["iterations"] + cert.iterations,
-            info["solve_time"],
+            info["solve_time"] + cert.solve_time,
         )
 
     def _from_reference(self, daqp_reason: str, t0: float, target: Target | None) -> ControlResult:
