@@ -7,7 +7,8 @@ RTI, initialized before the first sample, answers every step with one feedback Q
 preparations did not converge, and once the loop has settled its input is IPOPT's converged solution at
 the measured state; the preparation phase is timed into its own list; a cap on the SQP's iterations keeps
 the best iterate and says so in the status; the QP with the terminal slack alone is the soft QP where the
-state rows are priced below their weight.
+state rows are priced below their weight; the dependable settings' step tolerance (0.1 N) ends a settled step
+on a perturbed plant one iteration earlier than the default, at IPOPT's solution.
 """
 
 from __future__ import annotations
