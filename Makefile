@@ -23,12 +23,12 @@ export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
 endif
 
 .DEFAULT_GOAL := help
-.PHONY: help venv figures report test lint format bench lock clean distclean
+.PHONY: help venv figures report test lint format bench lock clean distclean FORCE
 
 help: ## List the targets.
 	@echo "drift — reproduction of 'Nonlinear model predictive control for autonomous vehicle drifting'"
 	@echo
-	@echo "  make figures    execute every notebook (notebooks/NN_*.ipynb, in order), then write paper/REPRODUCTION.md"
+	@echo "  make figures    execute every notebook (notebooks/NN_*.ipynb, two at a time, 09 alone), then write paper/REPRODUCTION.md"
 	@echo "  make test       lint (ruff check), then the library tests and the notebook output checks (pytest, nbval-lax)"
 	@echo "  make report     write paper/REPRODUCTION.md from paper/claims.json and figures/results.json"
 	@echo "  make lint       ruff check and ruff format --check over drift/ and tests/"
@@ -47,15 +47,33 @@ $(STAMP): $(LOCK) pyproject.toml
 	$(BIN)/python -m pip install --no-deps --no-build-isolation -e .
 	touch $@
 
-figures: $(STAMP) ## Execute all notebooks in order, normalize them, write the report.
-	@set -e; cd notebooks; for nb in $(notdir $(NOTEBOOKS)); do \
-		echo "== executing notebooks/$$nb"; \
-		start=$$(date +%s); \
-		MPLBACKEND=Agg ../$(BIN)/jupyter nbconvert $(NBCONVERT_FLAGS) $$nb; \
-		echo "   notebooks/$$nb: $$(( $$(date +%s) - start )) s"; \
-	done
+# `make figures` runs the notebooks FIGURES_JOBS at a time (their sweeps have worker processes of their own, so
+# that both cores stay busy), the costliest first; notebook 09 measures solve times and runs alone, after the
+# others.  Notebook 07 reads notebook 06's DMDc model from figures/results.json, so it waits for 06.
+FIGURES_JOBS ?= 2
+RUN_DIR := .cache/figures
+TIMING_NOTEBOOKS := $(filter notebooks/09_%,$(NOTEBOOKS))
+FIRST_NOTEBOOKS := $(filter notebooks/08_% notebooks/10_%,$(NOTEBOOKS))
+OTHER_NOTEBOOKS := $(filter-out $(TIMING_NOTEBOOKS) $(FIRST_NOTEBOOKS),$(NOTEBOOKS))
+run_of = $(patsubst notebooks/%.ipynb,$(RUN_DIR)/%.run,$(1))
+
+figures: $(STAMP) ## Execute all notebooks (two at a time, 09 alone), normalize them, write the report.
+	@set -e; rm -rf $(RUN_DIR); mkdir -p $(RUN_DIR); start=$$(date +%s); \
+	$(MAKE) --no-print-directory -j$(FIGURES_JOBS) $(call run_of,$(FIRST_NOTEBOOKS) $(OTHER_NOTEBOOKS)); \
+	$(if $(TIMING_NOTEBOOKS),$(MAKE) --no-print-directory $(call run_of,$(TIMING_NOTEBOOKS));) \
+	echo "== all notebooks: $$(( $$(date +%s) - start )) s"
 	$(if $(NOTEBOOKS),$(BIN)/python tools/normalize_notebooks.py $(NOTEBOOKS))
 	$(BIN)/python -m drift.report
+
+$(RUN_DIR)/%.run: notebooks/%.ipynb FORCE
+	@echo "== executing notebooks/$*.ipynb"; start=$$(date +%s); \
+	if ! (cd notebooks && MPLBACKEND=Agg ../$(BIN)/jupyter nbconvert $(NBCONVERT_FLAGS) $*.ipynb) > $(RUN_DIR)/$*.log 2>&1; \
+	then cat $(RUN_DIR)/$*.log; echo "   notebooks/$*.ipynb FAILED"; exit 1; fi; \
+	echo "   notebooks/$*.ipynb: $$(( $$(date +%s) - start )) s"; touch $@
+
+$(RUN_DIR)/07_koopman_mpc.run: $(RUN_DIR)/06_dmdc.run
+
+FORCE:
 
 report: $(STAMP) ## Only write paper/REPRODUCTION.md.
 	$(BIN)/python -m drift.report
@@ -90,7 +108,7 @@ lock: ## Re-resolve environment.lock (keeps existing pins; bootstraps pip-tools 
 	fi
 
 clean: ## Remove generated outputs and caches (not the notebooks).
-	rm -f figures/*.pdf figures/*.png figures/results.json paper/REPRODUCTION.md
+	rm -f figures/*.pdf figures/*.png figures/results.json figures/.results.json.lock paper/REPRODUCTION.md
 	rm -rf .pytest_cache .hypothesis .cache build
 	find . -path ./$(VENV) -prune -o \( -name __pycache__ -o -name .ipynb_checkpoints \) -type d -print -exec rm -rf {} +
 

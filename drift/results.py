@@ -9,8 +9,11 @@ and a fixed float format, so a rerun with the same numbers gives the same bytes.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -152,7 +155,9 @@ def get(results: dict, key: str) -> Any:
 def record(key: str, value: Any, path: Path | None = None) -> Any:
     """Store ``value`` at dotted ``key`` in ``figures/results.json`` and return it.
 
-    Existing entries under other keys are kept; the entry at ``key`` is replaced.
+    Existing entries under other keys are kept; the entry at ``key`` is replaced.  The file is read,
+    changed and replaced under an exclusive lock (``flock`` on ``.results.json.lock`` beside it), so that
+    processes recording at the same time (the notebooks ``make figures`` runs two at a time) lose no entry.
 
     Parameters
     ----------
@@ -179,15 +184,28 @@ def record(key: str, value: Any, path: Path | None = None) -> Any:
         ``value`` holds an object of another type.
     """
     path = results_path() if path is None else Path(path)
-    data = load_results(path)
-    node = data
+    entry = _jsonable(value)
     parts = key.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise ValueError(f"cannot record {key!r}: {part!r} already holds a non-dict value")
-    node[parts[-1]] = _jsonable(value)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-    os.replace(tmp, path)  # atomic: a concurrent reader never sees a half-written file
+    with _locked(path):  # read, change and write under one lock: notebooks run concurrently (make figures)
+        data = load_results(path)
+        node = data
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"cannot record {key!r}: {part!r} already holds a non-dict value")
+        node[parts[-1]] = entry
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+        os.replace(tmp, path)  # atomic: a concurrent reader never sees a half-written file
     return value
+
+
+@contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    """An exclusive advisory lock (``flock``) on ``.<name>.lock`` beside ``path``, held for the block."""
+    with open(path.with_name(f".{path.name}.lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)

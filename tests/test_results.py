@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -86,3 +87,24 @@ def test_default_location_follows_drift_root(_isolated_results):
     record("x", 1.0)
     assert (figures_dir() / "results.json").is_file()
     assert load_results() == {"x": 1.0}
+
+
+def _record_many(path: str, worker: int, n: int) -> None:
+    for i in range(n):
+        record(f"w{worker}.k{i}", i, path=Path(path))
+
+
+def test_concurrent_processes_lose_no_entry(tmp_path):
+    """make figures runs notebooks two at a time; each record reads, changes and replaces the whole file."""
+    import multiprocessing
+
+    path = tmp_path / "results.json"
+    ctx = multiprocessing.get_context("spawn")
+    procs = [ctx.Process(target=_record_many, args=(str(path), w, 40)) for w in range(4)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert [p.exitcode for p in procs] == [0, 0, 0, 0]
+    data = load_results(path)
+    assert {w: sorted(data[f"w{w}"].values()) for w in range(4)} == {w: list(range(40)) for w in range(4)}

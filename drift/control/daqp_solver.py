@@ -31,6 +31,7 @@ __all__ = [
     "DAQP_INFEASIBLE",
     "daqp_status",
     "DenseQPSolution",
+    "DAQP_RESCALED_FLAGS",
     "solve_dense_qp",
     "InfeasibilityCertificate",
     "InfeasibilityCheck",
@@ -88,9 +89,12 @@ class DenseQPSolution(NamedTuple):
     status : str
         Its name.
     iterations : int
-        Active-set iterations.
+        Active-set iterations (of both solves if the QP was rescaled).
     solve_time : float
-        DAQP's own solve time (s).
+        DAQP's own solve time (s; of both solves if the QP was rescaled).
+    rescaled : bool
+        Whether the returned answer is that of the Jacobi-scaled QP, solved after DAQP failed on the QP as
+        given (see :func:`solve_dense_qp`).
     """
 
     x: np.ndarray
@@ -99,11 +103,17 @@ class DenseQPSolution(NamedTuple):
     status: str
     iterations: int
     solve_time: float
+    rescaled: bool = False
 
     @property
     def optimal(self) -> bool:
         """Whether DAQP reports an optimal solution (exit flag >= 1)."""
         return self.flag >= DAQP_OPTIMAL
+
+
+DAQP_RESCALED_FLAGS = frozenset({-2, -3, -4})
+"""DAQP's exit flags after which :func:`solve_dense_qp` solves the Jacobi-scaled QP: cycling, unbounded (with a
+positive definite Hessian a numerical failure) and the iteration limit."""
 
 
 def solve_dense_qp(
@@ -114,8 +124,16 @@ def solve_dense_qp(
     blower: np.ndarray,
     primal_tol: float = 1e-9,
     iter_limit: int = 2000,
+    rescale: bool = True,
 ) -> DenseQPSolution:
     """Solve one dense QP with DAQP (see the module docstring for the form).
+
+    DAQP's tolerances are absolute, and on a badly scaled QP (condensed Hessians whose diagonal spans 1e-2 to
+    1e10 and more, as the NMPC's far from its reference) it can report cycling or run to its iteration limit
+    on a QP that has a solution.  When it ends with one of :data:`DAQP_RESCALED_FLAGS` and ``rescale`` is
+    True, the QP is solved once more in the variables y = x / d with d_i = 1 / sqrt(H_ii) (Jacobi scaling:
+    the scaled Hessian has a unit diagonal), and that answer is returned in the original variables, with
+    ``rescaled=True``.  A QP that DAQP solves as given is answered by that first solve alone.
 
     Parameters
     ----------
@@ -131,15 +149,44 @@ def solve_dense_qp(
     primal_tol : float
         DAQP's primal feasibility tolerance.
     iter_limit : int
-        DAQP's iteration limit.
+        DAQP's iteration limit (of each solve).
+    rescale : bool
+        Solve the Jacobi-scaled QP after a failure of :data:`DAQP_RESCALED_FLAGS`.
 
     Returns
     -------
     DenseQPSolution
     """
     x, _, flag, info = daqp.solve(H, f, A, bupper, blower, primal_tol=primal_tol, iter_limit=iter_limit)
+    if not (rescale and flag in DAQP_RESCALED_FLAGS):
+        return DenseQPSolution(
+            x, info["lam"], flag, DAQP_EXITFLAGS.get(flag) or daqp_status(flag), info["iterations"], info["solve_time"]
+        )
+    n = H.shape[0]
+    d = 1.0 / np.sqrt(np.diag(H))
+    bu, bl = bupper.copy(), blower.copy()
+    for b in (bu, bl):  # simple bounds x_i in [bl_i, bu_i] become y_i in [bl_i / d_i, bu_i / d_i]; infinities stay
+        finite = np.abs(b[:n]) < DAQP_INF
+        b[:n][finite] /= d[finite]
+    y, _, flag2, info2 = daqp.solve(
+        np.ascontiguousarray(H * d[:, None] * d[None, :]),
+        f * d,
+        np.ascontiguousarray(A * d[None, :]),
+        bu,
+        bl,
+        primal_tol=primal_tol,
+        iter_limit=iter_limit,
+    )
+    lam = np.array(info2["lam"], dtype=float)
+    lam[:n] /= d  # H x + f + lam_x + A' lam_A = 0 in x: the simple bounds' multipliers scale by 1 / d
     return DenseQPSolution(
-        x, info["lam"], flag, DAQP_EXITFLAGS.get(flag) or daqp_status(flag), info["iterations"], info["solve_time"]
+        y * d,
+        lam,
+        flag2,
+        DAQP_EXITFLAGS.get(flag2) or daqp_status(flag2),
+        info["iterations"] + info2["iterations"],
+        info["solve_time"] + info2["solve_time"],
+        True,
     )
 
 

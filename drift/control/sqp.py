@@ -142,8 +142,11 @@ class SQPSettings:
     """See ``penalty_growth``, > 0.  Default: 1.0."""
     qp_primal_tol: float = 1e-9
     """DAQP's primal feasibility tolerance for each QP, > 0.  Default: 1e-9."""
-    qp_iter_limit: int = 2000
-    """DAQP's iteration limit for each QP, >= 1.  Default: 2000."""
+    qp_iter_limit: int = 200
+    """DAQP's iteration limit for each QP, >= 1; a QP that reaches it is solved once more, Jacobi-scaled
+    (:func:`~drift.control.daqp_solver.solve_dense_qp`).  Default: 200 (measured: the QPs of the paper's
+    scenarios and of the Monte-Carlo sweep take at most 76 iterations; badly scaled QPs of the soft NMPC far
+    from its reference ran to 2000 iterations, 2.6 ms, and the scaled QP then took about 20)."""
     compiled: bool = True
     """Evaluate the iteration's functions as compiled C (:mod:`drift.control.codegen`); False uses CasADi's
     interpreter (same answers, slower).  Default: True."""

@@ -560,39 +560,20 @@ def _run_case(case: RunCase, setup: IndependentSetup) -> IndependentRun:
     return run_controller(case.name, setup, plant, case.steps, drive=case.drive, penalty=case.penalty)
 
 
-def _run_batch(cases: Sequence[RunCase], setup: IndependentSetup) -> list[IndependentRun]:
-    return [_run_case(c, setup) for c in cases]
-
-
 def _cost(case: RunCase) -> float:
-    """Rough cost of a case (s): NMPCs solve NLPs, ``"wheel_spin"`` off takes ten times the sub-steps."""
-    per_step = {"nmpc_paper": 0.035, "nmpc_soft": 0.015, "nmpc_offset_free": 0.015}.get(case.name, 0.004)
-    return case.steps * per_step * (4.0 if "wheel_spin" in case.effects_off else 1.0)
-
-
-def _batches(cases: Sequence[RunCase], n_jobs: int) -> list[list[int]]:
-    """Case indices in ``n_jobs`` batches of similar cost; the soft NMPCs share one batch (and its penalty)."""
-    batches: list[list[int]] = [[] for _ in range(n_jobs)]
-    load = [0.0] * n_jobs
-    soft = [i for i, c in enumerate(cases) if c.name in ("nmpc_soft", "nmpc_offset_free")]
-    if soft:
-        batches[0] = list(soft)
-        load[0] = sum(_cost(cases[i]) for i in soft) + _PENALTY_COST
-    for i in sorted((i for i in range(len(cases)) if i not in soft), key=lambda i: -_cost(cases[i])):
-        j = int(np.argmin(load))
-        batches[j].append(i)
-        load[j] += _cost(cases[i])
-    return [b for b in batches if b]
-
-
-_PENALTY_COST = 8.0
-"""Rough cost (s) of :func:`independent_nmpc_penalty` in a fresh process."""
+    """Rough cost of a case (s), for the order of :func:`run_cases` (measured per step on a 2-core Xeon: the
+    paper NMPC's IPOPT answers carry it, and with ``"wheel_spin"`` off the plant takes ten times the sub-steps)."""
+    per_step = {"nmpc_paper": 0.013, "nmpc_soft": 0.008, "nmpc_offset_free": 0.004, "kmpc_offset_free": 0.002}
+    plant = 0.006 if "wheel_spin" in case.effects_off else 0.001
+    return case.steps * (per_step.get(case.name, 0.0005) + plant)
 
 
 def run_cases(
     cases: Sequence[RunCase], setup: IndependentSetup | None = None, n_jobs: int = INDEPENDENT_JOBS
 ) -> list[IndependentRun]:
     """Several closed loops on the STD plant, in ``n_jobs`` processes (joblib); the results in order.
+
+    The cases are handed out one at a time, the costliest first (:func:`_cost`), to whichever process is free.
 
     Parameters
     ----------
@@ -611,14 +592,12 @@ def run_cases(
     """
     setup = independent_setup() if setup is None else setup
     if n_jobs == 1 or len(cases) < 2:
-        return _run_batch(cases, setup)
+        return [_run_case(c, setup) for c in cases]
     from joblib import Parallel, delayed
 
-    batches = _batches(cases, int(n_jobs))
-    done = Parallel(n_jobs=len(batches))(delayed(_run_batch)([cases[i] for i in b], setup) for b in batches)
-    out: dict[int, IndependentRun] = {}
-    for b, runs in zip(batches, done):
-        out.update(zip(b, runs))
+    order = sorted(range(len(cases)), key=lambda i: -_cost(cases[i]))
+    done = Parallel(n_jobs=int(n_jobs), batch_size=1)(delayed(_run_case)(cases[i], setup) for i in order)
+    out = dict(zip(order, done))
     return [out[i] for i in range(len(cases))]
 
 
