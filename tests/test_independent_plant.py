@@ -17,10 +17,12 @@ from drift.studies.independent_plant import (
     HOLD_WINDOW,
     INDEPENDENT_ALPHA_HEADROOM,
     RunCase,
+    _run_case,
     effect_cases,
     hold_verdict,
     independent_nmpc_penalty,
     independent_setup,
+    run_cases,
     run_on_model,
 )
 
@@ -93,3 +95,37 @@ def test_penalty_rules(setup):
 def test_effect_cases_carry_the_penalty_rule():
     cases = effect_cases("nmpc_soft", ("wheel_spin",), penalty="exact")
     assert cases == [RunCase("nmpc_soft", (), penalty="exact"), RunCase("nmpc_soft", ("wheel_spin",), penalty="exact")]
+
+
+def test_badly_scaled_qps_far_from_the_drift_are_solved_not_handed_to_ipopt(setup, monkeypatch):
+    """Off the drift, the exact-penalty offset-free NMPC's condensed Hessians reach a diagonal of 1e11: DAQP
+    cycled on them and the steps went to IPOPT; solved Jacobi-scaled, the SQP answers every step itself."""
+    import drift.control.sqp as sqp_module
+
+    solve = sqp_module.solve_dense_qp
+    rescaled = []
+
+    def spy(*args, **kwargs):
+        sol = solve(*args, **kwargs)
+        rescaled.append(sol.rescaled)
+        return sol
+
+    monkeypatch.setattr(sqp_module, "solve_dense_qp", spy)
+    run = _run_case(RunCase("nmpc_offset_free", ("acceleration_limit",), steps=100, penalty="exact"), setup).std.run
+    assert sum(rescaled) > 0  # the run does meet QPs that DAQP fails on as given
+    assert not [s for s in run.status if "qp_" in s or "ipopt" in s]
+    assert run.reference_fallbacks == 0 and run.solver_failures == 0
+
+
+def test_run_cases_returns_the_runs_in_the_order_of_the_cases(setup):
+    cases = [
+        RunCase("kmpc_paper", steps=30),
+        RunCase("nmpc_soft", steps=30),
+        RunCase("kmpc_paper", ("wheel_spin",), steps=30),
+    ]
+    parallel = run_cases(cases, setup, n_jobs=2)
+    for case, run in zip(cases, parallel):
+        alone = _run_case(case, setup)
+        assert run.name == case.name
+        np.testing.assert_array_equal(run.std.run.x, alone.std.run.x)
+        np.testing.assert_array_equal(run.std.run.u_applied, alone.std.run.u_applied)
