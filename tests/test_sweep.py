@@ -508,3 +508,19 @@ def test_terminal_outline_of_each_controller():
     label, poly = terminal_outline(kmpc, sys30.x_ref)
     assert "X_f" in label and np.allclose(poly[0], poly[-1])
     assert terminal_outline(build_controller(LQR_SPEC)[1], sys20.x_ref) is None
+
+
+def test_a_sweep_without_a_progress_bar_does_not_import_tqdm_auto():
+    """tqdm.auto warns in a notebook kernel without ipywidgets (the warning landed in notebook 08's output)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from drift.studies.sweep import ControllerSpec, RunCase, run_sweep\n"
+        "spec = ControllerSpec('lqr', 'drift.studies.sweep.factories:lqr_controller')\n"
+        "run_sweep(spec, [RunCase((0.2, 0.02, 0.3), n_steps=5)], n_jobs=1, cache_dir=False, progress=False)\n"
+        "print('tqdm.auto' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -159,9 +159,14 @@ def run_sweep(
 
 def _execute(spec, cases, criterion, n_jobs, backend, progress):
     """Yield run_case results in the order of ``cases``."""
-    from tqdm.auto import tqdm
+    if progress and cases:  # tqdm.auto is imported only for a bar: in a notebook without ipywidgets it warns
+        from tqdm.auto import tqdm
 
-    bar = tqdm(total=len(cases), desc=f"sweep {spec.name}", disable=not progress or not cases, leave=False)
+        bar = tqdm(total=len(cases), desc=f"sweep {spec.name}", leave=False)
+    else:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(cases), disable=True)
     try:
         if not cases:
             return
