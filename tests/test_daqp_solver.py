@@ -80,3 +80,15 @@ def test_a_qp_daqp_solves_is_answered_by_that_solve_alone():
             break
     else:
         raise AssertionError("no seed made DAQP fail")
+
+
+def test_a_hessian_without_a_positive_diagonal_is_not_rescaled():
+    """A zero diagonal entry has no Jacobi scaling: DAQP's own verdict comes back, with no NaN made up."""
+    H, f, A, bu, bl = _badly_scaled_qp(6)
+    H = H.copy()
+    H[0, :] = H[:, 0] = 0.0
+    H = np.ascontiguousarray(H)
+    first = daqp.solve(H, f, A, bu, bl, primal_tol=1e-9, iter_limit=200)
+    assert first[2] in DAQP_RESCALED_FLAGS  # a failure that would be rescaled if it could be
+    sol = solve_dense_qp(H, f, A, bu, bl, iter_limit=200)
+    assert not sol.rescaled and sol.flag == first[2] and sol.iterations == first[3]["iterations"]

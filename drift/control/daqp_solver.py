@@ -133,7 +133,8 @@ def solve_dense_qp(
     on a QP that has a solution.  When it ends with one of :data:`DAQP_RESCALED_FLAGS` and ``rescale`` is
     True, the QP is solved once more in the variables y = x / d with d_i = 1 / sqrt(H_ii) (Jacobi scaling:
     the scaled Hessian has a unit diagonal), and that answer is returned in the original variables, with
-    ``rescaled=True``.  A QP that DAQP solves as given is answered by that first solve alone.
+    ``rescaled=True``.  A QP that DAQP solves as given is answered by that first solve alone, and so is one
+    whose Hessian has a diagonal entry that is not positive and finite (it has no such scaling).
 
     Parameters
     ----------
@@ -158,12 +159,13 @@ def solve_dense_qp(
     DenseQPSolution
     """
     x, _, flag, info = daqp.solve(H, f, A, bupper, blower, primal_tol=primal_tol, iter_limit=iter_limit)
-    if not (rescale and flag in DAQP_RESCALED_FLAGS):
+    diag = np.diag(H)
+    if not (rescale and flag in DAQP_RESCALED_FLAGS and np.all(diag > 0) and np.all(np.isfinite(diag))):
         return DenseQPSolution(
             x, info["lam"], flag, DAQP_EXITFLAGS.get(flag) or daqp_status(flag), info["iterations"], info["solve_time"]
         )
     n = H.shape[0]
-    d = 1.0 / np.sqrt(np.diag(H))
+    d = 1.0 / np.sqrt(diag)
     bu, bl = bupper.copy(), blower.copy()
     for b in (bu, bl):  # simple bounds x_i in [bl_i, bu_i] become y_i in [bl_i / d_i, bu_i / d_i]; infinities stay
         finite = np.abs(b[:n]) < DAQP_INF
