@@ -6,6 +6,8 @@ forms of the set levels; the verdict against arctan(v_y / v_x) computed here fro
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -115,6 +117,9 @@ def test_badly_scaled_qps_far_from_the_drift_are_solved_not_handed_to_ipopt(setu
     assert sum(rescaled) > 0  # the run does meet QPs that DAQP fails on as given
     assert not [s for s in run.status if "qp_" in s or "ipopt" in s]
     assert run.reference_fallbacks == 0 and run.solver_failures == 0
+    # and the steps say so: the counts in their statuses add up to the rescaled QPs
+    noted = [int(m.group(1)) for s in run.status for m in re.finditer(r"; (\d+) QPs? rescaled", s)]
+    assert sum(noted) == sum(rescaled)
 
 
 def test_run_cases_returns_the_runs_in_the_order_of_the_cases(setup):

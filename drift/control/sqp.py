@@ -312,6 +312,7 @@ class SQPNMPC:
         self._lam = np.zeros((self.N, 3))
         self._mu = 0.0
         self._age = 0
+        self._rescaled = 0  # QPs of the current step answered Jacobi-scaled (see solve)
         self._target = Target()
         self._theta = self._target.vector
         self.reference.reset()
@@ -333,7 +334,14 @@ class SQPNMPC:
     # ------------------------------------------------------------------ SQP
     def _solve_qp(self, H, q, A, bu, bl) -> DenseQPSolution:
         st = self.settings
-        return solve_dense_qp(H, q, A, bu, bl, primal_tol=st.qp_primal_tol, iter_limit=st.qp_iter_limit)
+        qp = solve_dense_qp(H, q, A, bu, bl, primal_tol=st.qp_primal_tol, iter_limit=st.qp_iter_limit)
+        self._rescaled += qp.rescaled
+        return qp
+
+    def _noted(self, status: str) -> str:
+        """``status``, and how many of the step's QPs DAQP failed on as given and solved Jacobi-scaled."""
+        n = self._rescaled
+        return f"{status}; {n} QP{'s' if n > 1 else ''} rescaled" if n else status
 
     def _clipped_square_root(self, Gf: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """S with H = S'S from the stage blocks with their eigenvalues reflected, |w| >= ``hessian_floor``.
@@ -505,6 +513,8 @@ class SQPNMPC:
             reference IPOPT answered (see the module docstring).  ``cost``
             includes the penalty of soft constraints and ``slack`` is the
             reference's :meth:`~drift.control.nmpc.NMPC.plan_slack` of the plan.
+            ``status`` ends with ``"; <n> QP(s) rescaled"`` when DAQP failed on n of the step's QPs as
+            given and answered them Jacobi-scaled (:func:`~drift.control.daqp_solver.solve_dense_qp`).
 
         Raises
         ------
@@ -512,6 +522,7 @@ class SQPNMPC:
             dx is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
         """
         t_start = time.perf_counter()
+        self._rescaled = 0
         dx = deviation_vector(dx)
         self._target = target = require_target(target)
         self._theta = target.vector
@@ -548,7 +559,7 @@ class SQPNMPC:
         return ControlResult(
             du=du_pred[0].copy(),
             success=True,
-            status=status,
+            status=self._noted(status),
             iterations=out.iterations,
             solve_time=time.perf_counter() - t_start,
             solver_time=t_sqp,
@@ -597,7 +608,7 @@ class SQPNMPC:
         return ControlResult(
             du=res.du,
             success=res.success,
-            status=f"sqp:{reason} -> ipopt:{res.status}",
+            status=self._noted(f"sqp:{reason} -> ipopt:{res.status}"),
             solve_time=time.perf_counter() - t_start,
             iterations=iters + res.iterations,
             fallback=res.fallback,
