@@ -145,9 +145,10 @@ class SQPSettings:
     qp_iter_limit: int = 200
     """DAQP's iteration limit for each QP, >= 1; a QP of the SQP that reaches it is solved once more, Jacobi-scaled
     (:func:`~drift.control.daqp_solver.solve_dense_qp`; the feedback QP of :class:`~drift.control.rti.RTINMPC`
-    has the same limit, without the second solve).  Default: 200 (measured: the QPs of the paper's scenarios
-    and of the Monte-Carlo sweep take at most 76 iterations; badly scaled QPs of the soft NMPC far from its
-    reference ran to 2000 iterations, 2.6 ms, and the scaled QP then took about 20)."""
+    has the same limit, without the second solve).  Default: 200 (measured: in 30 Monte-Carlo runs of notebook
+    08 and four runs of notebook 10, every QP whose Hessian diagonal spans less than 1e10 took at most 76
+    iterations; badly scaled QPs of the soft NMPC far from its reference ran to 2000 iterations, 2.6 ms, and
+    the scaled QP then took about 20)."""
     compiled: bool = True
     """Evaluate the iteration's functions as compiled C (:mod:`drift.control.codegen`); False uses CasADi's
     interpreter (same answers, slower).  Default: True."""
