@@ -192,6 +192,8 @@ def test_state_outside_the_state_set_is_reported(fast, nmpc_system):
         dict(qp_primal_tol=0.0),
         dict(qp_iter_limit=0),
         dict(compiled=1),
+        dict(convexification="clip"),
+        dict(saturation_tol=-1e-9),
     ],
 )
 def test_bad_settings_raise(bad):

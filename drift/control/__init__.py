@@ -120,11 +120,13 @@ from .soft_constraints import box_centre_width, box_slacks, relative_box_multipl
 from .sqp import (
     CAP_POLICIES,
     CAP_STATUS,
+    CONVEXIFICATIONS,
     PROBLEM1_SOLVERS,
     SQPNMPC,
     Problem1Solver,
     SQPOutcome,
     SQPSettings,
+    convexify_saturated,
     problem1_controller,
 )
 from .sqp_functions import MERIT_TERMS, SX_OPTIONS, MeritTerms, cholesky_sx, problem_functions
@@ -238,6 +240,8 @@ __all__ = [
     "SQPNMPC",
     "CAP_POLICIES",
     "CAP_STATUS",
+    "CONVEXIFICATIONS",
+    "convexify_saturated",
     "RTINMPC",
     "RTIPreparation",
     "RTI_PREPARATIONS",

@@ -19,7 +19,8 @@ Schloeder, 2005): one full QP step per sample with the measured state, no line s
 
 The QP is the SQP's: with soft constraints the hard QP first when the iterate needs no slack, kept if its
 multipliers are priced below the weights (:meth:`~drift.control.sqp_slack_qp.SlackQP.is_exact`), else the
-soft QP; indefinite stage blocks are reflected as in the SQP.  The new plan is the linear prediction
+soft QP; a Hessian with indefinite stage blocks is convexified as in the SQP
+(:attr:`~drift.control.sqp.SQPSettings.convexification`).  The new plan is the linear prediction
 X + dX (with the measured state as X[0]), the multipliers those of the QP (the SQP's recovery).
 
 Two preparations (``preparation``):
@@ -214,9 +215,7 @@ class RTINMPC:
         if not (np.isfinite(lin.G.sum()) and np.isfinite(lin.blocks.sum()) and np.isfinite(lin.hi.sum())):
             return None
         blocks = lin.blocks.copy()
-        if not np.isfinite(lin.S.sum()):
-            _, blocks = s._clipped_square_root(lin.G, blocks)
-            blocks = blocks.ravel()
+        indefinite = not np.isfinite(lin.S.sum())  # a stage block is not positive definite enough
         G = lin.G.reshape(n + 1, 3 * N).T.copy()  # dx_1..dx_N = G [dU; 1]
         jac = lin.jac.reshape(5 * N, 3).T  # [A_k B_k]
         Gx = np.empty((N, 3, 3))  # d dx_{k+1} / d dx_0
@@ -231,19 +230,33 @@ class RTINMPC:
         M[1:, :3, :n] = G[: 3 * (N - 1), :n].reshape(N - 1, 3, n)
         M[1:, :3, n : n + 3] = Gx[:-1]
         M[1:, :3, n + 3] = G[: 3 * (N - 1), n].reshape(N - 1, 3)
-        B = blocks.reshape(5 * N, 5).T.reshape(5, N, 5).transpose(1, 0, 2)  # stage blocks (N, 5, 5)
         Mf = M.reshape(5 * N, n + 4)
-        H = Mf.T @ np.matmul(B, M).reshape(5 * N, n + 4)
+        GN = np.hstack([G[3 * (N - 1) :, :n], Gx[-1], G[3 * (N - 1) :, n : n + 1]]) if s.has_terminal else None
+
+        def hessian(blocks: np.ndarray) -> np.ndarray:  # of [dU; d0; 1], from the stage blocks
+            B = blocks.reshape(5 * N, 5).T.reshape(5, N, 5).transpose(1, 0, 2)  # stage blocks (N, 5, 5)
+            H = Mf.T @ np.matmul(B, M).reshape(5 * N, n + 4)
+            if GN is not None:
+                H += (2.0 * (1.0 + s._mu)) * (GN.T @ s.reference.terminal.P @ GN)
+            return H
+
+        H = hessian(blocks)
+        Uf = U.ravel()
+        if indefinite:  # convexified as in the SQP: on the saturated inputs, else block by block
+            Hc = s.convexify_inputs(0.5 * (H[:n, :n] + H[:n, :n].T), Uf)
+            if Hc is None:
+                _, blocks = s._clipped_square_root(lin.G, blocks)
+                blocks = blocks.ravel()
+                H = hessian(blocks)
+            else:
+                H[:n, :n] = Hc
         A = lin.A.reshape(n, -1).T.copy()
         Ax = Gx[:-1].reshape(3 * (N - 1), 3)
         if s.has_terminal:
-            GN = np.hstack([G[3 * (N - 1) :, :n], Gx[-1], G[3 * (N - 1) :, n : n + 1]])
-            H += (2.0 * (1.0 + s._mu)) * (GN.T @ s.reference.terminal.P @ GN)
             gN = 2.0 * s.reference.terminal.P @ (X[-1] - s._target.dx)
             Ax = np.vstack([Ax, (gN @ Gx[-1]) / s._alpha])
         Huu = np.ascontiguousarray(H[:n, :n])
         q0 = H[:n, -1] + lin.q[:n]
-        Uf = U.ravel()
         lbu, ubu = s._lbU - Uf, s._ubU - Uf
         prep = dict(
             X=X, U=U, G=G, Gx=Gx.reshape(3 * N, 3), Hux=H[:n, n : n + 3].copy(), q0=q0, Ax=Ax,

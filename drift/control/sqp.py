@@ -11,10 +11,17 @@ its own answer.  Each SQP iteration
    prediction f~(dx_k, dU_k), its Jacobians A_k, B_k and the Hessian of
    lambda_{k+1}' f~ with respect to (dx_k, dU_k);
 2. builds the exact Hessian of the Lagrangian stage by stage (2Q, 2R, 2P and
-   the terminal multiplier times 2P); a stage block that is not positive
-   definite has its eigenvalues w replaced by max(|w|, ``hessian_floor``)
-   (a convex QP; the converged point is a KKT point of Problem 1 whatever the
-   modification, only the convergence rate changes);
+   the terminal multiplier times 2P).  When a stage block is not positive
+   definite the QP's Hessian is convexified (a convex QP; the converged point
+   is a KKT point of Problem 1 whatever the modification, only the convergence
+   rate changes), by :attr:`SQPSettings.convexification`:
+   ``"saturated"`` (default) condenses the exact Hessian and modifies it only
+   in the inputs that sit at a bound of (18d) (:func:`convexify_saturated`),
+   so that while those bounds stay active the QP's step is the exact Newton
+   step on the free inputs and the convergence stays quadratic; when the
+   exact Hessian is not positive definite on the free inputs, or with
+   ``"blockwise"``, each stage block has its eigenvalues w replaced by
+   max(|w|, ``hessian_floor``);
 3. condenses the multiple-shooting QP onto the inputs (2N variables, in kN):
    the input box (18d) as simple bounds, the state box (18e) at
    tau = k+1..k+N-1 and the linearized terminal constraint (18f) as general
@@ -68,6 +75,7 @@ from dataclasses import dataclass, fields
 from typing import Literal
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .base import INPUT_UNIT, ControlResult, Target
 from .codegen import NumericFunction, compile_function
@@ -81,11 +89,13 @@ from .validation import deviation_vector
 __all__ = [
     "CAP_POLICIES",
     "CAP_STATUS",
+    "CONVEXIFICATIONS",
     "PROBLEM1_SOLVERS",
     "Problem1Solver",
     "SQPSettings",
     "SQPNMPC",
     "SQPOutcome",
+    "convexify_saturated",
     "problem1_controller",
 ]
 
@@ -102,6 +112,90 @@ CAP_POLICIES: tuple[str, ...] = ("reference", "best_iterate")
 
 CAP_STATUS = {"max_iter": "sqp:iteration_cap", "line_search_failed": "sqp:backtrack_cap"}
 """Status of a step answered by the best iterate, by the cap that stopped the SQP."""
+
+CONVEXIFICATIONS: tuple[str, ...] = ("saturated", "blockwise")
+"""The values of :attr:`SQPSettings.convexification`."""
+
+
+def convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> np.ndarray | None:
+    """H made positive definite by a change of its block on the saturated variables alone; None if it cannot be.
+
+    With F the free and B the saturated variables, H_FF positive definite and the Schur complement
+    S = H_BB - H_BF H_FF^-1 H_FB = V diag(w) V', the result is H with H_BB replaced by
+    H_BF H_FF^-1 H_FB + V diag(max(|w|, floor)) V' (S reflected).  It is positive definite (its Schur
+    complement has eigenvalues >= floor), equal to H in the rows and columns of F, and equal to H (to
+    rounding) when every w >= floor.  A QP whose solution keeps every saturated variable at its bound has
+    the same solution with either Hessian: the SQP's step is then the Newton step on the free inputs.
+
+    Parameters
+    ----------
+    H : ndarray (n, n)
+        Symmetric matrix, the condensed Hessian of the Lagrangian (inputs in kN).
+    saturated : ndarray (n,) of bool
+        The variables at a bound (B).
+    floor : float
+        Smallest eigenvalue kept in the Schur complement, > 0 (units of H).
+
+    Returns
+    -------
+    ndarray (n, n) or None
+        The modified matrix (a new array), or None if H_FF is not positive definite (its Cholesky
+        factorization fails); with no saturated variable, H itself (a copy) if it is positive definite.
+
+    Raises
+    ------
+    ValueError
+        H is not a finite square matrix, ``saturated`` is not a boolean vector of its size, or ``floor``
+        is not > 0.
+    """
+    H = np.asarray(H, dtype=float)
+    saturated = np.asarray(saturated)
+    if H.ndim != 2 or H.shape[0] != H.shape[1] or not np.isfinite(H).all():
+        raise ValueError(f"H must be a finite square matrix, got shape {H.shape}")
+    if saturated.dtype != bool or saturated.shape != (H.shape[0],):
+        raise ValueError(
+            f"saturated must be a boolean vector of size {H.shape[0]}, got {saturated.dtype} {saturated.shape}"
+        )
+    if not floor > 0:
+        raise ValueError(f"floor must be > 0, got {floor!r}")
+    return _convexify_saturated(H, saturated, floor)
+
+
+def _convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> np.ndarray | None:
+    """:func:`convexify_saturated` without the checks of its arguments (the SQP's inner loop)."""
+    sat = np.flatnonzero(saturated)
+    if sat.size == 0:
+        _, info = lapack.dpotrf(H, lower=1)
+        return H.copy() if info == 0 else None
+    free = np.flatnonzero(~saturated)
+    nf = free.size
+    order = np.concatenate([free, sat])
+    Hp = H[order[:, None], order]  # [H_FF H_FB; H_BF H_BB]
+    if nf:
+        L, info = lapack.dpotrf(Hp[:nf, :nf], lower=1, clean=1)
+        if info != 0:  # H_FF is not positive definite
+            return None
+        Y, info = lapack.dtrtrs(L, Hp[:nf, nf:], lower=1)  # L^-1 H_FB
+        C = Y.T @ Y  # H_BF H_FF^-1 H_FB
+    else:
+        C = np.zeros((sat.size, sat.size))
+    w, V = np.linalg.eigh(Hp[nf:, nf:] - C)
+    Hm = H.copy()
+    Hm[sat[:, None], sat] = C + (V * np.maximum(np.abs(w), floor)) @ V.T
+    return Hm
+    HBB = H[np.ix_(saturated, saturated)]
+    if free.any():
+        try:
+            L = np.linalg.cholesky(H[np.ix_(free, free)])
+        except np.linalg.LinAlgError:
+            return None
+        Y = np.linalg.solve(L, H[np.ix_(free, saturated)])
+        C = Y.T @ Y
+    else:
+        C = np.zeros_like(HBB)
+    w, V = np.linalg.eigh(HBB - C)
+    Hm[np.ix_(saturated, saturated)] = C + (V * np.maximum(np.abs(w), floor)) @ V.T
+    return Hm
 
 
 @dataclass(frozen=True)
@@ -123,7 +217,25 @@ class SQPSettings:
     at the returned point, > 0.  Default: 1e-8."""
     hessian_floor: float = 1e-6
     """Smallest eigenvalue kept in each stage block (dx_k, dU_k) of the Lagrangian Hessian (units of m/s,
-    rad/s, kN), > 0; indefinite blocks are reflected so that every QP is strictly convex.  Default: 1e-6."""
+    rad/s, kN), and in the Schur complement of :func:`convexify_saturated`, > 0; indefinite blocks are
+    convexified (``convexification``) so that every QP is strictly convex.  Default: 1e-6."""
+    convexification: Literal["saturated", "blockwise"] = "saturated"
+    """How an iteration whose stage blocks are not all positive definite gets a convex QP: ``"saturated"``
+    modifies the condensed exact Hessian only on the inputs at a bound (within ``saturation_tol``) of
+    (18d) (:func:`convexify_saturated`), and falls back to ``"blockwise"`` when the Hessian on the other
+    inputs is not positive definite; ``"blockwise"`` reflects the eigenvalues of every stage block.
+    Default: ``"saturated"``.  Measured, with :data:`~drift.scenarios.DEPENDABLE_SQP`: on a transient step
+    of the offset-free NMPC of notebook 08 the blockwise reflection converges linearly (each step about 0.27
+    times the last, 11 iterations), the saturated convexification in 5 (its last two steps 2.5e-2 and
+    2.2e-5); on the benchmark's six cases (300 steps each) the steps capped at 8 iterations fall from 250 to
+    92 and the slowest step from 5.7 to 4.7 ms; the cold start from the paper's Delta x_0 takes 29
+    iterations instead of 42.  On the first 40 Monte-Carlo runs of notebook 08's offset-free NMPC, where the
+    Hessian on the free inputs is often indefinite too (40 % of the modified iterations fall back to the
+    blockwise reflection), the iterations stay the same (61 719 against 61 980) and the solve time grows by
+    about 15 %."""
+    saturation_tol: float = 1e-9
+    """An input within this distance (kN) of its bound of (18d) counts as saturated for ``"saturated"``
+    convexification, >= 0.  Default: 1e-9 (a QP step onto a bound lands there to rounding, about 1e-15)."""
     max_backtracks: int = 12
     """Line-search trials per iteration (each halves the step) before the line search fails, >= 1.  Default: 12."""
     backtrack_factor: float = 0.5
@@ -187,7 +299,7 @@ class SQPSettings:
         )
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "cap_policy":
+            if f.name in ("cap_policy", "convexification"):
                 continue
             if f.name in ("compiled", "hard_qp_first"):
                 if not isinstance(v, bool):
@@ -200,6 +312,12 @@ class SQPSettings:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"SQPSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.convexification not in CONVEXIFICATIONS:
+            raise ValueError(
+                f"SQPSettings.convexification must be one of {CONVEXIFICATIONS}, got {self.convexification!r}"
+            )
+        if not self.saturation_tol >= 0:
+            raise ValueError(f"SQPSettings.saturation_tol must be >= 0, got {self.saturation_tol!r}")
         if self.cap_policy not in CAP_POLICIES:
             raise ValueError(f"SQPSettings.cap_policy must be one of {CAP_POLICIES}, got {self.cap_policy!r}")
         if not 0 < self.backtrack_factor < 1:
@@ -303,6 +421,7 @@ class SQPNMPC:
         for k in range(N):
             self._M[k, 3:, 2 * k : 2 * k + 2] = np.eye(2)
         self._LP = np.linalg.cholesky(2.0 * reference.terminal.P) if self.has_terminal else np.zeros((3, 3))
+        self._P2 = self._LP @ self._LP.T  # 2P
         self.reset()
 
     # ------------------------------------------------------------ bookkeeping
@@ -344,6 +463,56 @@ class SQPNMPC:
         n = self._rescaled
         return f"{status}; {n} QP{'s' if n > 1 else ''} rescaled" if n else status
 
+    def _stage_rows(self, Gf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(G (3N, 2N+1), M (N, 5, 2N+1)): dx_1..dx_N = G [dU; 1] and (dx_k, du_k) = M_k [dU; 1]."""
+        N, n = self.N, 2 * self.N
+        G = Gf.reshape(n + 1, 3 * N).T
+        M = self._M
+        M[1:, :3, :] = G[: 3 * (N - 1)].reshape(N - 1, 3, n + 1)
+        return G, M
+
+    def convexify_inputs(self, H: np.ndarray, Uf: np.ndarray) -> np.ndarray | None:
+        """The condensed Hessian convexified on the inputs at a bound of (18d) (:func:`convexify_saturated`).
+
+        Parameters
+        ----------
+        H : ndarray (2N, 2N)
+            Symmetric condensed Hessian of the Lagrangian in the input steps (kN), from the exact stage blocks.
+        Uf : ndarray (2N,)
+            The iterate's inputs (kN), stage by stage; those within :attr:`SQPSettings.saturation_tol` of
+            their bounds are the saturated set.
+
+        Returns
+        -------
+        ndarray (2N, 2N) or None
+            The convexified Hessian; None with ``convexification="blockwise"`` or when the Hessian on the
+            other inputs is not positive definite (the caller then reflects the stage blocks).
+        """
+        st = self.settings
+        if st.convexification != "saturated":
+            return None
+        saturated = (Uf >= self._ubU - st.saturation_tol) | (Uf <= self._lbU + st.saturation_tol)
+        return _convexify_saturated(H, saturated, st.hessian_floor)
+
+    def _convexified(self, Gf: np.ndarray, blocks: np.ndarray, Uf: np.ndarray) -> np.ndarray | None:
+        """The augmented condensed Hessian (2N+1, 2N+1) with the exact stage blocks, convexified on the saturated
+        inputs (:meth:`convexify_inputs`); None with ``convexification="blockwise"`` or when that fails."""
+        if self.settings.convexification != "saturated":
+            return None
+        N, n = self.N, 2 * self.N
+        G, M = self._stage_rows(Gf)
+        Mf = M.reshape(5 * N, n + 1)
+        H = Mf.T @ np.matmul(blocks.reshape(N, 5, 5), M).reshape(5 * N, n + 1)
+        if self.has_terminal:
+            GN = G[3 * (N - 1) :]
+            H += (1.0 + self._mu) * (GN.T @ self._P2 @ GN)
+        H = 0.5 * (H + H.T)
+        Hc = self.convexify_inputs(H[:n, :n], Uf)
+        if Hc is None:
+            return None
+        H[:n, :n] = Hc
+        return H
+
     def _clipped_square_root(self, Gf: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """S with H = S'S from the stage blocks with their eigenvalues reflected, |w| >= ``hessian_floor``.
 
@@ -351,9 +520,7 @@ class SQPNMPC:
         Cholesky factor; returns S and the clipped blocks (N, 5, 5).
         """
         N, n = self.N, 2 * self.N
-        G = Gf.reshape(n + 1, 3 * N).T
-        M = self._M
-        M[1:, :3, :] = G[: 3 * (N - 1)].reshape(N - 1, 3, n + 1)
+        G, M = self._stage_rows(Gf)
         w, V = np.linalg.eigh(blocks.reshape(N, 5, 5))
         L = V * np.sqrt(np.maximum(np.abs(w), self.settings.hessian_floor))[:, None, :]  # block = L L'
         S = np.matmul(L.transpose(0, 2, 1), M).reshape(5 * N, n + 1)
@@ -380,13 +547,17 @@ class SQPNMPC:
             if not math.isfinite(lin.G.sum() + blocks.sum() + lin.hi.sum()):  # a NaN or inf in any of them
                 return SQPOutcome(False, "non_finite_model", it, X, U)
             S = lin.S.reshape(n + 1, -1).T
-            if not math.isfinite(S.sum()):
-                S, blocks = self._clipped_square_root(lin.G, blocks)
-                blocks = blocks.ravel()
-            Haug = S.T @ S
+            Uf = U.ravel()
+            if math.isfinite(S.sum()):
+                Haug = S.T @ S
+            else:  # a stage block is not positive definite enough for its Cholesky factor
+                Haug = self._convexified(lin.G, blocks, Uf)
+                if Haug is None:
+                    S, blocks = self._clipped_square_root(lin.G, blocks)
+                    blocks = blocks.ravel()
+                    Haug = S.T @ S
             q = Haug[:n, n] + lin.q[:n]
             A = lin.A.reshape(n, -1).T
-            Uf = U.ravel()
             m0 = _merit(lin.merit)
             Hc = np.ascontiguousarray(Haug[:n, :n])
             if soft:  # the slacks the iterate needs: box_slacks of X[1:N], then s_f

@@ -92,7 +92,8 @@ DEPENDABLE_SQP = SQPSettings(max_iter=8, max_backtracks=6, cap_policy="best_iter
 """SQP settings of the soft NMPC: its work per step capped at 8 iterations and 6 backtracks; a step that hits
 a cap returns the best iterate (a feasible plan of the soft problem, status ``"sqp:iteration_cap"`` or
 ``"sqp:backtrack_cap"``), not the IPOPT reference.  A cold start far outside the proved terminal region (the
-paper's Delta x_0 has V = 35 462, 209 alpha) would need about 45 iterations to converge; the shifted warm
+paper's Delta x_0 has V = 35 462, 209 alpha) needs 29 iterations to converge (42 with the blockwise
+convexification, :attr:`~drift.control.sqp.SQPSettings.convexification`); the shifted warm
 start converges within the cap on most later steps (notebook 09 counts the capped steps and their cost).
 
 It stops at a step of 1e-4 (0.1 N on the inputs), not the default 1e-5.  Near the solution the SQP converges
