@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from ..control.rti import RTINMPC
 from ..control.sqp import CAP_STATUS
@@ -471,7 +472,8 @@ def machine_info() -> dict[str, object]:
     dict str -> object
         ``cpu`` (model name, else :func:`platform.processor` or
         :func:`platform.machine`), ``cores`` (:func:`os.cpu_count`),
-        ``usable_cores`` (cores this process may run on), ``python``,
+        ``usable_cores`` (cores this process may run on), ``blas_threads`` (the thread counts of the BLAS
+        libraries loaded, threadpoolctl), ``python``,
         ``system`` and ``versions`` (package -> version, or ``"not
         installed"``, for numpy, scipy, casadi, daqp, cvxpy, clarabel, do-mpc).
     """
@@ -490,10 +492,12 @@ def machine_info() -> dict[str, object]:
         except importlib.metadata.PackageNotFoundError:
             versions[pkg] = "not installed"
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    blas = sorted({int(i["num_threads"]) for i in threadpool_info() if i.get("user_api") == "blas"})
     return {
         "cpu": cpu,
         "cores": os.cpu_count(),
         "usable_cores": usable,
+        "blas_threads": blas,
         "python": platform.python_version(),
         "system": platform.system(),
         "versions": versions,
@@ -533,13 +537,20 @@ def _classic_rti_cost(case: BenchmarkCase, cost: Mapping[tuple[str, int, str], f
     return {"cost_ratio_shift": mine / theirs if theirs else None, "cost_ratio_shift_by_scenario": by}
 
 
+BENCH_BLAS_THREADS = 1
+"""BLAS threads while the benchmark runs (threadpoolctl), for every case alike.  The controllers' matrices are
+small (at most 73 x 73) and OpenBLAS's threads cost more than they save on them: measured on the 2-core machine,
+numpy's eigh of the SQP's 27 x 27 Schur complements (:func:`drift.control.sqp.convexify_saturated`) took 414 us
+on average over 3000 captured matrices with two threads, some of them 8-16 ms, and 34 us with one."""
+
+
 def run_benchmark(
     cases: Mapping[str, BenchmarkCase],
     mode: str = "quick",
     first: int = 20,
     progress: Callable[[str, int, str], None] | None = None,
 ) -> BenchmarkResult:
-    """Time every case's closed loops, interleaved (see the module docstring).
+    """Time every case's closed loops, interleaved (see the module docstring), with :data:`BENCH_BLAS_THREADS`.
 
     Parameters
     ----------
@@ -565,6 +576,17 @@ def run_benchmark(
         A case of :data:`CASE_NAMES` is missing, or a case recorded no solve time
         (:meth:`TimingStats.from_runs`).
     """
+    with threadpool_limits(limits=BENCH_BLAS_THREADS, user_api="blas"):
+        return _run_benchmark(cases, mode, first, progress)
+
+
+def _run_benchmark(
+    cases: Mapping[str, BenchmarkCase],
+    mode: str,
+    first: int,
+    progress: Callable[[str, int, str], None] | None,
+) -> BenchmarkResult:
+    """:func:`run_benchmark` inside its BLAS thread limit."""
     missing = [n for n in CASE_NAMES if n not in cases]
     if missing:
         raise ValueError(f"benchmark cases missing: {missing} (expected {list(CASE_NAMES)})")
