@@ -39,6 +39,7 @@ from .cli import main
 from .isolation import WatchedRun, simulate_watched
 from .peers import CASADI_PEERS, PEER_LAYOUTS, CasadiPeer, DoMPCPeer, PeerLayout, StageWiseSolver, casadi_peer
 from .timing import (
+    BENCH_BLAS_THREADS,
     MEAN_RATIOS,
     RATIOS,
     RTI_COST_TOLERANCE,
@@ -85,6 +86,7 @@ __all__ = [
     "paper_scenarios",
     "main",
     "DoMPCPeer",
+    "BENCH_BLAS_THREADS",
     "MEAN_RATIOS",
     "RATIOS",
     "TARGETS_MS",

@@ -62,6 +62,7 @@ from .cases import CASE_NAMES, PAPER_KMPC_MS, PAPER_NMPC_MS, BenchmarkCase
 from .isolation import simulate_watched
 
 __all__ = [
+    "BENCH_BLAS_THREADS",
     "TARGETS_MS",
     "TARGETS_MAX_MS",
     "TARGET_RATIOS",
