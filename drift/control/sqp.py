@@ -183,19 +183,6 @@ def _convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> 
     Hm = H.copy()
     Hm[sat[:, None], sat] = C + (V * np.maximum(np.abs(w), floor)) @ V.T
     return Hm
-    HBB = H[np.ix_(saturated, saturated)]
-    if free.any():
-        try:
-            L = np.linalg.cholesky(H[np.ix_(free, free)])
-        except np.linalg.LinAlgError:
-            return None
-        Y = np.linalg.solve(L, H[np.ix_(free, saturated)])
-        C = Y.T @ Y
-    else:
-        C = np.zeros_like(HBB)
-    w, V = np.linalg.eigh(HBB - C)
-    Hm[np.ix_(saturated, saturated)] = C + (V * np.maximum(np.abs(w), floor)) @ V.T
-    return Hm
 
 
 @dataclass(frozen=True)
@@ -231,8 +218,9 @@ class SQPSettings:
     92 and the slowest step from 5.7 to 4.7 ms; the cold start from the paper's Delta x_0 takes 29
     iterations instead of 42.  On the first 40 Monte-Carlo runs of notebook 08's offset-free NMPC, where the
     Hessian on the free inputs is often indefinite too (40 % of the modified iterations fall back to the
-    blockwise reflection), the iterations stay the same (61 719 against 61 980) and the solve time grows by
-    about 15 %."""
+    blockwise reflection), the iterations stay the same (61 719 against 61 980), and with two OpenBLAS
+    threads per process the solve time grew by about 15 % (most of it numpy's threaded eigh, see the
+    ``Makefile``; not measured again with one thread)."""
     saturation_tol: float = 1e-9
     """An input within this distance (kN) of its bound of (18d) counts as saturated for ``"saturated"``
     convexification, >= 0.  Default: 1e-9 (a QP step onto a bound lands there to rounding, about 1e-15)."""
