@@ -153,3 +153,13 @@ def test_converged_transient_steps_are_kkt_points_of_the_soft_problem(transients
         check = ref.solve(run.dx[k])
         assert check.success, check.status
         assert np.abs(check.du_pred - res.du_pred).max() <= 1e-2  # N (measured: 2e-5 at most)
+
+
+def test_reported_slack_is_the_references_plan_slack(transients):
+    """SQPNMPC.solve takes the slack of a plan without violations from its merit terms; it must equal the
+    reference's plan_slack of the returned plan exactly, on the transient's slack steps and on the others."""
+    run, rec = transients["saturated"]
+    ref = rec.inner.reference
+    slacks = [(res.slack, ref.plan_slack(res.dx_pred)) for res in rec.results]
+    assert all(a == b for a, b in slacks)
+    assert any(b > 0.0 for _, b in slacks) and any(b == 0.0 for _, b in slacks)

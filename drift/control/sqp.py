@@ -714,8 +714,11 @@ class SQPNMPC:
         m = out.merit if out.merit is not None else _merit(self._merit(X.ravel(), U.ravel(), self._theta).merit)
         e0 = dx - target.dx
         cost = float(e0 @ ref.Q @ e0) + float(m.cost)
+        slack = 0.0  # a plan without a relative box violation and inside (18f) needs no slack (the merit terms say so)
         if self.soft:
             cost += ref.penalty.state * m.box_slack + (ref.penalty.terminal * m.terminal_violation)
+            if m.box_slack > 0.0 or m.terminal_violation > 0.0:
+                slack = ref.plan_slack(X, target)
         return ControlResult(
             du=du_pred[0].copy(),
             success=True,
@@ -726,7 +729,7 @@ class SQPNMPC:
             dx_pred=X.copy(),
             du_pred=du_pred,
             cost=cost,
-            slack=ref.plan_slack(X, target),
+            slack=slack,
         )
 
     def _best_iterate(self, dx: np.ndarray, iterates: tuple) -> tuple[np.ndarray, np.ndarray] | None:
