@@ -215,12 +215,14 @@ class SQPSettings:
     of the offset-free NMPC of notebook 08 the blockwise reflection converges linearly (each step about 0.27
     times the last, 11 iterations), the saturated convexification in 5 (its last two steps 2.5e-2 and
     2.2e-5); on the benchmark's six cases (300 steps each) the steps capped at 8 iterations fall from 250 to
-    92 and the slowest step from 5.7 to 4.7 ms; the cold start from the paper's Delta x_0 takes 29
-    iterations instead of 42.  On the first 40 Monte-Carlo runs of notebook 08's offset-free NMPC, where the
-    Hessian on the free inputs is often indefinite too (40 % of the modified iterations fall back to the
-    blockwise reflection), the iterations stay the same (61 719 against 61 980), and with two OpenBLAS
-    threads per process the solve time grew by about 15 % (most of it numpy's threaded eigh, see the
-    ``Makefile``; not measured again with one thread)."""
+    92 (the slowest step moves with the machine's noise more than with the method: 5.7 against 4.7 ms in one
+    paired run); the cold start from the paper's Delta x_0 takes 29
+    iterations instead of 42.  On the first 40 Monte-Carlo runs of notebook 08's offset-free NMPC (one BLAS
+    thread), where the Hessian on the free inputs is often indefinite too (40 % of the modified iterations fall
+    back to the blockwise reflection), it saves 2 % of the iterations (61 023 against 61 980) and 12 % of the
+    capped steps (3 309 against 3 747), and costs 24 % more solve time (20.6 against 16.6 s): the condensed
+    Hessian, its factorizations and the eigenvalues of the Schur complement cost more than the blockwise
+    reflection, and a fallback pays for both."""
     saturation_tol: float = 1e-9
     """An input within this distance (kN) of its bound of (18d) counts as saturated for ``"saturated"``
     convexification, >= 0.  Default: 1e-9 (a QP step onto a bound lands there to rounding, about 1e-15)."""
