@@ -23,12 +23,12 @@ export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
 endif
 
 # One OpenBLAS thread per process.  The matrices of the controllers are small (at most 73 x 73), and OpenBLAS's
-# threads cost more than they save on them: measured on the 2-core machine, numpy's eigh of the 27 x 27 Schur
-# complements of the SQP's convexification (drift.control.sqp.convexify_saturated) took 414 us on average over
-# 3000 captured matrices with two threads, some of them 8-16 ms, and 34 us with one.  joblib's worker processes
-# already run with one thread each; this sets the same for the notebooks' own processes, the tests and the
-# benchmark (which also sets it itself, drift.bench).  A thread count can change the rounding of the larger
-# products (the DMDc fits), so the stored notebook outputs assume this setting.
+# threads cost more than they save on them: measured on the 2-core machine over 3000 captured Hessians, the SQP's
+# convexification (drift.control.sqp.convexify_saturated, NumPy's LAPACK) took 51 us per call on average with two
+# threads, 0.24 ms at the 99th percentile and up to 8.3 ms, and 44 us, 0.13 ms and 0.4 ms with one.  joblib's
+# worker processes already run with one thread each; this sets the same for the notebooks' own processes, the
+# tests and the benchmark (which also sets it itself, drift.bench).  A thread count can change the rounding of
+# the larger products (the DMDc fits), so the stored notebook outputs assume this setting.
 export OPENBLAS_NUM_THREADS ?= 1
 
 .DEFAULT_GOAL := help

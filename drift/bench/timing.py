@@ -540,9 +540,10 @@ def _classic_rti_cost(case: BenchmarkCase, cost: Mapping[tuple[str, int, str], f
 
 BENCH_BLAS_THREADS = 1
 """BLAS threads while the benchmark runs (threadpoolctl), for every case alike.  The controllers' matrices are
-small (at most 73 x 73) and OpenBLAS's threads cost more than they save on them: measured on the 2-core machine,
-numpy's eigh of the SQP's 27 x 27 Schur complements (:func:`drift.control.sqp.convexify_saturated`) took 414 us
-on average over 3000 captured matrices with two threads, some of them 8-16 ms, and 34 us with one."""
+small (at most 73 x 73) and OpenBLAS's threads cost more than they save on them: measured on the 2-core machine
+over 3000 captured Hessians, the SQP's convexification (:func:`drift.control.sqp.convexify_saturated`) took 51 us
+per call on average with two threads, 0.24 ms at the 99th percentile and up to 8.3 ms, and 44 us, 0.13 ms and
+0.4 ms with one."""
 
 
 def run_benchmark(

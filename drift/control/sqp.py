@@ -75,7 +75,6 @@ from dataclasses import dataclass, fields
 from typing import Literal
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .base import INPUT_UNIT, ControlResult, Target
 from .codegen import NumericFunction, compile_function
@@ -162,20 +161,29 @@ def convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> n
 
 
 def _convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> np.ndarray | None:
-    """:func:`convexify_saturated` without the checks of its arguments (the SQP's inner loop)."""
+    """:func:`convexify_saturated` without the checks of its arguments (the SQP's inner loop).
+
+    NumPy's LAPACK alone: SciPy's, called between NumPy's, made the two libraries' OpenBLAS threads contend
+    (measured on 3000 captured Hessians with two threads: 307 us per call on average and 8 ms at the 99th
+    percentile, against 51 us and 0.24 ms with NumPy alone).
+    """
     sat = np.flatnonzero(saturated)
     if sat.size == 0:
-        _, info = lapack.dpotrf(H, lower=1)
-        return H.copy() if info == 0 else None
+        try:
+            np.linalg.cholesky(H)
+        except np.linalg.LinAlgError:
+            return None
+        return H.copy()
     free = np.flatnonzero(~saturated)
     nf = free.size
     order = np.concatenate([free, sat])
     Hp = H[order[:, None], order]  # [H_FF H_FB; H_BF H_BB]
     if nf:
-        L, info = lapack.dpotrf(Hp[:nf, :nf], lower=1, clean=1)
-        if info != 0:  # H_FF is not positive definite
+        try:
+            L = np.linalg.cholesky(Hp[:nf, :nf])
+        except np.linalg.LinAlgError:  # H_FF is not positive definite
             return None
-        Y, info = lapack.dtrtrs(L, Hp[:nf, nf:], lower=1)  # L^-1 H_FB
+        Y = np.linalg.solve(L, Hp[:nf, nf:])  # L^-1 H_FB
         C = Y.T @ Y  # H_BF H_FF^-1 H_FB
     else:
         C = np.zeros((sat.size, sat.size))
@@ -219,8 +227,8 @@ class SQPSettings:
     paired run); the cold start from the paper's Delta x_0 takes 29
     iterations instead of 42.  On the first 40 Monte-Carlo runs of notebook 08's offset-free NMPC (one BLAS
     thread), where the Hessian on the free inputs is often indefinite too (40 % of the modified iterations fall
-    back to the blockwise reflection), it saves 2 % of the iterations (61 023 against 61 980) and 12 % of the
-    capped steps (3 309 against 3 747), and costs 24 % more solve time (20.6 against 16.6 s): the condensed
+    back to the blockwise reflection), it saves 0.6 % of the iterations (61 589 against 61 980) and 10 % of the
+    capped steps (3 390 against 3 747), and costs about 25 % more solve time (20.8-21.7 against 16.9 s): the condensed
     Hessian, its factorizations and the eigenvalues of the Schur complement cost more than the blockwise
     reflection, and a fallback pays for both."""
     saturation_tol: float = 1e-9
