@@ -91,6 +91,9 @@ def test_bad_input(nmpc_system, nmpc_terminal, model):
         ("accept_acceptable", 1),
         ("accept_acceptable", "no"),
         ("accept_acceptable", None),
+        ("compile_after", -1),
+        ("compile_after", 2.0),
+        ("compile_after", True),
     ],
 )
 def test_ipopt_settings_are_validated(field, value):
@@ -102,6 +105,7 @@ def test_ipopt_settings_become_casadi_options():
     opts = IpoptSettings(max_iter=7, tol=1e-6, options=(("ipopt.mu_strategy", "adaptive"),)).casadi_options()
     assert opts["ipopt.max_iter"] == 7 and opts["ipopt.tol"] == 1e-6 and opts["ipopt.print_level"] == 0
     assert opts["ipopt.mu_strategy"] == "adaptive" and opts["record_time"] is True
+    assert "compile_after" not in str(IpoptSettings().casadi_options())  # not passed to IPOPT
 
 
 # IPOPT stops at its "acceptable" level once the acceptable tolerances have held for acceptable_iter iterations;
@@ -175,3 +179,27 @@ def test_feasibility_scan_in_workers_equals_serial(nmpc_system, nmpc_terminal):
     assert feasibility_scan(*args, ipopt=opts, n_jobs=2) == feasibility_scan(*args, ipopt=opts)
     with pytest.raises(ValueError, match="n_jobs"):
         feasibility_scan(*args, n_jobs=0)
+
+
+def test_compiled_derivatives_give_the_interpreters_iterates(nmpc_system, nmpc_terminal):
+    """IPOPT with compiled derivatives (IpoptSettings.compile_after=0) against CasADi's interpreter (None): the
+    same closed loop to the last bit, including its IPOPT iteration counts; the switch happens at the
+    compile_after-th solve."""
+    runs = {}
+    for after in (None, 0, 3):
+        ctrl = NMPC(
+            nmpc_system, Q, R, 15, terminal=nmpc_terminal, alpha=ALPHA_PAPER, ipopt=IpoptSettings(compile_after=after)
+        )
+        runs[after] = (ctrl, simulate(nmpc_system, ctrl, DX0, 6))
+    interpreted = runs[None][1]
+    # the first two solves fail, the others succeed: both kinds are compared
+    assert interpreted.step_success[2:].all() and interpreted.iterations.sum() > 30
+    for after in (0, 3):
+        ctrl, run = runs[after]
+        np.testing.assert_array_equal(run.du_applied, interpreted.du_applied)
+        np.testing.assert_array_equal(run.iterations, interpreted.iterations)
+        assert ctrl._nlp.solver.get_function("nlp_hess_l").is_a("External")
+    interpreter = runs[None][0]
+    assert not interpreter._nlp.solver.get_function("nlp_hess_l").is_a("External")
+    interpreter.compile_derivatives()  # whatever compile_after says
+    assert interpreter._nlp.solver.get_function("nlp_hess_l").is_a("External")

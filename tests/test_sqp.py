@@ -235,6 +235,9 @@ def test_numeric_function_matches_casadi(tmp_path, monkeypatch):
     assert again.library == built.library
     with pytest.raises(ValueError, match="not dense"):
         NumericFunction(ca.Function("sp", [x], [ca.jacobian(ca.sin(x), x)]))
+    sparse = compile_function(ca.Function("drift_test_sparse", [x], [ca.jacobian(ca.sin(x), x)]))
+    assert sparse.compiled and sparse.numeric is None  # a sparse output: called through the external alone
+    np.testing.assert_allclose(np.array(sparse.function(a)), np.diag(np.cos(a)))
 
 
 def test_no_compiler_falls_back_to_the_interpreter(tmp_path, monkeypatch):

@@ -8,7 +8,8 @@ The cases, each one controller on one closed loop of the paper, built once
   Problem 1 has no solution): ``nmpc``, the SQP :class:`drift.control.sqp.SQPNMPC` with its work
   per step capped (:data:`BENCH_SQP`); ``nmpc_rti``, its real-time iteration
   :class:`drift.control.rti.RTINMPC`; ``peers.ipopt_reference``, the same problem with CasADi + IPOPT
-  (:class:`drift.control.nmpc.NMPC`); the CasADi ``nlpsol`` peers ``peers.casadi_sqp_<qp>`` and
+  (:class:`drift.control.nmpc.NMPC`, its derivatives compiled: :meth:`~drift.control.nmpc.NMPC.compile_derivatives`);
+  the CasADi ``nlpsol`` peers ``peers.casadi_sqp_<qp>`` and
   ``peers.fatrop`` (:func:`drift.bench.peers.casadi_peer`, :data:`CASADI_PEER_CASES`); and
   ``peers.do_mpc``, the paper's hard Problem 1 posed in do-mpc (:class:`drift.bench.peers.DoMPCPeer`,
   which poses hard constraints only);
@@ -302,6 +303,7 @@ def build_cases(mode: str = "quick", n_steps: int = 300, repeats: int | None = N
         fast_n = loop_n
     soft_sqp = dependable_nmpc("soft", system, sqp=BENCH_SQP)
     soft_ref = soft_sqp.reference
+    soft_ref.compile_derivatives()  # IPOPT's derivatives compiled before any timing (the reference at its fastest)
     cases = {
         "nmpc": BenchmarkCase("NMPC, Problem 1 (soft), condensed SQP + DAQP, capped", controller=soft_sqp, **fast_n),
         "nmpc_rti": BenchmarkCase(

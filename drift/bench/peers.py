@@ -69,7 +69,6 @@ benchmark with its error, not dropped.
 from __future__ import annotations
 
 import contextlib
-import copy
 import io
 import time
 import warnings
@@ -80,7 +79,7 @@ import numpy as np
 
 from ..control.base import ControlResult
 from ..control.nmpc import NMPC, IpoptSettings
-from ..control.nmpc_nlp import Problem1NLP, StageOrder, stage_order
+from ..control.nmpc_nlp import StageOrder, stage_order
 from ..control.validation import deviation_vector
 
 __all__ = ["CASADI_PEERS", "PEER_LAYOUTS", "PeerLayout", "CasadiPeer", "DoMPCPeer", "StageWiseSolver", "casadi_peer"]
@@ -246,10 +245,7 @@ def casadi_peer(nmpc: NMPC, plugin: str, options: dict[str, Any], layout: PeerLa
             if plugin == "fatrop" and "equality" not in opts:
                 opts["equality"] = [bool(lo == hi) for lo, hi in zip(nlp.lbg, nlp.ubg)]
             solver = ca.nlpsol(f"peer_{plugin}", plugin, nlp.solver.oracle(), opts)
-    peer = copy.copy(nmpc)
-    peer._nlp = Problem1NLP(solver, nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg, nlp.terminal_row)
-    peer.reset()
-    return peer
+    return nmpc._with_solver(solver)
 
 
 def _import_do_mpc() -> Any:

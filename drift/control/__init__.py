@@ -19,7 +19,8 @@ Modules
 :mod:`~drift.control.nmpc`
     :class:`NMPC`: Problem 1 (18)-(19) with CasADi and IPOPT, hard or soft constraints, a steady-state target.
 :mod:`~drift.control.nmpc_nlp`
-    The NLP of Problem 1 as IPOPT sees it (:func:`problem1_nlp`), and in stage order (:func:`stage_order`).
+    The NLP of Problem 1 as IPOPT sees it (:func:`problem1_nlp`), its IPOPT with compiled derivatives
+    (:func:`compiled_derivatives`), and in stage order (:func:`stage_order`).
 :mod:`~drift.control.ipopt_settings`
     IPOPT's options (:class:`IpoptSettings`) and its "acceptable" status.
 :mod:`~drift.control.soft_constraints`
@@ -88,7 +89,16 @@ from .daqp_solver import (
 from .decrease_bounds import DecreaseFunctions, origin_cube, taylor_box_bound
 from .ipopt_settings import IPOPT_ACCEPTABLE, IpoptSettings
 from .nmpc import NMPC, require_target
-from .nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, Problem1NLP, StageOrder, problem1_nlp, stage_order
+from .nmpc_nlp import (
+    DERIVATIVE_FLAGS,
+    NLP_INPUT_SCALE,
+    NLP_STATE_SCALE,
+    Problem1NLP,
+    StageOrder,
+    compiled_derivatives,
+    problem1_nlp,
+    stage_order,
+)
 from .offset_free import (
     DRIFT_TRACKED,
     TARGET_FLAGS,
@@ -201,10 +211,12 @@ __all__ = [
     "NMPC",
     "IpoptSettings",
     "require_target",
+    "DERIVATIVE_FLAGS",
     "NLP_INPUT_SCALE",
     "NLP_STATE_SCALE",
     "Problem1NLP",
     "StageOrder",
+    "compiled_derivatives",
     "problem1_nlp",
     "stage_order",
     "box_centre_width",

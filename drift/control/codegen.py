@@ -119,8 +119,8 @@ class NumericFunction:
 
         Parameters
         ----------
-        *inputs : ndarray
-            One array per input of the function, with its number of entries.
+        *inputs : ndarray or float
+            One array per input of the function, with its number of entries (a float for a scalar input).
 
         Returns
         -------
@@ -135,6 +135,8 @@ class NumericFunction:
         for buf, x in zip(self._in, inputs):
             if type(x) is np.ndarray and x.ndim == 1:  # flat already (the SQP's calls): copied as is
                 buf[:] = x
+            elif type(x) is float and buf.size == 1:  # a scalar input (the SQP's multiplier of (18f))
+                buf[0] = x
             else:
                 buf[:] = np.ravel(x, order="F")
         if self._c is not None:
@@ -153,8 +155,9 @@ class CompiledFunction:
     ----------
     function : casadi.Function
         The callable: the compiled external, or the original SX function.
-    numeric : NumericFunction
-        The fast numeric caller of the same function.
+    numeric : NumericFunction or None
+        The fast numeric caller of the same function; None for a function with a sparse input or output
+        (call ``function`` then, e.g. as a derivative handed to a CasADi solver).
     compiled : bool
         True if ``function`` runs compiled C code.
     library : str
@@ -164,10 +167,18 @@ class CompiledFunction:
     """
 
     function: ca.Function
-    numeric: NumericFunction
+    numeric: NumericFunction | None
     compiled: bool
     library: str = ""
     reason: str = ""
+
+
+def _numeric(function: ca.Function, library: str = "") -> NumericFunction | None:
+    """:class:`NumericFunction` of ``function`` (on ``library``), or None if an input or output is sparse."""
+    for n, sp in ((function.n_in(), function.sparsity_in), (function.n_out(), function.sparsity_out)):
+        if not all(sp(i).is_dense() for i in range(n)):
+            return None
+    return NumericFunction(function, library)
 
 
 def codegen_dir() -> Path:
@@ -211,11 +222,11 @@ def compile_function(function: ca.Function, flags: tuple[str, ...] = DEFAULT_FLA
     if cc is None:
         reason = f"no C compiler found (CC={os.environ.get('CC', 'cc')!r})"
         warnings.warn(f"{name}: {reason}; using the interpreted CasADi function", RuntimeWarning, stacklevel=2)
-        return CompiledFunction(function, NumericFunction(function), False, reason=reason)
+        return CompiledFunction(function, _numeric(function), False, reason=reason)
     key = hashlib.sha256("\n".join([ca.__version__, os.path.basename(cc), *flags, code]).encode()).hexdigest()[:20]
     lib = codegen_dir() / f"{name}_{key}.so"
     if str(lib) in _LOADED:
-        return CompiledFunction(_LOADED[str(lib)], NumericFunction(function, str(lib)), True, str(lib))
+        return CompiledFunction(_LOADED[str(lib)], _numeric(function, str(lib)), True, str(lib))
     if not lib.exists():
         lib.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
@@ -226,8 +237,8 @@ def compile_function(function: ca.Function, flags: tuple[str, ...] = DEFAULT_FLA
             if proc.returncode != 0 or not out.exists():
                 reason = f"compiler failed ({proc.returncode}): {proc.stderr.strip()[:500]}"
                 warnings.warn(f"{name}: {reason}; using the interpreted CasADi function", RuntimeWarning, stacklevel=2)
-                return CompiledFunction(function, NumericFunction(function), False, reason=reason)
+                return CompiledFunction(function, _numeric(function), False, reason=reason)
             os.replace(out, lib)  # atomic: a concurrent process sees the whole library or none
     ext = ca.external(name, str(lib))
     _LOADED[str(lib)] = ext
-    return CompiledFunction(ext, NumericFunction(function, str(lib)), True, str(lib))
+    return CompiledFunction(ext, _numeric(function, str(lib)), True, str(lib))

@@ -159,8 +159,8 @@ def solve_dense_qp(
     DenseQPSolution
     """
     x, _, flag, info = daqp.solve(H, f, A, bupper, blower, primal_tol=primal_tol, iter_limit=iter_limit)
-    diag = np.diag(H)
-    if not (rescale and flag in DAQP_RESCALED_FLAGS and np.all(diag > 0) and np.all(np.isfinite(diag))):
+    diag = np.diag(H) if rescale and flag in DAQP_RESCALED_FLAGS else None
+    if diag is None or not (np.all(diag > 0) and np.all(np.isfinite(diag))):
         return DenseQPSolution(
             x, info["lam"], flag, DAQP_EXITFLAGS.get(flag) or daqp_status(flag), info["iterations"], info["solve_time"]
         )

@@ -37,8 +37,8 @@ class IpoptSettings:
     ------
     ValueError
         ``max_iter`` is not an integer >= 1 (a bool included), ``tol`` is not a finite number > 0,
-        ``print_level`` is not an integer in 0..12, ``accept_acceptable`` is not a bool, or ``options``
-        are not (name, value) pairs with a string name.
+        ``print_level`` is not an integer in 0..12, ``accept_acceptable`` is not a bool, ``compile_after`` is
+        neither None nor an integer >= 0, or ``options`` are not (name, value) pairs with a string name.
     """
 
     max_iter: int = 200
@@ -57,6 +57,16 @@ class IpoptSettings:
     status stays in :attr:`drift.control.base.ControlResult.status` either way.  Not an IPOPT option: the NMPC
     applies it to IPOPT's return status.  Default: True (the behaviour the figures were made with)."""
 
+    compile_after: int | None = 50
+    """Solves of one NLP in a process after which its derivatives (the Hessian of the Lagrangian, the
+    constraint Jacobian and the gradient) are evaluated as compiled C (:mod:`drift.control.codegen`, -O1,
+    cached on disk) instead of by CasADi's interpreter: 0 compiles at once, None never.  The answers were
+    the same to the last bit in the notebooks and in the tests
+    (:func:`~drift.control.nmpc_nlp.compiled_derivatives`), only faster: on the paper's N = 15 the Hessian
+    takes about 40 us compiled against about 210 us interpreted, and IPOPT about 60 % of its time.
+    Compiling costs about 8 s per NLP on a machine whose cache does not hold it yet, hence the count: a
+    short run keeps the interpreter.  Not an IPOPT option.  Default: 50."""
+
     def __post_init__(self) -> None:
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, (int, np.integer)) or self.max_iter < 1:
             raise ValueError(f"IpoptSettings.max_iter must be an integer >= 1, got {self.max_iter!r}")
@@ -66,6 +76,9 @@ class IpoptSettings:
             raise ValueError(f"IpoptSettings.print_level must be an integer in 0..12, got {self.print_level!r}")
         if not isinstance(self.accept_acceptable, bool):
             raise ValueError(f"IpoptSettings.accept_acceptable must be True or False, got {self.accept_acceptable!r}")
+        c = self.compile_after
+        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 0):
+            raise ValueError(f"IpoptSettings.compile_after must be None or an integer >= 0, got {c!r}")
         pairs = tuple(tuple(p) for p in self.options)
         if any(len(p) != 2 or not isinstance(p[0], str) for p in pairs):
             raise ValueError(f"IpoptSettings.options must be (name, value) pairs, got {self.options!r}")

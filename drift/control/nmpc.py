@@ -54,9 +54,10 @@ on a :class:`~drift.simulation.ClosedLoopResult`).
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -65,7 +66,7 @@ from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
 from .base import ConstraintMode, ControlResult, SoftPenalty, Target
 from .ipopt_settings import IPOPT_ACCEPTABLE, IpoptSettings
-from .nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, Problem1NLP, problem1_nlp
+from .nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, Problem1NLP, compiled_derivatives, problem1_nlp
 from .soft_constraints import box_centre_width, box_slacks, relative_box_multipliers, require_constraints
 from .terminal import TerminalIngredients, lqr_terminal
 from .validation import deviation_vector, require_horizon, require_spd
@@ -228,7 +229,49 @@ class NMPC:
     def _build(self) -> None:
         self._nlp = self._problem(with_target=False)
         self._nlp_target: Problem1NLP | None = None  # built on the first nonzero Target
+        self._solves = {False: 0, True: 0}  # IPOPT solves of each NLP (IpoptSettings.compile_after)
+        self._compiled = {False: False, True: False}
+        self._compile_all = False  # compile_derivatives was called
         self._off = 3 * (self.N + 1)
+
+    def _hot(self, with_target: bool) -> Problem1NLP:
+        """The NLP of this solve; from the ``IpoptSettings.compile_after``-th solve on, with compiled derivatives."""
+        n = self._solves[with_target]
+        self._solves[with_target] = n + 1
+        if not self._compiled[with_target] and (self._compile_all or n == self.ipopt.compile_after):
+            self._compile(with_target)
+        return self._nlp_target if with_target else self._nlp
+
+    def _compile(self, with_target: bool) -> None:
+        if with_target:
+            self._nlp_target = compiled_derivatives(self._nlp_target, self.options)
+        else:
+            self._nlp = compiled_derivatives(self._nlp, self.options)
+        self._compiled[with_target] = True
+
+    def _with_solver(self, solver: Any) -> NMPC:
+        """A reset shallow copy that solves the paper's NLP with ``solver`` (another CasADi solver on the same
+        bounds: the benchmark's peers); the derivatives are then that solver's own, never compiled here."""
+        peer = copy.copy(self)
+        peer._nlp = self._nlp._replace(solver=solver)
+        peer._solves = {False: 0, True: 0}
+        peer._compiled = {False: True, True: True}  # nothing for compile_derivatives to replace
+        peer.reset()
+        return peer
+
+    def compile_derivatives(self) -> None:
+        """Evaluate IPOPT's derivatives as compiled C from now on, whatever ``IpoptSettings.compile_after`` says.
+
+        Compiles them for the NLP of the paper's problem at once, and for the NLP of a nonzero
+        :class:`~drift.control.base.Target` when it is built (or at once, if it is): a caller that times
+        solves (the benchmark) moves the compilation out of the timed steps.  The answers do not change
+        (:func:`~drift.control.nmpc_nlp.compiled_derivatives`).
+        """
+        self._compile_all = True
+        for with_target in (False, True):
+            built = self._nlp_target is not None or not with_target
+            if built and not self._compiled[with_target]:
+                self._compile(with_target)
 
     def _problem(self, with_target: bool) -> Problem1NLP:
         return problem1_nlp(
@@ -267,7 +310,7 @@ class NMPC:
         ndarray (2,)
             ``du`` clipped elementwise to :attr:`input_box`, Delta U (17a) tightened by ``input_margin`` (N).
         """
-        return np.clip(du, self._U_nlp.lb, self._U_nlp.ub)
+        return np.minimum(np.maximum(du, self._U_nlp.lb), self._U_nlp.ub)  # np.clip's result, without its overhead
 
     def feedback(self, dx: np.ndarray, target: Target | None = None) -> np.ndarray:
         """The saturated LQR input K (dx - dx_s) + dU_s of the warm starts and of the ``"lqr_saturated"`` fallback.
@@ -475,11 +518,11 @@ class NMPC:
     def _run(self, z0: np.ndarray, dx: np.ndarray, target: Target) -> _IpoptRun:
         """One IPOPT solve from z0 for the parameter [dx; target]."""
         if target.is_zero:
-            nlp, p = self._nlp, dx
+            nlp, p = self._hot(False), dx
         else:
             if self._nlp_target is None:
                 self._nlp_target = self._problem(with_target=True)
-            nlp, p = self._nlp_target, np.concatenate([dx, target.vector])
+            nlp, p = self._hot(True), np.concatenate([dx, target.vector])
         solver = nlp.solver
         t0 = time.perf_counter()
         try:

@@ -24,16 +24,31 @@ import numpy as np
 
 from ..vehicle.constraints import Box
 from .base import INPUT_UNIT, SoftPenalty
+from .codegen import compile_function
 from .soft_constraints import box_centre_width
 from .terminal import TerminalIngredients
 
-__all__ = ["NLP_STATE_SCALE", "NLP_INPUT_SCALE", "Problem1NLP", "StageOrder", "problem1_nlp", "stage_order"]
+__all__ = [
+    "NLP_STATE_SCALE",
+    "NLP_INPUT_SCALE",
+    "DERIVATIVE_FLAGS",
+    "Problem1NLP",
+    "StageOrder",
+    "compiled_derivatives",
+    "problem1_nlp",
+    "stage_order",
+]
 
 NLP_STATE_SCALE = np.array([1.0, 0.1, 1.0])
 """State deviations per unit of the NLP's state variables (m/s, rad/s, m/s): IPOPT sees O(1) numbers."""
 
 NLP_INPUT_SCALE = np.array([INPUT_UNIT, INPUT_UNIT])
 """Input deviations per unit of the NLP's input variables (N)."""
+
+DERIVATIVE_FLAGS = ("-O1", "-fPIC", "-shared")
+"""Compiler flags of IPOPT's derivative functions (:func:`compiled_derivatives`).  Measured on the paper's
+N = 15: the Hessian of the Lagrangian (about 59 000 instructions) compiles in 4.6 s with -O1 and 8.1 s with
+-O2, and runs in 39 and 41 us; the constraint Jacobian in 3.7 and 5.4 s, 23 us either way."""
 
 
 class Problem1NLP(NamedTuple):
@@ -152,6 +167,41 @@ def problem1_nlp(
         ubx[off + 2 * k : off + 2 * k + 2] = input_box.ub / NLP_INPUT_SCALE
     lbx[off + 2 * N :] = 0.0  # slacks >= 0
     return Problem1NLP(solver, lbx, ubx, np.array(lbg), np.array(ubg), off if has_term else -1)
+
+
+_DERIVATIVES = (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))
+"""IPOPT's options for its derivative functions, and CasADi's names of the functions it generates for them."""
+
+
+def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any]) -> Problem1NLP:
+    """``nlp`` with an IPOPT whose derivatives run compiled C (:func:`~drift.control.codegen.compile_function`).
+
+    The Hessian of the Lagrangian, the constraint Jacobian and the gradient of the cost are the functions
+    CasADi generates for ``nlp.solver`` (its ``nlp_hess_l``, ``nlp_jac_g``, ``nlp_grad_f``), compiled with
+    :data:`DERIVATIVE_FLAGS` and handed to a new ``nlpsol`` on the same NLP (``hess_lag``, ``jac_g``,
+    ``grad_f``).  The C code evaluates the expression graph that the interpreter evaluates: in the
+    notebooks (whose outputs did not change) and in the tests, IPOPT's iterates and iteration counts were the
+    same to the last bit.  Without a working compiler the functions stay interpreted (with the warning of
+    :func:`~drift.control.codegen.compile_function`).
+
+    Parameters
+    ----------
+    nlp : Problem1NLP
+        The NLP and its IPOPT (:func:`problem1_nlp`).
+    options : dict
+        The CasADi ``nlpsol`` options ``nlp`` was built with.
+
+    Returns
+    -------
+    Problem1NLP
+        The same bounds, the new solver.
+    """
+    solver = nlp.solver
+    derivatives = {
+        option: compile_function(solver.get_function(name), DERIVATIVE_FLAGS).function for option, name in _DERIVATIVES
+    }
+    compiled = ca.nlpsol(solver.name(), "ipopt", solver.oracle(), {**options, **derivatives})
+    return nlp._replace(solver=compiled)
 
 
 class StageOrder(NamedTuple):

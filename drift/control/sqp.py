@@ -540,7 +540,7 @@ class SQPNMPC:
         lin, seen = None, [U]
         for it in range(1, st.max_iter + 1):
             if lin is None:
-                lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), np.array([self._mu]), th)
+                lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), float(self._mu), th)
             blocks = lin.blocks
             if not math.isfinite(lin.G.sum() + blocks.sum() + lin.hi.sum()):  # a NaN or inf in any of them
                 return SQPOutcome(False, "non_finite_model", it, X, U)
@@ -558,13 +558,13 @@ class SQPNMPC:
             A = lin.A.reshape(n, -1).T
             m0 = _merit(lin.merit)
             Hc = np.ascontiguousarray(Haug[:n, :n])
-            if soft:  # the slacks the iterate needs: box_slacks of X[1:N], then s_f
-                s_k = np.empty(self._slack_qp.m)
-                s_k[:ns] = np.maximum(np.abs(X[1:N] - self._box_c) / self._box_h - 1.0, 0.0).ravel()
-                if self.has_terminal:
-                    s_k[ns] = m0.terminal_violation
+            if soft:
+                # The slacks the iterate needs are box_slacks of X[1:N], then s_f.  The merit terms are their
+                # sums, computed in the linearization by the same operations: a zero sum is a zero vector,
+                # and the vector is formed only when a QP with slacks needs it.
                 dU = None
-                if st.hard_qp_first and not s_k.any():  # the hard QP answers if its multipliers are priced below w
+                if st.hard_qp_first and m0.box_slack == 0.0 and m0.terminal_violation == 0.0:
+                    # the hard QP answers if its multipliers are priced below w
                     qp = self._solve_qp(
                         Hc,
                         q,
@@ -575,16 +575,20 @@ class SQPNMPC:
                     if qp.optimal and self._slack_qp.is_exact(qp.lam[n:]):
                         dU, nu, lam_t = qp.x, qp.lam[n : n + ns], float(qp.lam[-1]) if self.has_terminal else 0.0
                         slacks = np.zeros(self._slack_qp.m)
-                if dU is None and st.hard_qp_first and self.has_terminal and not s_k[:-1].any():
+                if dU is None and st.hard_qp_first and self.has_terminal and m0.box_slack == 0.0:
                     # the terminal slack alone, kept if the state rows are priced below their weight
                     qp = self._solve_qp(
                         *self._slack_qp.assemble_terminal(
-                            Hc, q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k[-1]
+                            Hc, q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, m0.terminal_violation
                         )
                     )
                     if qp.optimal and self._slack_qp.boxes_exact(qp.lam[n + 1 :]):
                         dU, nu, lam_t, slacks = self._slack_qp.split_terminal(qp.x, qp.lam)
                 if dU is None:
+                    s_k = np.empty(self._slack_qp.m)
+                    s_k[:ns] = np.maximum(np.abs(X[1:N] - self._box_c) / self._box_h - 1.0, 0.0).ravel()
+                    if self.has_terminal:
+                        s_k[ns] = m0.terminal_violation
                     qp = self._solve_qp(
                         *self._slack_qp.assemble(Hc, q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k)
                     )
@@ -603,7 +607,7 @@ class SQPNMPC:
                     return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
                 dU, nu, lam_t = qp.x, qp.lam[n : n + ns], float(qp.lam[-1])
             mu_new = max(0.0, lam_t) / self._alpha if self.has_terminal else 0.0
-            rec = self._recover(X.ravel(), lin.G, dU, nu, np.array([mu_new]), np.array([self._mu]), lin.jac, blocks, th)
+            rec = self._recover(X.ravel(), lin.G, dU, nu, float(mu_new), float(self._mu), lin.jac, blocks, th)
             dX, lam_new = rec.dX.reshape(N, 3), rec.lam.reshape(N, 3)
             # line search on the l1 merit function J + rho . (defects, Delta X violation, (18f) violation)
             if soft:  # only the defects' price adapts; the slack terms are part of the objective
@@ -632,7 +636,7 @@ class SQPNMPC:
                 if small and step == 1.0:  # converged unless the point is infeasible: merit only
                     lin, mt = None, self._merit(Xt.ravel(), Ut.ravel(), th).merit
                 else:
-                    lin = self._lin(Xt.ravel(), Ut.ravel(), self._lam.ravel(), np.array([self._mu]), th)
+                    lin = self._lin(Xt.ravel(), Ut.ravel(), self._lam.ravel(), float(self._mu), th)
                     mt = lin.merit
                 if math.isfinite(mt.sum()):
                     phit = self._phi(_merit(mt), rho)

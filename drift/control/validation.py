@@ -113,7 +113,7 @@ def deviation_vector(dx: Any) -> np.ndarray:
         ``dx`` is not a finite 3-vector.
     """
     dx = np.asarray(dx, dtype=float)
-    if dx.shape != (3,) or not np.all(np.isfinite(dx)):
+    if dx.shape != (3,) or not np.isfinite(dx).all():
         raise ValueError(f"state deviation dx must be a finite 3-vector, got {dx!r}")
     return dx
 
@@ -140,6 +140,6 @@ def finite_tuple(values: Any, n: int, what: str) -> tuple[float, ...]:
         Not n numbers, or a non-finite one.
     """
     arr = np.asarray(values, dtype=float).reshape(-1)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (n,) or not np.isfinite(arr).all():
         raise ValueError(f"{what} must be {n} finite numbers, got {values!r}")
-    return tuple(float(v) for v in arr)
+    return tuple(arr.tolist())

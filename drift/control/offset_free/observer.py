@@ -179,9 +179,9 @@ class DisturbanceObserver:
         du = np.asarray(finite_tuple(du_prev, 2, "previous input du_prev"))
         x_hat, d_hat = self._state[:n], self._state[n:]
         pred = np.asarray(self.predict(x_hat, du), dtype=float)
-        if pred.shape != (n,) or not np.all(np.isfinite(pred)):
+        if pred.shape != (n,) or not np.isfinite(pred).all():
             raise ValueError(f"the prediction model returned {pred!r} at dx^ = {x_hat}, du = {du}")
-        prior = np.r_[pred + self.gain.B_d @ d_hat, d_hat]
+        prior = np.concatenate([pred + self.gain.B_d @ d_hat, d_hat])
         innovation = y - C @ prior[:n]
         self._state = prior + self.gain.L_filter @ innovation
         return self._estimate(innovation)

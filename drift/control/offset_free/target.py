@@ -113,6 +113,17 @@ class TargetSolution:
         return f"target kept: {', '.join(self.flags)}"
 
 
+def _well_conditioned(J: np.ndarray, limit: float) -> bool:
+    """Whether the 2-norm condition number of the finite square matrix J is below ``limit``.
+
+    The value of ``np.linalg.cond(J) < limit`` (the ratio of the extreme singular values, infinite for a
+    singular J), without its overhead of error states and NaN masks.
+    """
+    s = np.linalg.svd(J, compute_uv=False)
+    smin = float(s[-1])
+    return smin > 0.0 and float(s[0]) / smin < limit
+
+
 class SteadyStateTarget:
     """Newton solver of the steady-state target for a prediction model f and tracked outputs h.
 
@@ -286,15 +297,15 @@ class SteadyStateTarget:
         """Damped Newton from ``z``: (z, max |residual|, iterations); stops where a step cannot reduce the residual."""
         r, J = self._evaluate(z, d)
         it = 0
-        while it < self.settings.max_iter and np.all(np.isfinite(r)) and np.max(np.abs(r)) > self.settings.tol:
-            if not np.all(np.isfinite(J)) or not np.linalg.cond(J) < 1e14:
+        while it < self.settings.max_iter and np.isfinite(r).all() and np.abs(r).max() > self.settings.tol:
+            if not np.isfinite(J).all() or not _well_conditioned(J, 1e14):
                 break
             step = -np.linalg.solve(J, r)
             scale = 1.0 / np.max(np.abs(J), axis=1)  # row equilibration of the merit function (not of the step)
             merit, t = np.linalg.norm(scale * r), 1.0
             while True:
                 r_new, J_new = self._evaluate(z + t * step, d)
-                if np.all(np.isfinite(r_new)) and np.linalg.norm(scale * r_new) <= (1 - 1e-4 * t) * merit:
+                if np.isfinite(r_new).all() and np.linalg.norm(scale * r_new) <= (1 - 1e-4 * t) * merit:
                     break
                 t /= 2
                 if t < 1e-4:
@@ -323,7 +334,7 @@ class SteadyStateTarget:
         """
         d = np.asarray(finite_tuple(d, 3, "disturbance d"))
         prev = self._previous
-        z, residual, it = self._newton(np.r_[prev.dx, prev.du / INPUT_UNIT], d)
+        z, residual, it = self._newton(np.concatenate([prev.dx, prev.du / INPUT_UNIT]), d)
         dx, du = z[:3], z[3:] * INPUT_UNIT
         converged = residual <= self.settings.tol
         margin = self.settings.margin
