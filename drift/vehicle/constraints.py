@@ -82,6 +82,8 @@ class Box:
             True where lower - tol <= z <= upper + tol in every component.
         """
         z = np.asarray(z, dtype=float)
+        if z.shape == (len(self.lower),):  # one point (the closed loops' per-step checks): the same comparisons
+            return np.bool_(all(a - tol <= v <= b + tol for v, a, b in zip(z.tolist(), self.lower, self.upper)))
         return np.all((z >= self.lb - tol) & (z <= self.ub + tol), axis=-1)
 
     def violation(self, z: np.ndarray) -> np.ndarray:

@@ -579,12 +579,13 @@ class _StopRule:
     def __init__(self, model: VehicleModel, watched: _Watched, max_failures: int, stop_outside: bool) -> None:
         self.model, self.watched, self.max_failures, self.stop_outside = model, watched, max_failures, stop_outside
         self.params, self.rear_limit = model.params, model.rear_limit
+        self._state_box = state_box()
 
     def step(self, x: np.ndarray, u: np.ndarray, Ts: float) -> np.ndarray:
         if self.max_failures and self.watched.failures_in_a_row >= self.max_failures:
             raise DomainError(f"stopped after {self.max_failures} solver failures in a row")
         x_next = self.model.step(x, u, Ts)
-        if self.stop_outside and not bool(state_box().contains(x_next)):
+        if self.stop_outside and not bool(self._state_box.contains(x_next)):
             raise DomainError(f"stopped: the state {np.round(x_next, 4)} left X (12b)")
         return x_next
 
