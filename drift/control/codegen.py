@@ -175,10 +175,10 @@ class CompiledFunction:
 
 def _numeric(function: ca.Function, library: str = "") -> NumericFunction | None:
     """:class:`NumericFunction` of ``function`` (on ``library``), or None if an input or output is sparse."""
-    for n, sp in ((function.n_in(), function.sparsity_in), (function.n_out(), function.sparsity_out)):
-        if not all(sp(i).is_dense() for i in range(n)):
-            return None
-    return NumericFunction(function, library)
+    try:
+        return NumericFunction(function, library)
+    except ValueError:  # NumericFunction takes dense inputs and outputs only
+        return None
 
 
 def codegen_dir() -> Path:
