@@ -167,3 +167,14 @@ def test_casadi_peer_rejects_bad_input(soft_nmpc):
         casadi_peer(soft_nmpc, "fatrop", {}, layout="stagewise")
     with pytest.raises(ValueError, match="NMPC"):
         casadi_peer(object(), "fatrop", {})
+
+
+def test_casadi_peer_keeps_its_own_solver_and_counts(soft_nmpc):
+    """A CasADi peer shares the NMPC's bounds but not its IPOPT bookkeeping: compiling derivatives never replaces
+    the peer's plugin, and the peer's solves do not count toward the NMPC's IpoptSettings.compile_after."""
+    peer = casadi_peer(soft_nmpc, *CASADI_PEERS["casadi_sqp_qrqp"])
+    solver, before = peer._nlp.solver, dict(soft_nmpc._solves)
+    peer.solve(0.2 * NEAR)
+    peer.compile_derivatives()
+    assert peer._nlp.solver is solver  # still CasADi's sqpmethod, not an IPOPT built on its NLP
+    assert soft_nmpc._solves == before

@@ -365,7 +365,7 @@ class RTINMPC:
         G[:, -1] += p["Gx"] @ d0
         mu_new = max(0.0, lam_t) / s._alpha if s.has_terminal else 0.0
         rec = s._recover(
-            p["X"].ravel(), G.T.ravel(), dU, nu, np.array([mu_new]), np.array([s._mu]), p["jac"], p["blocks"], s._theta
+            p["X"].ravel(), G.T.ravel(), dU, nu, float(mu_new), float(s._mu), p["jac"], p["blocks"], s._theta
         )
         X = np.vstack([dx, p["X"][1:] + rec.dX.reshape(self.N, 3)])
         s._X, s._U, s._lam, s._mu, s._age = X, U, rec.lam.reshape(self.N, 3).copy(), mu_new, 0
