@@ -30,11 +30,13 @@ from drift.bench import (
     cli,
     format_table,
     main,
+    repeat_floor,
     run_benchmark,
 )
 from drift.bench.cases import KOOPMAN_CASES, NMPC_CASES, paper_scenarios
 from drift.results import record
 from drift.scenarios import PAPER_CASE_LABELS
+from drift.simulation import ClosedLoopResult
 
 STEPS = 5
 STAT_KEYS = (
@@ -114,6 +116,15 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
         assert 0 <= entry["failures"] <= entry["n_solves"] and 0 <= entry["reference_fallbacks"] <= entry["n_solves"]
         by = dict(entry["by_scenario"]["nominal"])
         by.pop("cost_ratio", None)
+        repeats = [np.asarray(w) for w in result.run_wall_ms[name]["nominal"]]
+        identical = by.pop("repeats_identical")
+        floor = by.pop("repeat_min_max_ms")
+        if len(repeats) == 1:
+            assert identical is None and floor is None, name
+        elif identical:  # the largest of the per-step minima over the repeats' recorded times
+            assert floor == pytest.approx(float(np.min(np.stack(repeats), axis=0).max()), rel=1e-12), name
+        else:
+            assert identical is False and floor is None, name
         assert by == {
             "median_ms": entry["median_ms"],
             "runs": result.repeats[name],
@@ -124,6 +135,17 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
             "max_ms": entry["max_ms"],
             "capped_steps": entry["capped_steps"],
         }
+    # the Koopman-MPC ran twice: a deterministic controller repeats its computation to the last bit
+    kmpc = d["kmpc"]
+    assert kmpc["by_scenario"]["nominal"]["repeats_identical"] is True
+    w = kmpc["repeat_min_worst_step"]
+    times = np.stack([np.asarray(t) for t in result.run_wall_ms["kmpc"]["nominal"]])
+    assert w["scenario"] == "nominal" and w["step"] == int(np.argmax(times.min(axis=0)))
+    assert w["measured_ms"] == pytest.approx(times[:, w["step"]].tolist(), rel=1e-12)
+    assert w["ms"] == kmpc["repeat_min_max_ms"] == pytest.approx(times[:, w["step"]].min(), rel=1e-12)
+    assert kmpc["repeat_min_max_ms"] <= kmpc["max_ms"]
+    assert d["nmpc"]["repeat_min_max_ms"] is None and d["nmpc"]["repeat_min_worst_step"] is None  # one run
+    assert "slowest step timed as the fastest of its 2 identical repeats" in format_table(result)
     assert set(d["ratios"]) >= {*RATIOS, *MEAN_RATIOS, "paper_nmpc_over_kmpc"}
     assert d["targets"]["nmpc_median_ms"] == 0.5 and d["targets"]["kmpc_median_ms"] == 0.02
     assert d["targets"]["nmpc_rti_median_ms"] == 0.1 and d["targets"]["nmpc_max_ms"] == 10.0
@@ -231,6 +253,30 @@ def test_plot_of_the_distributions(run, tmp_path):
     empty = replace(run[0], wall_ms={})
     with pytest.raises(ValueError, match="no per-step times"):
         plot_solve_times(empty)
+
+
+def _loop(times, iterations=(1, 2, 3), du_last=0.0):
+    """A three-step closed loop with the given step times (s), iteration counts and last input."""
+    return ClosedLoopResult(
+        Ts=0.01,
+        dx=np.arange(12.0).reshape(4, 3),
+        du=np.array([[1.0, 2.0], [3.0, 4.0], [5.0, du_last]]),
+        step_success=np.ones(3, bool),
+        status=["converged"] * 3,
+        fallback=[""] * 3,
+        solve_time=np.asarray(times, dtype=float),
+        iterations=np.asarray(iterations),
+    )
+
+
+def test_repeat_floor_takes_each_steps_fastest_repeat_of_one_computation():
+    a, b = _loop([1e-3, 5e-3, 2e-3]), _loop([2e-3, 1e-3, 4e-3])
+    assert repeat_floor([a, b]) == pytest.approx([1.0, 1.0, 2.0])  # ms
+    assert repeat_floor([a]) is None  # nothing to compare
+    assert repeat_floor([a, _loop([1e-3] * 3, iterations=(1, 2, 4))]) is None  # another computation
+    assert repeat_floor([a, _loop([1e-3] * 3, du_last=1e-16)]) is None  # not the same to the last bit
+    short = replace(a, solve_time=a.solve_time[:2], iterations=a.iterations[:2])
+    assert repeat_floor([a, short]) is None
 
 
 def test_paper_scenarios_of_full_mode(cases):

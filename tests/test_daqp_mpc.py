@@ -336,3 +336,23 @@ def test_bounds_read_in_place_as_if_passed(design):
     a = simulate(design.system, lean, KOOPMAN_DX0, 100)
     b = simulate(design.system, passed, KOOPMAN_DX0, 100)
     np.testing.assert_array_equal(a.du, b.du)
+
+
+def test_with_fields_keeps_the_plan_pending_and_equal(design):
+    """ControlResult.with_fields replaces fields without computing the pending plan; read later, it is the same."""
+    import dataclasses
+
+    ctl = design.controller(solver="daqp")
+    res = ctl.solve(KOOPMAN_DX0)
+    noted = res.with_fields(status="optimal; noted", solve_time=1.5)
+    assert "_solution" in noted.__dict__ and "_solution" in res.__dict__  # neither has computed its plan yet
+    assert (noted.status, noted.solve_time) == ("optimal; noted", 1.5)
+    assert (res.status, res.solve_time) != (noted.status, noted.solve_time)  # the original is unchanged
+    for f in dataclasses.fields(res):
+        if f.name not in ("status", "solve_time"):
+            np.testing.assert_array_equal(getattr(noted, f.name), getattr(res, f.name))
+    # a pending field that is replaced stays replaced when the others are computed
+    other = ctl.solve(KOOPMAN_DX0).with_fields(cost=-1.0)
+    assert other.cost == -1.0 and other.dx_pred is not None and other.cost == -1.0
+    with pytest.raises(TypeError, match="not fields of ControlResult"):
+        res.with_fields(stat="x")

@@ -203,3 +203,45 @@ def test_compiled_derivatives_give_the_interpreters_iterates(nmpc_system, nmpc_t
     assert not interpreter._nlp.solver.get_function("nlp_hess_l").is_a("External")
     interpreter.compile_derivatives()  # whatever compile_after says
     assert interpreter._nlp.solver.get_function("nlp_hess_l").is_a("External")
+
+
+def test_compile_after_counts_the_solves_of_an_nlp_over_every_nmpc_of_the_process(nmpc_system, nmpc_terminal):
+    """IpoptSettings.compile_after counts the solves of one NLP's content in the process, whichever NMPC made
+    them; an NMPC built on an NLP the process has compiled uses the compiled functions from its first solve, and
+    compile_after=None never does.  (A horizon and level of their own: an NLP no other test has solved.)"""
+
+    def nmpc(after):
+        return NMPC(
+            nmpc_system,
+            Q,
+            R,
+            3,
+            terminal=nmpc_terminal,
+            alpha=0.37 * ALPHA_PAPER,
+            ipopt=IpoptSettings(compile_after=after),
+        )
+
+    def compiled(ctrl):
+        return ctrl._nlp.solver.get_function("nlp_hess_l").is_a("External")
+
+    near = 0.05 * np.asarray(DX0)
+    a, b = nmpc(4), nmpc(4)
+    for _ in range(2):
+        a.solve(near)
+    assert not compiled(a)  # 2 solves of this NLP so far
+    b.solve(near)
+    b.solve(near)
+    assert not compiled(b)  # 4 solves: the 4th was the last interpreted one
+    b.solve(near)
+    assert compiled(b) and not compiled(a)  # b's third solve is the fifth of the NLP in the process
+    a.solve(near)
+    assert compiled(a)  # the process holds them: a uses them at its next solve
+    c, never = nmpc(50), nmpc(None)
+    res_c, res_never = c.solve(near), never.solve(near)
+    assert compiled(c) and not compiled(never)
+    np.testing.assert_array_equal(res_c.du, res_never.du)  # the same answer either way
+    other = NMPC(
+        nmpc_system, Q, R, 3, terminal=nmpc_terminal, alpha=0.38 * ALPHA_PAPER, ipopt=IpoptSettings(compile_after=4)
+    )
+    other.solve(near)
+    assert not compiled(other)  # another level, another NLP: its own count

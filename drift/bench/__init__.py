@@ -52,6 +52,7 @@ from .timing import (
     closed_loop_cost,
     format_table,
     machine_info,
+    repeat_floor,
     run_benchmark,
 )
 
@@ -95,5 +96,6 @@ __all__ = [
     "agreement",
     "format_table",
     "machine_info",
+    "repeat_floor",
     "run_benchmark",
 ]

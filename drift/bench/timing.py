@@ -27,7 +27,10 @@ The runs are interleaved (case A repeat 1, case B repeat 1, ..., case A repeat 2
 change of machine load hits all cases alike.  The statistics are over all closed-loop steps of all runs:
 the wall time of each controller call (``ClosedLoopResult.solve_time``,
 modelling layer included) and the time the solver reports for itself
-(``solver_time``; equal to the wall time where a solver reports none).
+(``solver_time``; equal to the wall time where a solver reports none).  A deterministic controller repeats
+the same computation in every run of a scenario; the slowest step with each step timed as the fastest of its
+repeats (:func:`repeat_floor`) is reported beside the measured maximum: it leaves out what disturbed some
+repeats and not others (interrupts, other processes), and keeps what disturbed all of them.
 
 Quick mode (default, notebook 09's): the nominal loops, 3 runs of each fast path, one shorter run of
 each peer (:data:`drift.bench.cases.QUICK_PEER_STEPS`), and single short runs of ``nmpc`` and
@@ -74,6 +77,7 @@ __all__ = [
     "BenchmarkResult",
     "run_benchmark",
     "agreement",
+    "repeat_floor",
     "machine_info",
     "format_table",
 ]
@@ -238,7 +242,10 @@ class BenchmarkResult:
         The machine and package versions, as :func:`machine_info` returns.
     by_scenario : mapping case name -> dict
         Per scenario label: ``median_ms`` (ms; None if no step was timed),
-        ``runs``, ``failures``, ``reference_fallbacks`` and ``terminated_runs``.
+        ``runs``, ``failures``, ``reference_fallbacks``, ``terminated_runs``, ``p99_ms``, ``max_ms``,
+        ``capped_steps``, ``repeats_identical`` (whether the runs repeated one computation to the last bit;
+        None for a single run) and ``repeat_min_max_ms`` (the largest of the per-step fastest times,
+        :func:`repeat_floor`; None unless the repeats are identical).
     wall_ms : mapping case name -> ndarray (n_solves,)
         Wall time of each controller call (ms), all runs concatenated.
     solver_ms : mapping case name -> ndarray (n_solves,)
@@ -251,7 +258,11 @@ class BenchmarkResult:
         before a run, not a step), ``cost_ratio`` (closed-loop cost of the RTI over that of ``nmpc``, same
         scenario and repeat, summed over the runs) and ``cost_ratio_shift`` with
         ``cost_ratio_shift_by_scenario`` (the same for the classic RTI, ``preparation="shift"``, run once
-        per scenario, untimed); for a peer that could not be set up ``setup_error``; for a case run under a
+        per scenario, untimed); for each fast path of :data:`TARGETS_MS` ``repeat_min_max_ms`` (its slowest
+        step with every step timed as the fastest of its identical repeats, :func:`repeat_floor`; None unless
+        every pooled scenario was repeated identically) and ``repeat_min_worst_step`` (that step: scenario,
+        index, the fastest and every measured time in ms, SQP iterations, status); for a peer that could not
+        be set up ``setup_error``; for a case run under a
         watchdog (:attr:`~drift.bench.cases.BenchmarkCase.watchdog_s`) ``watchdog_s`` and ``hangs``
         (scenario, repeat and index of each step that did not return; the steps before it are timed), and
         ``run_error`` if no step of it finished.
@@ -505,8 +516,67 @@ def machine_info() -> dict[str, object]:
     }
 
 
+def repeat_floor(runs: Sequence[ClosedLoopResult]) -> np.ndarray | None:
+    """Each step's fastest wall time over repeated closed loops that compute the same thing (ms).
+
+    A deterministic controller run twice on the same loop does the same work at every step; what differs
+    between the repeats' times is the machine (interrupts, other processes, caches).  The fastest of the
+    repeats of a step bounds the machine's share from below, so the largest of these per-step minima is the
+    slowest step of the computation itself, beside the measured ``max_ms``.
+
+    Parameters
+    ----------
+    runs : sequence of ClosedLoopResult
+        The repeats of one scenario.
+
+    Returns
+    -------
+    ndarray (steps,) or None
+        The per-step minimum over ``runs`` (ms); None for fewer than two runs, or when the runs are not the
+        same computation (their states, inputs, statuses or iteration counts differ anywhere, or their lengths).
+    """
+    if len(runs) < 2:
+        return None
+    first = runs[0]
+    for r in runs[1:]:
+        same = (
+            len(r.solve_time) == len(first.solve_time)
+            and np.array_equal(r.dx, first.dx)
+            and np.array_equal(r.du, first.du)
+            and list(r.status) == list(first.status)
+            and np.array_equal(r.iterations, first.iterations)
+        )
+        if not same:
+            return None
+    return 1e3 * np.min(np.stack([np.asarray(r.solve_time) for r in runs]), axis=0)
+
+
+def _slowest_repeat_step(by_label: Mapping[str, Sequence[ClosedLoopResult]]) -> dict:
+    """``repeat_min_max_ms`` and ``repeat_min_worst_step`` of a case over its scenarios (:func:`repeat_floor`);
+    both None unless every scenario was repeated identically."""
+    worst, where = None, None
+    for label, runs in by_label.items():
+        floor = repeat_floor(runs)
+        if floor is None:
+            return {"repeat_min_max_ms": None, "repeat_min_worst_step": None}
+        k = int(np.argmax(floor)) if floor.size else None
+        if k is not None and (worst is None or floor[k] > worst):
+            r = runs[0]
+            worst = float(floor[k])
+            where = {
+                "scenario": label,
+                "step": k,
+                "ms": worst,
+                "measured_ms": [float(1e3 * x.solve_time[k]) for x in runs],
+                "iterations": int(r.iterations[k]),
+                "status": r.status[k],
+            }
+    return {"repeat_min_max_ms": worst, "repeat_min_worst_step": where}
+
+
 def _scenario_summary(runs: Sequence[ClosedLoopResult]) -> dict:
     wall = 1e3 * np.concatenate([r.solve_time for r in runs])
+    floor = repeat_floor(runs)
     return {
         "median_ms": float(np.median(wall)) if wall.size else None,
         "runs": len(runs),
@@ -516,6 +586,8 @@ def _scenario_summary(runs: Sequence[ClosedLoopResult]) -> dict:
         "p99_ms": float(np.percentile(wall, 99)) if wall.size else None,
         "max_ms": float(wall.max()) if wall.size else None,
         "capped_steps": sum(_capped(r) for r in runs),
+        "repeats_identical": None if len(runs) < 2 else floor is not None,
+        "repeat_min_max_ms": float(floor.max()) if floor is not None and floor.size else None,
     }
 
 
@@ -653,6 +725,10 @@ def _run_benchmark(
                 f"{h['scenario']} run {h['repeat'] + 1} hung at step {h['step']}" for h in hangs.get(name, [])
             )
     by_scenario = {n: {label: _scenario_summary(rs) for label, rs in by_label[n].items()} for n in live}
+    for name in TARGETS_MS:  # the fast paths' slowest step of the computation itself, over their pooled runs
+        if name in timed:
+            pooled = {label: rs for label, rs in by_label[name].items() if label in pooled_by_label[name]}
+            extras.setdefault(name, {}).update(_slowest_repeat_step(pooled))
     for name, times in prep.items():
         p = 1e3 * np.asarray(times)
         statuses = prep_status[name]
@@ -757,6 +833,13 @@ def format_table(result: BenchmarkResult | Mapping) -> str:
             f"{name}: p99 {s.get('p99_ms', float('nan')):.3f} ms, max {s['max_ms']:.3f} ms, "
             f"capped steps {s.get('capped_steps', 0)}"
         )
+        w = s.get("repeat_min_worst_step")
+        if w is not None:
+            lines.append(
+                f"{name}: slowest step timed as the fastest of its {len(w['measured_ms'])} identical repeats "
+                f"{w['ms']:.3f} ms ({w['scenario']}, step {w['step']}, {w['iterations']} iterations, "
+                f"{w['status']}; measured {', '.join(f'{m:.3f}' for m in w['measured_ms'])} ms)"
+            )
     if "nmpc_rti" in d and d["nmpc_rti"].get("cost_ratio") is not None:
         rti = d["nmpc_rti"]
         lines.append(

@@ -20,7 +20,8 @@ Modules
     :class:`NMPC`: Problem 1 (18)-(19) with CasADi and IPOPT, hard or soft constraints, a steady-state target.
 :mod:`~drift.control.nmpc_nlp`
     The NLP of Problem 1 as IPOPT sees it (:func:`problem1_nlp`), its IPOPT with compiled derivatives
-    (:func:`compiled_derivatives`), and in stage order (:func:`stage_order`).
+    (:func:`compiled_derivatives`, shared in a process by the NLP's content key :func:`nlp_key`), and in stage
+    order (:func:`stage_order`).
 :mod:`~drift.control.ipopt_settings`
     IPOPT's options (:class:`IpoptSettings`) and its "acceptable" status.
 :mod:`~drift.control.soft_constraints`
@@ -96,6 +97,9 @@ from .nmpc_nlp import (
     Problem1NLP,
     StageOrder,
     compiled_derivatives,
+    count_solve,
+    derivatives_compiled,
+    nlp_key,
     problem1_nlp,
     stage_order,
 )
@@ -217,6 +221,9 @@ __all__ = [
     "Problem1NLP",
     "StageOrder",
     "compiled_derivatives",
+    "count_solve",
+    "derivatives_compiled",
+    "nlp_key",
     "problem1_nlp",
     "stage_order",
     "box_centre_width",

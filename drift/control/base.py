@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -228,6 +228,37 @@ class ControlResult:
     reference_fallback: bool = False
     slack: float = 0.0
 
+    def with_fields(self, **changes: Any) -> ControlResult:
+        """This result with the fields ``changes`` replaced, as :func:`dataclasses.replace` but without reading
+        the other fields: a result whose plan and cost are computed when first read (the DAQP Koopman-MPC's)
+        keeps them pending in the copy.
+
+        Parameters
+        ----------
+        **changes
+            Field name -> new value.
+
+        Returns
+        -------
+        ControlResult
+            A new result of the same class.
+
+        Raises
+        ------
+        TypeError
+            A name is not a field of ControlResult.
+        """
+        unknown = set(changes) - _RESULT_FIELDS
+        if unknown:
+            raise TypeError(f"not fields of ControlResult: {sorted(unknown)}")
+        for name in changes:  # a pending field that is replaced is computed first, so that it stays replaced
+            if name not in self.__dict__:
+                getattr(self, name)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
+
     @classmethod
     def failed(
         cls,
@@ -269,6 +300,9 @@ class ControlResult:
             fallback=fallback,
             solver_time=solver_time,
         )
+
+
+_RESULT_FIELDS = frozenset(f.name for f in fields(ControlResult))
 
 
 class Controller(Protocol):

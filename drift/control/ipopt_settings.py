@@ -60,7 +60,10 @@ class IpoptSettings:
     compile_after: int | None = 50
     """Solves of one NLP in a process after which its derivatives (the Hessian of the Lagrangian, the
     constraint Jacobian and the gradient) are evaluated as compiled C (:mod:`drift.control.codegen`, -O1,
-    cached on disk) instead of by CasADi's interpreter: 0 compiles at once, None never.  The answers were
+    cached on disk) instead of by CasADi's interpreter: 0 compiles at once, None never.  The solves are
+    counted by the NLP's content (:func:`~drift.control.nmpc_nlp.nlp_key`), over every NMPC of the process
+    (a study that builds a controller per run counts them all), and an NMPC whose NLP the process has
+    compiled already uses the compiled functions from its first solve.  The answers were
     the same to the last bit in the notebooks and in the tests
     (:func:`~drift.control.nmpc_nlp.compiled_derivatives`), only faster: on the paper's N = 15 the Hessian
     takes about 40 us compiled against about 210 us interpreted, and IPOPT about 60 % of its time.

@@ -66,7 +66,16 @@ from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
 from .base import ConstraintMode, ControlResult, SoftPenalty, Target
 from .ipopt_settings import IPOPT_ACCEPTABLE, IpoptSettings
-from .nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, Problem1NLP, compiled_derivatives, problem1_nlp
+from .nmpc_nlp import (
+    NLP_INPUT_SCALE,
+    NLP_STATE_SCALE,
+    Problem1NLP,
+    compiled_derivatives,
+    count_solve,
+    derivatives_compiled,
+    nlp_key,
+    problem1_nlp,
+)
 from .soft_constraints import box_centre_width, box_slacks, relative_box_multipliers, require_constraints
 from .terminal import TerminalIngredients, lqr_terminal
 from .validation import deviation_vector, require_horizon, require_spd
@@ -229,24 +238,36 @@ class NMPC:
     def _build(self) -> None:
         self._nlp = self._problem(with_target=False)
         self._nlp_target: Problem1NLP | None = None  # built on the first nonzero Target
-        self._solves = {False: 0, True: 0}  # IPOPT solves of each NLP (IpoptSettings.compile_after)
+        self._solves = {False: 0, True: 0}  # IPOPT solves of each NLP by this NMPC
+        self._keys: dict[bool, str] = {}  # content key of each NLP (nmpc_nlp.nlp_key), on its first solve
         self._compiled = {False: False, True: False}
         self._compile_all = False  # compile_derivatives was called
         self._off = 3 * (self.N + 1)
 
     def _hot(self, with_target: bool) -> Problem1NLP:
-        """The NLP of this solve; from the ``IpoptSettings.compile_after``-th solve on, with compiled derivatives."""
-        n = self._solves[with_target]
-        self._solves[with_target] = n + 1
-        if not self._compiled[with_target] and (self._compile_all or n == self.ipopt.compile_after):
-            self._compile(with_target)
+        """The NLP of this solve, with compiled derivatives from the ``IpoptSettings.compile_after``-th solve of
+        its content in this process on (by any NMPC), or at once if the process holds them already (never with
+        ``compile_after=None``, unless :meth:`compile_derivatives` was called)."""
+        self._solves[with_target] += 1
+        if not self._compiled[with_target]:
+            key = self._key(with_target)
+            n = count_solve(key)
+            after = self.ipopt.compile_after
+            if self._compile_all or (after is not None and (n >= after or derivatives_compiled(key))):
+                self._compile(with_target)
         return self._nlp_target if with_target else self._nlp
 
+    def _key(self, with_target: bool) -> str:
+        if with_target not in self._keys:
+            self._keys[with_target] = nlp_key(self._nlp_target if with_target else self._nlp, self.options)
+        return self._keys[with_target]
+
     def _compile(self, with_target: bool) -> None:
+        key = self._key(with_target)
         if with_target:
-            self._nlp_target = compiled_derivatives(self._nlp_target, self.options)
+            self._nlp_target = compiled_derivatives(self._nlp_target, self.options, key)
         else:
-            self._nlp = compiled_derivatives(self._nlp, self.options)
+            self._nlp = compiled_derivatives(self._nlp, self.options, key)
         self._compiled[with_target] = True
 
     def _with_solver(self, solver: Any) -> NMPC:

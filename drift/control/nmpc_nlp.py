@@ -17,6 +17,8 @@ expression graph and hence its iterates to the last bit.
 
 from __future__ import annotations
 
+import hashlib
+from collections import Counter
 from typing import Any, NamedTuple
 
 import casadi as ca
@@ -35,6 +37,9 @@ __all__ = [
     "Problem1NLP",
     "StageOrder",
     "compiled_derivatives",
+    "count_solve",
+    "derivatives_compiled",
+    "nlp_key",
     "problem1_nlp",
     "stage_order",
 ]
@@ -173,7 +178,70 @@ _DERIVATIVES = (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "
 """IPOPT's options for its derivative functions, and CasADi's names of the functions it generates for them."""
 
 
-def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any]) -> Problem1NLP:
+_COMPILED: dict[str, dict[str, ca.Function]] = {}
+"""Content key (:func:`nlp_key`) -> the compiled derivative functions of that NLP, in this process."""
+
+_SOLVES: Counter[str] = Counter()
+"""Content key -> IPOPT solves of that NLP in this process, by every NMPC (``IpoptSettings.compile_after``)."""
+
+
+def nlp_key(nlp: Problem1NLP, options: dict[str, Any]) -> str:
+    """A key of the NLP's content: two NLPs with the same key have the same derivative functions.
+
+    The SHA-256 of CasADi's serialization of the NLP's expression graph (``nlp.solver.oracle()``: cost and
+    constraints with every constant in them), of the ``nlpsol`` options, of the CasADi version and of
+    :data:`DERIVATIVE_FLAGS`.  About 5 ms for the paper's N = 15.
+
+    Parameters
+    ----------
+    nlp : Problem1NLP
+        The NLP and its solver.
+    options : dict
+        The CasADi ``nlpsol`` options ``nlp`` was built with.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    parts = [ca.__version__, *DERIVATIVE_FLAGS, repr(sorted(options.items())), nlp.solver.oracle().serialize()]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
+def count_solve(key: str) -> int:
+    """Count one IPOPT solve of the NLP ``key`` (:func:`nlp_key`) in this process; the solves before it.
+
+    Parameters
+    ----------
+    key : str
+        The NLP's content key.
+
+    Returns
+    -------
+    int
+        How many solves of that NLP this process counted before this one (by any NMPC).
+    """
+    n = _SOLVES[key]
+    _SOLVES[key] = n + 1
+    return n
+
+
+def derivatives_compiled(key: str) -> bool:
+    """Whether this process holds the compiled derivatives of the NLP ``key`` (:func:`nlp_key`).
+
+    Parameters
+    ----------
+    key : str
+        The NLP's content key.
+
+    Returns
+    -------
+    bool
+    """
+    return key in _COMPILED
+
+
+def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any], key: str | None = None) -> Problem1NLP:
     """``nlp`` with an IPOPT whose derivatives run compiled C (:func:`~drift.control.codegen.compile_function`).
 
     The Hessian of the Lagrangian, the constraint Jacobian and the gradient of the cost are the functions
@@ -190,6 +258,9 @@ def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any]) -> Problem1N
         The NLP and its IPOPT (:func:`problem1_nlp`).
     options : dict
         The CasADi ``nlpsol`` options ``nlp`` was built with.
+    key : str, optional
+        ``nlp_key(nlp, options)``, if the caller has it.  The compiled functions are kept in this process
+        under it: another NLP with the same content gets them without generating their code again.
 
     Returns
     -------
@@ -197,9 +268,14 @@ def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any]) -> Problem1N
         The same bounds, the new solver.
     """
     solver = nlp.solver
-    derivatives = {
-        option: compile_function(solver.get_function(name), DERIVATIVE_FLAGS).function for option, name in _DERIVATIVES
-    }
+    key = nlp_key(nlp, options) if key is None else key
+    derivatives = _COMPILED.get(key)
+    if derivatives is None:
+        derivatives = {
+            option: compile_function(solver.get_function(name), DERIVATIVE_FLAGS).function
+            for option, name in _DERIVATIVES
+        }
+        _COMPILED[key] = derivatives
     compiled = ca.nlpsol(solver.name(), "ipopt", solver.oracle(), {**options, **derivatives})
     return nlp._replace(solver=compiled)
 

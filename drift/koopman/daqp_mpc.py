@@ -103,7 +103,8 @@ class _DaqpResult(ControlResult):
 
     A result with its ``dx_pred``, ``du_pred`` and ``cost`` computed from the stored solution when first read
     (:meth:`DaqpKoopmanMPC._complete`); every other field is set when the step is solved.  Copies and
-    pickles are plain ControlResults, and :func:`dataclasses.replace` sets every field.
+    pickles are plain ControlResults, :func:`dataclasses.replace` sets every field, and
+    :meth:`~drift.control.base.ControlResult.with_fields` keeps the pending ones pending.
     """
 
     du_pred = _Computed()
@@ -282,7 +283,7 @@ class DaqpKoopmanMPC:
         if self._hard and not (lo0 <= x0 <= hi0 and lo1 <= x1 <= hi1 and lo2 <= x2 <= hi2):
             self._hand_plan_to_reference()
             res = self.reference.solve(self._zx.copy(), target)  # reports the failure and applies the fallback
-            return dataclasses.replace(res, solve_time=time.perf_counter() - t0)
+            return res.with_fields(solve_time=time.perf_counter() - t0)
         self._R.dot(self._zx1, out=self._rhs)  # [f; bounds] of this step, in the buffers DAQP reads
         if target is not None:
             self._rhs += self._R_t @ target.vector
@@ -367,8 +368,7 @@ class DaqpKoopmanMPC:
         self._cold = True  # the active set of a failed solve is no start for the next one
         self._hand_plan_to_reference()
         res = self.reference.solve(self._zx.copy(), target)
-        return dataclasses.replace(
-            res,
+        return res.with_fields(
             status=f"daqp:{daqp_reason} -> {self.reference.solver}:{res.status}",
             solve_time=time.perf_counter() - t0,
             reference_fallback=True,

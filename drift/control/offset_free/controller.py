@@ -16,7 +16,6 @@ Maeder, Borrelli & Morari 2009).
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -252,7 +251,7 @@ class OffsetFreeMPC:
         if du.shape != (2,) or not np.all(np.isfinite(du)):
             raise ValueError(f"the inner controller returned the input {res.du!r}, not a finite 2-vector")
         if not sol.accepted:
-            res = dataclasses.replace(res, status=f"{res.status}; {sol.text}")
+            res = res.with_fields(status=f"{res.status}; {sol.text}")
         self._du_prev = du
         t = sol.target
         flags = tuple(f in sol.flags for f in TARGET_FLAGS)
