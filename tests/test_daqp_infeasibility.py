@@ -89,3 +89,24 @@ def test_bad_input_is_refused():
         check.certify(np.zeros(3), np.ones(3))
     with pytest.raises(ValueError, match="NaN"):
         check.certify(np.array([0.0, np.nan]), np.ones(2))
+
+
+def test_reset_makes_a_check_repeat_a_fresh_checks_work():
+    """Certifications are warm-started from the last active set; after reset() a sequence of certifications
+    takes the iterations and gives the multipliers of the same sequence on a new check."""
+    rng = np.random.default_rng(SEED + 2)
+    A, lb, ub = _problem(rng, 40, 12)
+    rows = [rng.normal(size=40) * 3.0 for _ in range(4)]
+    bounds = [(c - 0.05, c + 0.05) for c in rows]
+
+    def run(check):
+        return [check.certify(*b) for b in bounds]
+
+    used = InfeasibilityCheck(A, lb, ub)
+    warm = [run(used) for _ in range(2)][1]  # the second sequence starts where the first one ended
+    used.reset()
+    again, fresh = run(used), run(InfeasibilityCheck(A, lb, ub))
+    assert [c.iterations for c in again] == [c.iterations for c in fresh]
+    for a, b in zip(again, fresh):
+        np.testing.assert_array_equal(a.multipliers, b.multipliers)
+    assert [c.iterations for c in warm] != [c.iterations for c in fresh]  # the warm start did change the work

@@ -356,3 +356,17 @@ def test_with_fields_keeps_the_plan_pending_and_equal(design):
     assert other.cost == -1.0 and other.dx_pred is not None and other.cost == -1.0
     with pytest.raises(TypeError, match="not fields of ControlResult"):
         res.with_fields(stat="x")
+
+
+def test_a_reset_controller_repeats_its_work_step_by_step(design):
+    """Disturbance (47), twice with one controller: reset() forgets the warm starts of Problem 3 and of the
+    certificate's phase-1 QP, so the second loop repeats the first one's statuses and iteration counts, the
+    certified-infeasible steps included (the benchmark times repeated loops as one computation)."""
+    ctl = design.controller(solver="daqp")
+    dist = PAPER_DISTURBANCE.function(0, 300)
+    first, second = (simulate(design.system, ctl, KOOPMAN_DX0, 300, disturbance=dist) for _ in range(2))
+    certified = [k for k, s in enumerate(first.status) if s == "daqp:infeasible_certified"]
+    assert len(certified) >= 3
+    assert second.status == first.status
+    np.testing.assert_array_equal(second.iterations, first.iterations)
+    np.testing.assert_array_equal(second.du_applied, first.du_applied)

@@ -283,6 +283,16 @@ class InfeasibilityCheck:
         flag, _ = self._model.setup(H, np.zeros(n + m), A1, self._bupper, self._blower)
         if flag < 0:
             raise RuntimeError(f"DAQP setup of the phase-1 QP failed with exit flag {flag} ({daqp_status(flag)})")
+        self._cold_sense = np.zeros(self._bupper.size, dtype=np.intc)
+        self._cold = False  # DAQP's workspace starts with no active constraint
+
+    def reset(self) -> None:
+        """Start the next :meth:`certify` from no active constraint, as the first one after construction.
+
+        Each certification is warm-started from the last one's active set; after a reset the same sequence
+        of calls repeats the same work (iterations and multipliers), whatever was certified before.
+        """
+        self._cold = True
 
     def certify(self, blower: np.ndarray, bupper: np.ndarray) -> InfeasibilityCertificate:
         """Try to prove  lb <= x <= ub, blower <= A x <= bupper  infeasible.
@@ -310,7 +320,11 @@ class InfeasibilityCheck:
             raise ValueError("blower and bupper must not be NaN")
         rows = slice(self._n + m, None)
         self._blower[rows], self._bupper[rows] = np.maximum(blower, -DAQP_INF), np.minimum(bupper, DAQP_INF)
-        self._model.update(blower=self._blower, bupper=self._bupper)
+        if self._cold:
+            self._model.update(blower=self._blower, bupper=self._bupper, sense=self._cold_sense)
+            self._cold = False
+        else:
+            self._model.update(blower=self._blower, bupper=self._bupper)
         _, _, flag, info = self._model.solve()
         y = np.array(info["lam"][rows])
         status, iterations, seconds = daqp_status(flag), int(info["iterations"]), float(info["solve_time"])

@@ -233,10 +233,13 @@ class DaqpKoopmanMPC:
         return bool(reads)
 
     def reset(self) -> None:
-        """Forget the reference's plan and the warm-start active set."""
+        """Forget the reference's plan and the warm-start active sets (of Problem 3 and of the infeasibility
+        certificate's phase-1 QP): a reset controller repeats its work step by step."""
         self.reference.reset()
         self._pending_plan = None
         self._cold = True
+        if self._check is not None:
+            self._check.reset()
 
     @property
     def daqp_settings(self) -> dict:
