@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from drift.bench.peers import CASADI_PEERS, DoMPCPeer, StageWiseSolver, casadi_peer
+from drift.control import nmpc_nlp
 from drift.control.nmpc import NMPC
-from drift.control.nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, stage_order
+from drift.control.nmpc_nlp import NLP_INPUT_SCALE, NLP_STATE_SCALE, nlp_key, stage_order
 from drift.scenarios import NMPC_DX0 as DX0
 from drift.scenarios import dependable_nmpc, paper_nmpc
 from drift.simulation import simulate
@@ -171,10 +172,13 @@ def test_casadi_peer_rejects_bad_input(soft_nmpc):
 
 def test_casadi_peer_keeps_its_own_solver_and_counts(soft_nmpc):
     """A CasADi peer shares the NMPC's bounds but not its IPOPT bookkeeping: compiling derivatives never replaces
-    the peer's plugin, and the peer's solves do not count toward the NMPC's IpoptSettings.compile_after."""
+    the peer's plugin, and the peer's solves do not count toward IpoptSettings.compile_after (the NMPC's do)."""
     peer = casadi_peer(soft_nmpc, *CASADI_PEERS["casadi_sqp_qrqp"])
-    solver, before = peer._nlp.solver, dict(soft_nmpc._solves)
+    key = nlp_key(soft_nmpc._nlp, soft_nmpc.options)  # the process counts the NLP's solves under its content
+    solver, before = peer._nlp.solver, nmpc_nlp._SOLVES[key]
     peer.solve(0.2 * NEAR)
     peer.compile_derivatives()
     assert peer._nlp.solver is solver  # still CasADi's sqpmethod, not an IPOPT built on its NLP
-    assert soft_nmpc._solves == before
+    assert nmpc_nlp._SOLVES[key] == before
+    soft_nmpc.solve(0.2 * NEAR)
+    assert nmpc_nlp._SOLVES[key] == before + 1  # the NMPC's own IPOPT solve is counted

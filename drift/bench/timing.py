@@ -520,9 +520,9 @@ def repeat_floor(runs: Sequence[ClosedLoopResult]) -> np.ndarray | None:
     """Each step's fastest wall time over repeated closed loops that compute the same thing (ms).
 
     A deterministic controller run twice on the same loop does the same work at every step; what differs
-    between the repeats' times is the machine (interrupts, other processes, caches).  The fastest of the
-    repeats of a step bounds the machine's share from below, so the largest of these per-step minima is the
-    slowest step of the computation itself, beside the measured ``max_ms``.
+    between the repeats' times is the machine (interrupts, other processes, caches).  The fastest of a step's
+    repeats holds the least of that interference, so the largest of these per-step minima is the slowest step
+    with the machine's share reduced to what every repeat of it met, beside the measured ``max_ms``.
 
     Parameters
     ----------
@@ -551,12 +551,14 @@ def repeat_floor(runs: Sequence[ClosedLoopResult]) -> np.ndarray | None:
     return 1e3 * np.min(np.stack([np.asarray(r.solve_time) for r in runs]), axis=0)
 
 
-def _slowest_repeat_step(by_label: Mapping[str, Sequence[ClosedLoopResult]]) -> dict:
-    """``repeat_min_max_ms`` and ``repeat_min_worst_step`` of a case over its scenarios (:func:`repeat_floor`);
-    both None unless every scenario was repeated identically."""
+def _slowest_repeat_step(
+    by_label: Mapping[str, Sequence[ClosedLoopResult]], floors: Mapping[str, np.ndarray | None]
+) -> dict:
+    """``repeat_min_max_ms`` and ``repeat_min_worst_step`` of a case over the scenarios of ``by_label``, from
+    their :func:`repeat_floor` ``floors``; both None unless every scenario was repeated identically."""
     worst, where = None, None
     for label, runs in by_label.items():
-        floor = repeat_floor(runs)
+        floor = floors[label]
         if floor is None:
             return {"repeat_min_max_ms": None, "repeat_min_worst_step": None}
         k = int(np.argmax(floor)) if floor.size else None
@@ -574,9 +576,9 @@ def _slowest_repeat_step(by_label: Mapping[str, Sequence[ClosedLoopResult]]) -> 
     return {"repeat_min_max_ms": worst, "repeat_min_worst_step": where}
 
 
-def _scenario_summary(runs: Sequence[ClosedLoopResult]) -> dict:
+def _scenario_summary(runs: Sequence[ClosedLoopResult], floor: np.ndarray | None) -> dict:
+    """The ``by_scenario`` entry of one scenario's runs; ``floor`` is their :func:`repeat_floor`."""
     wall = 1e3 * np.concatenate([r.solve_time for r in runs])
-    floor = repeat_floor(runs)
     return {
         "median_ms": float(np.median(wall)) if wall.size else None,
         "runs": len(runs),
@@ -724,11 +726,14 @@ def _run_benchmark(
             extras.setdefault(name, {})["run_error"] = "no step finished: " + "; ".join(
                 f"{h['scenario']} run {h['repeat'] + 1} hung at step {h['step']}" for h in hangs.get(name, [])
             )
-    by_scenario = {n: {label: _scenario_summary(rs) for label, rs in by_label[n].items()} for n in live}
-    for name in TARGETS_MS:  # the fast paths' slowest step of the computation itself, over their pooled runs
+    floors = {n: {label: repeat_floor(rs) for label, rs in by_label[n].items()} for n in live}
+    by_scenario = {
+        n: {label: _scenario_summary(rs, floors[n][label]) for label, rs in by_label[n].items()} for n in live
+    }
+    for name in TARGETS_MS:  # the fast paths' slowest step by the fastest of its repeats, over their pooled runs
         if name in timed:
             pooled = {label: rs for label, rs in by_label[name].items() if label in pooled_by_label[name]}
-            extras.setdefault(name, {}).update(_slowest_repeat_step(pooled))
+            extras.setdefault(name, {}).update(_slowest_repeat_step(pooled, floors[name]))
     for name, times in prep.items():
         p = 1e3 * np.asarray(times)
         statuses = prep_status[name]

@@ -238,7 +238,6 @@ class NMPC:
     def _build(self) -> None:
         self._nlp = self._problem(with_target=False)
         self._nlp_target: Problem1NLP | None = None  # built on the first nonzero Target
-        self._solves = {False: 0, True: 0}  # IPOPT solves of each NLP by this NMPC
         self._keys: dict[bool, str] = {}  # content key of each NLP (nmpc_nlp.nlp_key), on its first solve
         self._compiled = {False: False, True: False}
         self._compile_all = False  # compile_derivatives was called
@@ -248,7 +247,6 @@ class NMPC:
         """The NLP of this solve, with compiled derivatives from the ``IpoptSettings.compile_after``-th solve of
         its content in this process on (by any NMPC), or at once if the process holds them already (never with
         ``compile_after=None``, unless :meth:`compile_derivatives` was called)."""
-        self._solves[with_target] += 1
         if not self._compiled[with_target]:
             key = self._key(with_target)
             n = count_solve(key)
@@ -275,7 +273,7 @@ class NMPC:
         bounds: the benchmark's peers); the derivatives are then that solver's own, never compiled here."""
         peer = copy.copy(self)
         peer._nlp = self._nlp._replace(solver=solver)
-        peer._solves = {False: 0, True: 0}
+        peer._keys = {}  # its own (the peer never counts its solves: nothing of it is compiled here)
         peer._compiled = {False: True, True: True}  # nothing for compile_derivatives to replace
         peer.reset()
         return peer
