@@ -111,6 +111,24 @@ def test_iteration_cap_keeps_the_best_iterate_and_says_so(soft, nmpc_system):
     assert out.reference_fallback and out.status.startswith("sqp:max_iter -> ipopt:")
 
 
+def test_time_budget_bounds_the_step_and_says_so(soft, nmpc_system):
+    """A budget of 0 s stops every step after its first iteration: the same closed loop as max_iter=1, step by
+    step, with the time cap's status where the iteration cap stood; a budget no step reaches changes nothing."""
+    one = simulate(nmpc_system, SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, max_iter=1)), NMPC_DX0, 40)
+    now = simulate(nmpc_system, SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, time_budget=0.0)), NMPC_DX0, 40)
+    np.testing.assert_array_equal(now.du_applied, one.du_applied)
+    np.testing.assert_array_equal(now.iterations, one.iterations)
+    assert set(now.iterations) == {1}
+    capped = [k for k, s in enumerate(one.status) if s.startswith("sqp:iteration_cap")]
+    assert capped and [k for k, s in enumerate(now.status) if s.startswith("sqp:time_cap")] == capped
+    assert all(s == t.replace("sqp:iteration_cap", "sqp:time_cap") for s, t in zip(now.status, one.status))
+    assert now.step_success.all() and now.reference_fallbacks == 0
+    free = simulate(nmpc_system, soft, NMPC_DX0, 40)
+    ample = simulate(nmpc_system, SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, time_budget=3600.0)), NMPC_DX0, 40)
+    np.testing.assert_array_equal(ample.du_applied, free.du_applied)
+    assert ample.status == free.status
+
+
 def test_hard_qp_first_gives_the_same_steps(soft, nmpc_system):
     plain = SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, hard_qp_first=False))
     a = simulate(nmpc_system, soft, NMPC_DX0, 30)
@@ -119,7 +137,18 @@ def test_hard_qp_first_gives_the_same_steps(soft, nmpc_system):
     assert np.max(np.abs(a.dx - b.dx)) <= 1e-6
 
 
-@pytest.mark.parametrize("bad", [{"cap_policy": "ignore"}, {"hard_qp_first": 1}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"cap_policy": "ignore"},
+        {"hard_qp_first": 1},
+        {"time_budget": -1e-3, "cap_policy": "best_iterate"},
+        {"time_budget": float("nan"), "cap_policy": "best_iterate"},
+        {"time_budget": True, "cap_policy": "best_iterate"},
+        {"time_budget": "1 ms", "cap_policy": "best_iterate"},
+        {"time_budget": 0.005},  # the default cap policy hands a capped step to IPOPT: no bound
+    ],
+)
 def test_bad_new_settings_raise(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         SQPSettings(**bad)

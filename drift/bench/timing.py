@@ -141,8 +141,8 @@ class TimingStats:
     p99_ms : float
         99th percentile of the wall time (ms).
     capped_steps : int
-        Steps answered by the SQP's best iterate after a cap on its work (status ``"sqp:iteration_cap"``
-        or ``"sqp:backtrack_cap"``, :attr:`drift.control.sqp.SQPSettings.cap_policy`).
+        Steps answered by the SQP's best iterate after a cap on its work or time (a status of
+        :data:`drift.control.sqp.CAP_STATUS`, :attr:`drift.control.sqp.SQPSettings.cap_policy`).
     run_max_ms : tuple of float
         Largest wall time of each run (ms), in the order run: the repeated measurements behind a
         worst-case threshold verdict.

@@ -109,7 +109,7 @@ _KN = INPUT_UNIT
 CAP_POLICIES: tuple[str, ...] = ("reference", "best_iterate")
 """The values of :attr:`SQPSettings.cap_policy`."""
 
-CAP_STATUS = {"max_iter": "sqp:iteration_cap", "line_search_failed": "sqp:backtrack_cap"}
+CAP_STATUS = {"max_iter": "sqp:iteration_cap", "line_search_failed": "sqp:backtrack_cap", "time_cap": "sqp:time_cap"}
 """Status of a step answered by the best iterate, by the cap that stopped the SQP."""
 
 CONVEXIFICATIONS: tuple[str, ...] = ("saturated", "blockwise")
@@ -285,6 +285,14 @@ class SQPSettings:
     (:meth:`~drift.control.sqp_slack_qp.SlackQP.boxes_exact`).  Otherwise, or if a smaller QP is infeasible,
     the soft QP is solved.  Default: True."""
 
+    time_budget: float | None = None
+    """Wall time of a step (s) after which the SQP starts no further iteration: the step then ends as at the
+    iteration cap, with its best iterate and the status ``"sqp:time_cap"`` (counted like the other caps), so that
+    the slowest step is bounded in time as well as in work.  Needs ``cap_policy="best_iterate"`` (a step handed
+    to IPOPT would not be bounded).  At least one iteration runs: 0 stops after the first, as ``max_iter=1``
+    does.  A step's plan then depends on the machine's speed, so the notebooks and the benchmark leave it unset.
+    None (the default): no budget."""
+
     def __post_init__(self) -> None:
         ints = {"max_iter": 1, "max_backtracks": 1, "qp_iter_limit": 1}
         positive = (
@@ -297,7 +305,7 @@ class SQPSettings:
         )
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name in ("cap_policy", "convexification"):
+            if f.name in ("cap_policy", "convexification", "time_budget"):
                 continue
             if f.name in ("compiled", "hard_qp_first"):
                 if not isinstance(v, bool):
@@ -318,6 +326,14 @@ class SQPSettings:
             raise ValueError(f"SQPSettings.saturation_tol must be >= 0, got {self.saturation_tol!r}")
         if self.cap_policy not in CAP_POLICIES:
             raise ValueError(f"SQPSettings.cap_policy must be one of {CAP_POLICIES}, got {self.cap_policy!r}")
+        b = self.time_budget
+        if b is not None:
+            if isinstance(b, bool) or not isinstance(b, (int, float)) or not (math.isfinite(b) and b >= 0):
+                raise ValueError(f"SQPSettings.time_budget must be None or a finite number >= 0 (s), got {b!r}")
+            if self.cap_policy != "best_iterate":
+                raise ValueError(
+                    f"SQPSettings.time_budget={b!r} needs cap_policy='best_iterate', got {self.cap_policy!r}"
+                )
         if not 0 < self.backtrack_factor < 1:
             raise ValueError(f"SQPSettings.backtrack_factor must lie in (0, 1), got {self.backtrack_factor!r}")
         if not 0 < self.armijo < 0.5:
@@ -337,7 +353,7 @@ class SQPOutcome:
     converged : bool
         The stopping test of the module docstring passed.
     reason : str
-        ``"converged"``, or why not (``"max_iter"``, ``"line_search_failed"``,
+        ``"converged"``, or why not (``"max_iter"``, ``"line_search_failed"``, ``"time_cap"``,
         ``"qp_<DAQP status>"``, ``"non_finite_model"``).
     iterations : int
         SQP iterations run.
@@ -531,14 +547,17 @@ class SQPNMPC:
         box = m.box_slack if self.soft else m.box_l1
         return m.cost + rho[0] * m.defect_l1 + rho[1] * box + rho[2] * m.terminal_violation
 
-    def _iterate(self, X: np.ndarray, U: np.ndarray) -> SQPOutcome:
-        """Run the SQP from (X (N+1, 3), U (N, 2) in kN)."""
+    def _iterate(self, X: np.ndarray, U: np.ndarray, deadline: float = math.inf) -> SQPOutcome:
+        """Run the SQP from (X (N+1, 3), U (N, 2) in kN); no iteration after the first starts past ``deadline``
+        (a :func:`time.perf_counter` value)."""
         N, n, ns, st, soft, th = self.N, 2 * self.N, self._n_state_rows, self.settings, self.soft, self._theta
         rho = np.ones(3)
         if soft:  # the box and terminal terms of the soft objective, priced at the penalty weights
             rho[1:] = self.reference.penalty.state, self.reference.penalty.terminal
         lin, seen = None, [U]
         for it in range(1, st.max_iter + 1):
+            if it > 1 and time.perf_counter() >= deadline:
+                return SQPOutcome(False, "time_cap", it - 1, X, U, tuple(seen))
             if lin is None:
                 lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), float(self._mu), th)
             blocks = lin.blocks
@@ -711,7 +730,8 @@ class SQPNMPC:
             self._lam[:] = 0.0
             self._mu = 0.0
         t0 = time.perf_counter()
-        out = self._iterate(X, U)
+        budget = self.settings.time_budget
+        out = self._iterate(X, U, math.inf if budget is None else t_start + budget)
         t_sqp = time.perf_counter() - t0
         status = "sqp:converged"
         if not out.converged and out.reason in CAP_STATUS and self.settings.cap_policy == "best_iterate":
