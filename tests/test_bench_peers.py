@@ -170,9 +170,10 @@ def test_casadi_peer_rejects_bad_input(soft_nmpc):
         casadi_peer(object(), "fatrop", {})
 
 
-def test_casadi_peer_keeps_its_own_solver_and_counts(soft_nmpc):
+def test_casadi_peer_keeps_its_own_solver_and_counts(soft_nmpc, nmpc_system):
     """A CasADi peer shares the NMPC's bounds but not its IPOPT bookkeeping: compiling derivatives never replaces
-    the peer's plugin, and the peer's solves do not count toward IpoptSettings.compile_after (the NMPC's do)."""
+    the peer's plugin, and the peer's solves do not count toward IpoptSettings.compile_after (an NMPC's first
+    solve does, whatever the process holds)."""
     peer = casadi_peer(soft_nmpc, *CASADI_PEERS["casadi_sqp_qrqp"])
     key = nlp_key(soft_nmpc._nlp, soft_nmpc.options)  # the process counts the NLP's solves under its content
     solver, before = peer._nlp.solver, nmpc_nlp._SOLVES[key]
@@ -180,5 +181,6 @@ def test_casadi_peer_keeps_its_own_solver_and_counts(soft_nmpc):
     peer.compile_derivatives()
     assert peer._nlp.solver is solver  # still CasADi's sqpmethod, not an IPOPT built on its NLP
     assert nmpc_nlp._SOLVES[key] == before
-    soft_nmpc.solve(0.2 * NEAR)
-    assert nmpc_nlp._SOLVES[key] == before + 1  # the NMPC's own IPOPT solve is counted
+    fresh = dependable_nmpc("soft", nmpc_system).reference  # the same NLP; counted until it is compiled
+    fresh.solve(0.2 * NEAR)
+    assert nmpc_nlp._SOLVES[key] == before + 1
