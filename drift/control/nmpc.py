@@ -72,7 +72,6 @@ from .nmpc_nlp import (
     Problem1NLP,
     compiled_derivatives,
     count_solve,
-    derivatives_compiled,
     nlp_key,
     problem1_nlp,
 )
@@ -249,9 +248,9 @@ class NMPC:
         ``compile_after=None``, unless :meth:`compile_derivatives` was called)."""
         if not self._compiled[with_target]:
             key = self._key(with_target)
-            n = count_solve(key)
+            n, held = count_solve(key)
             after = self.ipopt.compile_after
-            if self._compile_all or (after is not None and (n >= after or derivatives_compiled(key))):
+            if self._compile_all or (after is not None and (n >= after or held)):
                 self._compile(with_target)
         return self._nlp_target if with_target else self._nlp
 

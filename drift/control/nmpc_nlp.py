@@ -38,7 +38,6 @@ __all__ = [
     "StageOrder",
     "compiled_derivatives",
     "count_solve",
-    "derivatives_compiled",
     "nlp_key",
     "problem1_nlp",
     "stage_order",
@@ -208,8 +207,8 @@ def nlp_key(nlp: Problem1NLP, options: dict[str, Any]) -> str:
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
-def count_solve(key: str) -> int:
-    """Count one IPOPT solve of the NLP ``key`` (:func:`nlp_key`) in this process; the solves before it.
+def count_solve(key: str) -> tuple[int, bool]:
+    """Count one IPOPT solve of the NLP ``key`` (:func:`nlp_key`) in this process (``IpoptSettings.compile_after``).
 
     Parameters
     ----------
@@ -218,27 +217,13 @@ def count_solve(key: str) -> int:
 
     Returns
     -------
-    int
-        How many solves of that NLP this process counted before this one (by any NMPC).
+    (int, bool)
+        How many solves of that NLP this process counted before this one (by any NMPC), and whether the process
+        holds its compiled derivatives (:func:`compiled_derivatives`).
     """
     n = _SOLVES[key]
     _SOLVES[key] = n + 1
-    return n
-
-
-def derivatives_compiled(key: str) -> bool:
-    """Whether this process holds the compiled derivatives of the NLP ``key`` (:func:`nlp_key`).
-
-    Parameters
-    ----------
-    key : str
-        The NLP's content key.
-
-    Returns
-    -------
-    bool
-    """
-    return key in _COMPILED
+    return n, key in _COMPILED
 
 
 def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any], key: str | None = None) -> Problem1NLP:
