@@ -59,6 +59,8 @@ $(STAMP): $(LOCK) pyproject.toml
 # `make figures` runs the notebooks FIGURES_JOBS at a time (their sweeps have worker processes of their own, so
 # that both cores stay busy), the costliest first; notebook 09 measures solve times and runs alone, after the
 # others.  Notebook 07 reads notebook 06's DMDc model from figures/results.json, so it waits for 06.
+# Each notebook's line gives its wall time and the CPU time of its processes, its kernel's workers included
+# (tools/timed.py); the notebooks' CPU time over the FIGURES_JOBS cores bounds how soon they can all be done.
 FIGURES_JOBS ?= 2
 RUN_DIR := .cache/figures
 TIMING_NOTEBOOKS := $(filter notebooks/09_%,$(NOTEBOOKS))
@@ -70,15 +72,16 @@ figures: $(STAMP) ## Execute all notebooks (two at a time, 09 alone), normalize 
 	@set -e; rm -rf $(RUN_DIR); mkdir -p $(RUN_DIR); start=$$(date +%s); \
 	$(MAKE) --no-print-directory -j$(FIGURES_JOBS) $(call run_of,$(FIRST_NOTEBOOKS) $(OTHER_NOTEBOOKS)); \
 	$(if $(TIMING_NOTEBOOKS),$(MAKE) --no-print-directory $(call run_of,$(TIMING_NOTEBOOKS));) \
-	echo "== all notebooks: $$(( $$(date +%s) - start )) s"
+	echo "== all notebooks: $$(( $$(date +%s) - start )) s, $$($(BIN)/python tools/timed.py --total $(RUN_DIR)/*.time) s of CPU time"
 	$(if $(NOTEBOOKS),$(BIN)/python tools/normalize_notebooks.py $(NOTEBOOKS))
 	$(BIN)/python -m drift.report
 
 $(RUN_DIR)/%.run: notebooks/%.ipynb FORCE
-	@echo "== executing notebooks/$*.ipynb"; start=$$(date +%s); \
-	if ! (cd notebooks && MPLBACKEND=Agg ../$(BIN)/jupyter nbconvert $(NBCONVERT_FLAGS) $*.ipynb) > $(RUN_DIR)/$*.log 2>&1; \
+	@echo "== executing notebooks/$*.ipynb"; \
+	if ! (cd notebooks && MPLBACKEND=Agg ../$(BIN)/python ../tools/timed.py ../$(RUN_DIR)/$*.time -- \
+		../$(BIN)/jupyter nbconvert $(NBCONVERT_FLAGS) $*.ipynb) > $(RUN_DIR)/$*.log 2>&1; \
 	then cat $(RUN_DIR)/$*.log; echo "   notebooks/$*.ipynb FAILED"; exit 1; fi; \
-	echo "   notebooks/$*.ipynb: $$(( $$(date +%s) - start )) s"; touch $@
+	read wall cpu < $(RUN_DIR)/$*.time; echo "   notebooks/$*.ipynb: $$wall s, $$cpu s of CPU time"; touch $@
 
 $(RUN_DIR)/07_koopman_mpc.run: $(RUN_DIR)/06_dmdc.run
 
