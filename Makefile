@@ -13,22 +13,19 @@ NBCONVERT_FLAGS := --to notebook --execute --inplace \
 PIP_COMPILE_FLAGS := --generate-hashes --allow-unsafe --all-extras --all-build-deps \
 	--strip-extras --no-emit-index-url --no-emit-trusted-host --no-emit-find-links
 
-# OpenBLAS (numpy's and CasADi's, under IPOPT) and numpy's own loops pick their kernels by CPU (AVX2 or AVX-512),
-# and the kernels round differently, so that IPOPT and the SQP take different paths on hard steps and the notebooks'
-# numbers differ in their last digits from one machine to the next.  Pinning the AVX2 kernels, which every x86-64
-# CPU since 2013 runs, makes them the same on all (on a CPU without AVX-512 numpy's pin is a silent ImportWarning).
+# OpenBLAS (NumPy's, and CasADi's under IPOPT) and NumPy's own loops pick their kernels by CPU (AVX2 or AVX-512),
+# and the kernels round differently, so that IPOPT and the SQP would take different paths on hard steps from one
+# machine to the next.  Pinning the AVX2 kernels, which every x86-64 CPU since 2013 runs, makes them the same on all
+# (on a CPU without AVX-512 NumPy's pin is a silent ImportWarning).  See docs/determinism.md.
 ifeq ($(shell uname -m),x86_64)
 export OPENBLAS_CORETYPE ?= Haswell
 export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
 endif
 
-# One OpenBLAS thread per process.  The matrices of the controllers are small (at most 73 x 73), and OpenBLAS's
-# threads cost more than they save on them: measured on the 2-core machine over 3000 captured Hessians, the SQP's
-# convexification (drift.control.sqp.convexify_saturated, NumPy's LAPACK) took 51 us per call on average with two
-# threads, 0.24 ms at the 99th percentile and up to 8.3 ms, and 44 us, 0.13 ms and 0.4 ms with one.  joblib's
-# worker processes already run with one thread each; this sets the same for the notebooks' own processes, the
-# tests and the benchmark (which also sets it itself, drift.bench).  A thread count can change the rounding of
-# the larger products (the DMDc fits), so the stored notebook outputs assume this setting.
+# One OpenBLAS thread per process: the controllers' matrices are small, and OpenBLAS's threads cost more than they
+# save on them (docs/determinism.md).  joblib's workers already run with one thread each, and the benchmark sets it
+# itself.  A thread count can change the rounding of the larger products (the DMDc fits), so the stored notebook
+# outputs assume this setting.
 export OPENBLAS_NUM_THREADS ?= 1
 
 .DEFAULT_GOAL := help

@@ -1,16 +1,5 @@
-"""``python -m drift <command>``: the command line of the package.
-
-Commands
---------
-``report``
-    Write ``paper/REPRODUCTION.md`` from the claims and the results (:func:`drift.report.main`).
-``bench``
-    Run the solve-time benchmark (:func:`drift.bench.cli.main`).
-``simulate``
-    Run one closed loop of a controller in a variant (:func:`drift.cli.simulate_main`).
-
-``python -m drift <command> --help`` lists a command's options.
-"""
+"""``python -m drift <command>``: ``report`` (:func:`drift.report.main`), ``bench`` (:func:`drift.bench.cli.main`) or
+``simulate`` (:func:`drift.cli.simulate_main`); ``python -m drift <command> --help`` lists a command's options."""
 
 from __future__ import annotations
 
@@ -28,17 +17,12 @@ COMMANDS = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Dispatch ``python -m drift <command> [options]``.
+    """Dispatch ``python -m drift <command> [options]``: the command's exit status, 2 for a missing or unknown one.
 
     Parameters
     ----------
     argv : sequence of str, optional
-        The command and its options; ``sys.argv[1:]`` by default.
-
-    Returns
-    -------
-    int
-        Exit status: the command's, or 2 for a missing or unknown command.
+        The command and its options. Default: ``sys.argv[1:]``.
     """
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help"):

@@ -5,12 +5,8 @@
     python -m drift simulate --controller {nmpc,kmpc,lqr} --variant {paper,soft,offset_free}
         [--mu MU] [--dC DC] [--dx0 DVY DGAMMA DVX] [--steps N] [--disturbance] [--json] [--plot FILE]
 
-``--mu`` is the plant's friction coefficient and ``--dC`` is added to both C_x and C_y of the plant; the
-controller keeps the nominal model (Table 1).  The NMPC and the LQR run at the reference (36), the
-Koopman-MPC at (43).  ``--json`` prints :meth:`drift.studies.dependable.ScenarioRun.as_json` (the states,
-the inputs the plant received and the commanded ones, the counts, the settled errors and the plant's
-parameters); otherwise a short summary is printed.  ``--plot FILE`` saves the states and inputs
-(the format follows the file's suffix).  Bad arguments exit with status 2 and a message naming the value.
+``--mu`` and ``--dC`` perturb the plant (:func:`drift.studies.dependable.run_scenario`); ``--json`` prints
+:meth:`~drift.studies.dependable.ScenarioRun.as_json`, else a summary; ``--plot FILE`` saves the states and inputs.
 """
 
 from __future__ import annotations
@@ -96,19 +92,14 @@ def _summary(payload: dict) -> str:
 
 
 def simulate_main(argv: Sequence[str] | None = None, prog: str = "python -m drift simulate") -> int:
-    """Command line ``python -m drift simulate`` (module docstring).
+    """Command line ``python -m drift simulate`` (module docstring); exit status 0, or 2 for a bad argument.
 
     Parameters
     ----------
     argv : sequence of str, optional
-        Arguments; ``sys.argv[1:]`` by default.
+        Default: ``sys.argv[1:]``.
     prog : str
-        Program name shown in the usage text.
-
-    Returns
-    -------
-    int
-        0 on success, 2 for bad arguments (argparse's convention, with a message naming the value).
+        Program name in the usage text.
     """
     parser = _parser(prog)
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))

@@ -1,41 +1,13 @@
-"""The reproduction record: paper claims against reproduced results.
+"""The reproduction report: the paper's claims against the reproduced results.
 
-``paper/claims.json`` lists every number and qualitative statement of the
-paper that a run of the notebooks can regenerate, with the printed value and
-its printed precision, and the dotted key (see :mod:`drift.results`) under
-which a notebook records the reproduced value in ``figures/results.json``.
-``python -m drift.report`` compares the two and writes
-``paper/REPRODUCTION.md``; the verdicts are computed, never typed.
-
-Verdicts (the statuses counted in the summary line)
----------------------------------------------------
-``matches``
-    A reproduced result: |reproduced - paper| <= half a unit of the last
-    printed decimal (for a matrix: every element), or the truth value of a
-    qualitative claim equals the paper's.
-``differs``
-    Otherwise; the claim's ``if_differs`` text gives the known reason and its
-    ``evidence`` names where that reason is computed (test or notebook).
-``derived``
-    A number that is arithmetic on inputs or on other rows (the claim's
-    ``derived_from`` says on which), e.g. D_sf = -mu F_zf or x_0 = x_ref +
-    Delta x_0: shown, compared, but not counted as a reproduced result.
-``inconclusive``
-    A qualitative claim that the computation can neither confirm nor refute
-    (e.g. a timing whose spread over repeated runs contains the threshold, or
-    a feasibility question no method here decides); the result is recorded as
-    ``{"holds": null, "shown": ...}``.
-``input``
-    A value the paper gives as an input (Table 1, weights, horizons, initial
-    states); the report shows the value the code used.
-``input_differs``
-    An input for which the code uses another value than the paper's printed
-    one (the reason is given); counted apart.
-``missing``
-    No result is recorded under the claim's key yet.
-
-A claim whose verdict depends on a reading of the paper that was chosen with
-that same claim (``reading``) says so in its row.
+``paper/claims.json`` lists every number and statement of the paper that the notebooks regenerate, with its printed
+value and precision and the dotted key (:mod:`drift.results`) of the reproduced value in ``figures/results.json``;
+``python -m drift.report`` compares them and writes ``paper/REPRODUCTION.md``. The verdicts (:data:`STATUSES`) are
+computed, never typed: ``matches`` within half a unit of the last printed decimal (every element of a matrix) or with
+the paper's truth value; ``differs`` otherwise, with the claim's known reason and where it is computed; ``derived`` for
+arithmetic on inputs or other rows (compared, not counted as reproduced); ``inconclusive`` where the computation decides
+neither way (recorded as ``{"holds": null, "shown": ...}``); ``input`` and ``input_differs`` for values the paper gives
+as inputs; ``missing`` without a recorded result.
 """
 
 from __future__ import annotations
@@ -69,13 +41,10 @@ STATUSES: tuple[str, ...] = ("matches", "differs", "inconclusive", "derived", "i
 """The verdict statuses, in the order of the summary line."""
 
 KINDS: tuple[str, ...] = ("number", "matrix", "bool", "input")
-"""Kinds of claim: a printed scalar, a printed array (nested list), a
-qualitative statement (its truth value), or an input taken from the paper."""
+"""Kinds of claim: a printed scalar, a printed array, a qualitative statement, an input taken from the paper."""
 
 _REL_SLACK = 1e-9
-"""Relative slack on the half-unit tolerance so that a value printed exactly
-on the rounding boundary (e.g. 0.05 read back as 0.05000000000000001) is not
-turned into a mismatch by binary floating point."""
+"""Relative slack on the half-unit tolerance: a value printed on the rounding boundary still matches in binary."""
 
 
 class _Missing:
@@ -93,76 +62,49 @@ class _Missing:
 
 
 MISSING: Any = _Missing()
-"""Passed to :func:`verdict` when results.json has no entry for the claim."""
+"""The value of a claim whose result is not recorded."""
 
 
 @dataclass(frozen=True)
 class Claim:
-    """One claim of the paper (an entry of ``paper/claims.json``).
+    """One claim of the paper, an entry of ``paper/claims.json``.
 
-    Attributes
-    ----------
-    id : str
-        Unique identifier, e.g. ``"eq36.x_ref.vy"``.
-    section : str
-        Heading of the report table the claim belongs to (a paper section).
-    source : str
-        Where the paper prints it (equation, figure, table, section).
-    description : str
-        What is claimed, in words.
-    kind : {"number", "matrix", "bool", "input"}
-        See :data:`KINDS`.
-    paper : float, bool or nested list of float
-        The value as printed in the paper (a truth value for ``bool``).
-    decimals : int or nested list of int
-        Printed precision as a number of decimals, per element for arrays if
-        it differs between elements; ``None`` for ``bool`` claims.
-    unit : str
-        Unit of ``paper`` and of the reproduced value.
-    result : str
-        Dotted key into ``figures/results.json``.
-    if_differs : str
-        Known reason shown when the reproduced value differs.
-    hardware_dependent : bool
-        The reproduced value depends on the machine it runs on (timings).
-    derived_from : str
-        If the value is arithmetic on inputs or on other rows: on which (e.g.
-        ``"Table 1: -mu F_zf"``); the verdict is then ``derived``.
-    reading : str
-        The reading of the paper chosen with this same claim that the verdict
-        depends on (shown in the row), if any.
-    evidence : str
-        Where the reason of a ``differs`` (or an inconclusive or differing
-        input) verdict is computed: notebook and cell, or test.
-    if_inconclusive : str
-        Why the computation decides neither way, shown for an ``inconclusive`` verdict.
-
-    Raises
-    ------
-    ValueError
-        ``id`` is empty; ``kind`` is not in :data:`KINDS`; ``result`` is not a
-        non-empty string; ``paper`` does not fit ``kind`` (a bool for ``bool``;
-        otherwise a finite number or rectangular nested list of finite numbers,
-        a scalar for ``number`` and a nested list for ``matrix``); or, except
-        for ``bool``, ``decimals`` are not non-negative integers or, as an
-        array, their shape differs from the shape of ``paper``.
+    Raises :class:`ValueError` for an empty ``id``, a ``kind`` not in :data:`KINDS`, an empty ``result``, a ``paper``
+    value that does not fit ``kind`` (a bool for "bool", else finite numbers: a scalar for "number", a rectangular
+    nested list for "matrix"), or, except for "bool", ``decimals`` that are not non-negative integers of the shape of
+    ``paper``.
     """
 
     id: str
+    """Unique identifier, e.g. ``"eq36.x_ref.vy"``."""
     section: str
+    """Heading of the report table (a paper section)."""
     source: str
+    """Where the paper prints it (equation, figure, table, section)."""
     description: str
+    """What is claimed, in words."""
     kind: str
+    """One of :data:`KINDS`."""
     paper: Any
+    """The value as printed (a truth value for "bool")."""
     decimals: Any
+    """Printed decimals, per element of an array if they differ; None for "bool"."""
     unit: str
+    """Unit of ``paper`` and of the reproduced value."""
     result: str
+    """Dotted key into ``figures/results.json``."""
     if_differs: str = ""
+    """Known reason, shown when the verdict is ``differs``."""
     hardware_dependent: bool = False
+    """The value depends on the machine (timings)."""
     derived_from: str = ""
+    """What the value is arithmetic on (e.g. ``"Table 1: -mu F_zf"``); the verdict is then ``derived``."""
     reading: str = ""
+    """The reading of the paper, chosen with this claim, that the verdict depends on."""
     evidence: str = ""
+    """Where the reason of a differing or inconclusive verdict or input is computed (notebook and cell, or test)."""
     if_inconclusive: str = ""
+    """Why the computation decides neither way, shown for ``inconclusive``."""
 
     def __post_init__(self) -> None:
         if not self.id:
@@ -192,23 +134,11 @@ class Claim:
 
     @classmethod
     def from_dict(cls, data: dict) -> Claim:
-        """Build a claim from its JSON object, rejecting unknown fields.
+        """A claim from its JSON object; raises :class:`ValueError` for an unknown or missing field or a bad value.
 
         Parameters
         ----------
-        data : dict
-            One entry of ``"claims"`` in ``paper/claims.json``: the fields of
-            :class:`Claim` by name (``if_differs`` and ``hardware_dependent`` may be omitted).
-
-        Returns
-        -------
-        Claim
-
-        Raises
-        ------
-        ValueError
-            ``data`` has an unknown field, lacks a required field, or fails the
-            checks of :class:`Claim`.
+        data : dict, one entry of ``"claims"`` in ``paper/claims.json``
         """
         known = {f for f in cls.__dataclass_fields__}
         unknown = set(data) - known
@@ -222,26 +152,16 @@ class Claim:
 
 @dataclass(frozen=True)
 class Verdict:
-    """Outcome of comparing one claim with its reproduced value.
-
-    Attributes
-    ----------
-    status : {"matches", "differs", "input", "missing"}
-        The category counted in the report's summary.
-    text : str
-        The verdict as shown in the report.
-    reproduced : str
-        The reproduced value, formatted ("—" if missing).
-    relative_error : float or None
-        |reproduced - paper| / |paper| (largest over elements for a matrix;
-        absolute error where the paper value is 0); None for bool claims and
-        missing results.
-    """
+    """Outcome of comparing one claim with its reproduced value."""
 
     status: str
+    """One of :data:`STATUSES`."""
     text: str
+    """The verdict as shown in the report."""
     reproduced: str
+    """The reproduced value, formatted ("—" if missing)."""
     relative_error: float | None
+    """|reproduced - paper| / |paper| (largest element; absolute where paper is 0), or None."""
 
 
 def _as_array(value: Any, what: str) -> np.ndarray:
@@ -263,25 +183,13 @@ def _numeric_leaves(value: Any) -> bool:
 
 
 def load_claims(path: Path | str | None = None) -> list[Claim]:
-    """Read ``paper/claims.json`` (or ``path``) into a list of :class:`Claim`.
+    """The claims of ``paper/claims.json`` (or ``path``), in the order of the file.
 
-    Raises :class:`ValueError` for a malformed claim or a duplicated id.
+    Raises :class:`ValueError` if the file is not ``{"claims": [...]}``, a claim is malformed, or two share an id.
 
     Parameters
     ----------
-    path : Path or str, optional
-        The claims file; ``<root>/paper/claims.json`` (:func:`drift.results.project_root`) by default.
-
-    Returns
-    -------
-    list of Claim
-        In the order of the file.
-
-    Raises
-    ------
-    ValueError
-        The file is not a JSON object with a ``"claims"`` list, a claim is
-        malformed (:meth:`Claim.from_dict`), or two claims share an id.
+    path : Path or str, optional, default ``<root>/paper/claims.json`` (:func:`drift.results.project_root`)
     """
     path = project_root() / "paper" / "claims.json" if path is None else Path(path)
     data = json.loads(Path(path).read_text())
@@ -297,20 +205,12 @@ def load_claims(path: Path | str | None = None) -> list[Claim]:
 
 
 def lookup(results: dict, key: str) -> Any:
-    """Value at dotted ``key`` of ``results``, or :data:`MISSING` (also for JSON null).
+    """Value at dotted ``key`` of ``results`` (:func:`drift.results.get`), or :data:`MISSING` if absent or null.
 
     Parameters
     ----------
     results : dict
-        The results file, as :func:`drift.results.load_results` returns it.
     key : str
-        Dotted key (see :func:`drift.results.get`).
-
-    Returns
-    -------
-    object
-        The value, or :data:`MISSING` if :func:`drift.results.get` finds no
-        entry (KeyError, IndexError or ValueError) or the entry is None.
     """
     try:
         value = get(results, key)
@@ -357,33 +257,14 @@ def _with_evidence(text: str, claim: Claim) -> str:
 
 
 def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
-    """Compare ``claim`` with its reproduced ``value`` (:data:`MISSING` if not recorded).
+    """Compare ``claim`` with its reproduced ``value`` by the module docstring's rules; ValueError if it does not fit.
 
     Parameters
     ----------
     claim : Claim
-        The paper's claim.
     value : bool, dict, float, nested list of float or MISSING
-        The reproduced value, in the claim's ``unit`` (:func:`lookup`); for a
-        ``bool`` claim a truth value or ``{"holds": true|false|null, "shown": text}``
-        (``null``: the computation decides nothing; further keys are kept in the results, not shown);
-        :data:`MISSING` by default.
-
-    Returns
-    -------
-    Verdict
-        Its ``status`` is one of :data:`STATUSES` (see the module docstring):
-        ``missing`` for :data:`MISSING`; ``input`` or ``input_differs`` for an
-        input claim; ``inconclusive`` for an undecided bool claim; otherwise
-        ``matches`` or ``differs`` by the half-unit rule (or the truth value),
-        reported as ``derived`` when the claim has ``derived_from``.
-
-    Raises
-    ------
-    ValueError
-        ``value`` does not fit the claim's kind: not a truth value (or such a
-        dict) for a ``bool`` claim, or not a finite number or rectangular
-        nested list of finite numbers (bools excluded) for the other kinds.
+        In the claim's ``unit``; for a "bool" claim a truth value or ``{"holds": true|false|null, "shown": text}``.
+        Default: :data:`MISSING`.
     """
     if value is MISSING:
         return Verdict("missing", f"not reproduced yet (no result {claim.result})", "—", None)
@@ -499,19 +380,12 @@ def _short(value: Any) -> str:
 
 
 def render_readings(results: dict) -> str:
-    """The section of the report on the readings the paper leaves open (``results["readings"]``).
+    """The Markdown section of the readings the paper leaves open, per family: rule, readings, affected numbers.
 
     Parameters
     ----------
     results : dict
-        The results file; ``readings.<family>`` holds the record of
-        :func:`drift.studies.readings.readings_record` for that family with its ``table``.
-
-    Returns
-    -------
-    str
-        Markdown: per family its rule, the reading the rule picks, the one the library uses, and a table
-        of every affected number (paper, reproduced, relative error by largest element and by norm).
+        ``readings.<family>`` holds :func:`drift.studies.readings.readings_record` with its ``table``.
     """
     families = results.get("readings", {})
     if not families:
@@ -568,25 +442,12 @@ def render_readings(results: dict) -> str:
 
 
 def render(claims: Sequence[Claim], results: dict) -> str:
-    """The Markdown text of ``paper/REPRODUCTION.md`` (deterministic: no dates).
+    """The Markdown of ``paper/REPRODUCTION.md`` (no dates), a table per section; raises as :func:`verdict`.
 
     Parameters
     ----------
     claims : sequence of Claim
-        The claims, as :func:`load_claims` returns them; one table row each,
-        grouped by ``section`` in order of first appearance.
     results : dict
-        The results file, as :func:`drift.results.load_results` returns it.
-
-    Returns
-    -------
-    str
-        The header, the summary of the verdict counts and one Markdown table per section.
-
-    Raises
-    ------
-    ValueError
-        A recorded result does not fit its claim's kind (:func:`verdict`).
     """
     rows: dict[str, list[str]] = {}
     counts = dict.fromkeys(STATUSES, 0)
@@ -631,19 +492,13 @@ def render(claims: Sequence[Claim], results: dict) -> str:
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m drift.report") -> int:
-    """Command line: write ``paper/REPRODUCTION.md`` from the claims and the results.
+    """Command line: write ``paper/REPRODUCTION.md`` from the claims and the results; return 0.
 
     Parameters
     ----------
     argv : sequence of str, optional
-        Options ``--claims``, ``--results``, ``--output``; ``sys.argv[1:]`` by default.
-    prog : str
-        Program name shown in the usage text.
-
-    Returns
-    -------
-    int
-        Exit status 0.
+        Options ``--claims``, ``--results``, ``--output``. Default: ``sys.argv[1:]``.
+    prog : str, the program name in the usage text
     """
     root = project_root()
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])

@@ -1,36 +1,29 @@
 """The machine-readable results file ``figures/results.json``.
 
-Notebooks record every number they reproduce with :func:`record`; the
-reproduction report (:mod:`drift.report`) reads the same file.  Keys are
-dotted paths (``"equilibrium.vx20"``); values are JSON-serializable after
-NumPy arrays and scalars are converted.  The file is written with sorted keys
-and a fixed float format, so a rerun with the same numbers gives the same bytes.
+Notebooks record every number they reproduce with :func:`record`, and the reproduction report
+(:mod:`drift.report`) reads it.  Keys are dotted paths (``"equilibrium.vx20"``); the file is written with sorted
+keys and 12 significant digits, so a rerun with the same numbers gives the same bytes.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["project_root", "figures_dir", "results_path", "record", "load_results", "get"]
+__all__ = ["project_root", "figures_dir", "results_path", "jsonable", "record", "load_results", "get"]
 
 
 def project_root() -> Path:
-    """The repository root: ``$DRIFT_ROOT`` if set, else the nearest parent of the
-    working directory holding ``pyproject.toml``, else the working directory.
-
-    Returns
-    -------
-    Path
-        Absolute path; a parent qualifies if it holds both ``pyproject.toml`` and a ``drift`` directory.
-    """
+    """The repository root (absolute): ``$DRIFT_ROOT`` if set, else the nearest parent of the working directory
+    holding ``pyproject.toml`` and a ``drift`` directory, else the working directory."""
     env = os.environ.get("DRIFT_ROOT")
     if env:
         return Path(env).resolve()
@@ -42,36 +35,43 @@ def project_root() -> Path:
 
 
 def figures_dir() -> Path:
-    """Directory of generated figures, ``<root>/figures`` (created if missing).
-
-    Returns
-    -------
-    Path
-        ``project_root() / "figures"``.
-    """
+    """Directory of generated figures, ``project_root() / "figures"`` (created if missing)."""
     path = project_root() / "figures"
     path.mkdir(parents=True, exist_ok=True)
     return path
 
 
 def results_path() -> Path:
-    """Path of ``figures/results.json``.
-
-    Returns
-    -------
-    Path
-        ``figures_dir() / "results.json"`` (the directory is created if missing, the file is not).
-    """
+    """Path of ``figures/results.json`` (the directory is created if missing, the file is not)."""
     return figures_dir() / "results.json"
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+def jsonable(value: Any, digits: int | None = 12, dataclass_fields: bool = False) -> Any:
+    """The JSON form of ``value``: dicts with string keys, lists, bools, ints, floats, strings and None.
+
+    ValueError if ``value`` holds a non-finite number, TypeError if it holds an object of another type.
+
+    Parameters
+    ----------
+    value : Any
+        Mappings, lists, tuples, NumPy arrays, bools, ints, floats (NumPy scalars included), str or None, nested;
+        with ``dataclass_fields`` also dataclass instances.
+    digits : int or None, default 12
+        Significant digits of each float (12: the precision of ``results.json``, no round-off noise in the last
+        digits); None keeps every float exact, as a cache key and a score need.
+    dataclass_fields : bool, default False
+        A dataclass becomes ``{"__type__": <class name>, <field>: <value>, ...}`` of its fields with ``compare=True``,
+        as a cache key needs; False refuses a dataclass.
+    """
+    if dataclass_fields and dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = (f.name for f in dataclasses.fields(value) if f.compare)
+        return {"__type__": type(value).__name__, **{f: jsonable(getattr(value, f), digits, True) for f in fields}}
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v, digits, dataclass_fields) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v, digits, dataclass_fields) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist(), digits, dataclass_fields)
     if isinstance(value, (np.bool_, bool)):
         return bool(value)
     if isinstance(value, (np.integer, int)):
@@ -79,25 +79,19 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, (np.floating, float)):
         v = float(value)
         if not np.isfinite(v):
-            raise ValueError(f"refusing to record a non-finite number ({v}) in results.json")
-        return float(f"{v:.12g}")
+            raise ValueError(f"refusing a non-finite number ({v}) in JSON")
+        return v if digits is None else float(f"{v:.{digits}g}")
     if value is None or isinstance(value, str):
         return value
-    raise TypeError(f"cannot record a value of type {type(value).__name__} in results.json")
+    raise TypeError(f"cannot write a value of type {type(value).__name__} as JSON: {value!r}")
 
 
 def load_results(path: Path | None = None) -> dict:
-    """The whole results file as a dict ({} if it does not exist yet).
+    """The whole results file as a dict ({} if it is not a file).
 
     Parameters
     ----------
-    path : Path, optional
-        The results file; :func:`results_path` by default.
-
-    Returns
-    -------
-    dict
-        The parsed JSON content, or ``{}`` if ``path`` is not a file.
+    path : Path, optional, default :func:`results_path`
     """
     path = results_path() if path is None else Path(path)
     if not path.is_file():
@@ -108,30 +102,14 @@ def load_results(path: Path | None = None) -> dict:
 def get(results: dict, key: str) -> Any:
     """Value at dotted ``key`` in ``results``; list items by integer parts (``"a.x.0"``).
 
-    A dict key that itself contains dots (``"cases.mu-0.05.success"``) is
-    found by trying the longest run of parts that names an existing key.
-    Raises :class:`KeyError` naming the missing part.
+    A dict key that itself contains dots (``"cases.mu-0.05.success"``) is found by trying the longest run of parts
+    that names an existing key. KeyError for a part that names no entry or follows a value neither dict nor list,
+    ValueError or IndexError for a list index that is not an integer or out of range.
 
     Parameters
     ----------
-    results : dict
-        The results, as :func:`load_results` returns them.
+    results : dict, as :func:`load_results` returns it
     key : str
-        Dotted path into ``results``.
-
-    Returns
-    -------
-    object
-        The value stored there (a nested dict or list for an inner key).
-
-    Raises
-    ------
-    KeyError
-        A part names no entry of a dict, or a part is left after reaching a value that is neither dict nor list.
-    ValueError
-        A part that indexes a list is not an integer.
-    IndexError
-        A list index is out of range.
     """
     node: Any = results
     parts = key.split(".")
@@ -153,38 +131,22 @@ def get(results: dict, key: str) -> Any:
 
 
 def record(key: str, value: Any, path: Path | None = None) -> Any:
-    """Store ``value`` at dotted ``key`` in ``figures/results.json`` and return it.
+    """Store ``value`` at dotted ``key`` in ``figures/results.json`` and return it (unconverted).
 
-    Existing entries under other keys are kept; the entry at ``key`` is replaced.  The file is read,
-    changed and replaced under an exclusive lock (``flock`` on ``.results.json.lock`` beside it), so that
-    processes recording at the same time (the notebooks ``make figures`` runs two at a time) lose no entry.
+    Other keys are kept; the entry at ``key`` is replaced.  The file is read, changed and replaced under an
+    exclusive lock (``flock`` on ``.results.json.lock``), so that notebooks recording at once lose no entry.
+    ValueError if a part of ``key`` before the last holds a non-dict value, else raises as :func:`jsonable`.
 
     Parameters
     ----------
     key : str
         Dotted path (``"equilibrium.vx20"``); missing intermediate dicts are created.
     value : object
-        A JSON-serializable value: dict, list, tuple, NumPy array, bool, int,
-        float, str or None, nested; NumPy arrays and scalars are converted and
-        floats are stored with 12 significant digits.
-    path : Path, optional
-        The results file; :func:`results_path` by default.
-
-    Returns
-    -------
-    object
-        ``value`` itself (unconverted).
-
-    Raises
-    ------
-    ValueError
-        A part of ``key`` before the last already holds a non-dict value, or
-        ``value`` holds a non-finite number.
-    TypeError
-        ``value`` holds an object of another type.
+        A value of :func:`jsonable` (stored with 12 significant digits).
+    path : Path, optional, default :func:`results_path`
     """
     path = results_path() if path is None else Path(path)
-    entry = _jsonable(value)
+    entry = jsonable(value)
     parts = key.split(".")
     with _locked(path):  # read, change and write under one lock: notebooks run concurrently (make figures)
         data = load_results(path)

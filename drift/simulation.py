@@ -1,24 +1,14 @@
-"""Closed-loop simulation of a controller on the nonlinear plant (11), with the disturbance (47).
-
-:func:`simulate` runs a :class:`~drift.control.base.Controller` (deviation
-coordinates of the transformed system (13)-(15)) against a plant: the nominal
-system, or a :class:`Plant` with other parameters (:func:`perturbed_plant`,
-the setting of Figs. 9, 10, 16, 17), optionally with an additive state
-disturbance d(k) (:class:`DisturbanceSpec`, eq. (47)).  Every step's solver
-status, fallback and reference fallback is recorded in the
-:class:`ClosedLoopResult`; no NaN is recorded.
-
-The plant is physical: the tires give at most their friction limits.  The
-commanded forces enter the model (1) only after saturation at the plant's
-own limits, |F_yf| <= mu F_zf (4a) and |F_xr| <= mu F_zr (4b)
-(:func:`applied_input`); the result keeps the commanded and the applied
-input of every step and counts the steps where they differ.
+"""Closed loops of a controller, in the deviation coordinates of (13)-(15), on a plant: the 3-DOF model (1), perturbed
+(Figs. 9, 10, 16, 17, :func:`perturbed_plant`) or disturbed by d(k) of (47), or CommonRoad's STD plant
+(:class:`drift.plants.STDPlant`). The plant saturates the commanded forces at its own limits (4a), (4b)
+(:func:`applied_input`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -34,6 +24,9 @@ __all__ = [
     "simulate",
     "step_disturbance",
     "DisturbanceSpec",
+    "ClosedLoopPlant",
+    "PlantStep",
+    "PlantStopped",
     "Plant",
     "perturbed_plant",
     "applied_input",
@@ -42,57 +35,38 @@ __all__ = [
 
 @dataclass
 class ClosedLoopResult:
-    """Record of a closed-loop run in deviation coordinates.
-
-    Attributes
-    ----------
-    Ts : float
-        Sampling time (s).
-    dx : ndarray (n + 1, 3)
-        State deviations x - x_ref (m/s, rad/s, m/s), from dx(0).
-    du : ndarray (n, 2)
-        Input deviations u - u_ref commanded by the controller (N).
-    step_success : ndarray (n,) of bool
-        Whether each step's solve succeeded (False: the fallback input was applied).
-    status : list of str
-        Each step's solver status.
-    fallback : list of str
-        Each step's fallback (``""`` where the solve succeeded).
-    solve_time : ndarray (n,)
-        Wall time of each controller call (s).
-    iterations : ndarray (n,) of int
-        Solver iterations of each step.
-    terminated : str
-        ``""`` if all steps ran, else the reason the plant left its domain.
-    system : TransformedSystem or None
-        The nominal system (reference and sets).
-    solver_time : ndarray (n,), optional
-        Time the solver reports for itself (s); equal to ``solve_time`` where
-        it reports none.
-    reference_fallback : ndarray (n,) of bool, optional
-        The steps where a fast path failed and the reference path answered.
-    du_applied : ndarray (n, 2), optional
-        Input deviations the plant received (N): ``du`` saturated at the
-        plant's friction limits (4a), (4b); equal to ``du`` if not given.
-    slack : ndarray (n,), optional
-        Each step's :attr:`~drift.control.base.ControlResult.slack` (0 for hard constraints); zeros if not
-        given.
-    """
+    """Record of a closed-loop run of n steps in deviation coordinates."""
 
     Ts: float
+    """Sampling time (s)."""
     dx: np.ndarray
+    """Measured state deviations x - x_ref (n + 1, 3) (m/s, rad/s, m/s), from dx(0)."""
     du: np.ndarray
+    """Input deviations u - u_ref (n, 2) commanded by the controller (N)."""
     step_success: np.ndarray
+    """Whether each step's solve succeeded (n,) (False: the fallback input was applied)."""
     status: list[str]
+    """Each step's solver status."""
     fallback: list[str]
+    """Each step's fallback (``""`` where the solve succeeded)."""
     solve_time: np.ndarray
+    """Wall time of each controller call (n,) (s)."""
     iterations: np.ndarray
+    """Solver iterations of each step (n,)."""
     terminated: str = ""
+    """``""`` if all steps ran, else why the plant stopped."""
     system: TransformedSystem | None = field(default=None, repr=False)
+    """The nominal system (reference and sets)."""
     solver_time: np.ndarray | None = None
+    """Time the solver reports for itself (n,) (s). Default: ``solve_time``."""
     reference_fallback: np.ndarray | None = None
+    """Steps (n,) where a fast path failed and the reference path answered. Default: none."""
     du_applied: np.ndarray | None = None
+    """Input deviations the plant received (n, 2) (N). Default: ``du``."""
     slack: np.ndarray | None = None
+    """Each step's :attr:`~drift.control.base.ControlResult.slack` (n,). Default: zeros."""
+    trace: Any = field(default=None, repr=False)
+    """What the plant recorded beyond dx (:meth:`ClosedLoopPlant.trace`); None for the 3-DOF plant."""
 
     def __post_init__(self) -> None:
         n = len(self.solve_time)
@@ -107,17 +81,17 @@ class ClosedLoopResult:
 
     @property
     def slack_steps(self) -> int:
-        """Number of steps whose plan used a soft constraint's slack (above :data:`~drift.control.base.SLACK_TOL`)."""
+        """Steps whose plan used a soft constraint's slack (above :data:`~drift.control.base.SLACK_TOL`)."""
         return int(np.sum(np.asarray(self.slack) > SLACK_TOL))
 
     @property
     def input_clipped(self) -> np.ndarray:
-        """Steps (n,) of bool whose commanded input exceeded the plant's friction limits and was saturated."""
+        """Steps (n,) of bool whose commanded input the plant saturated."""
         return np.any(self.du_applied != self.du, axis=-1) if len(self.du) else np.zeros(0, dtype=bool)
 
     @property
     def clipped_steps(self) -> int:
-        """Number of steps whose commanded input the plant saturated at its friction limits (4a), (4b)."""
+        """Number of steps whose commanded input the plant saturated."""
         return int(np.sum(self.input_clipped))
 
     @property
@@ -127,12 +101,12 @@ class ClosedLoopResult:
 
     @property
     def failed_steps(self) -> int:
-        """Failed steps: solves that used their fallback, plus the step at which the plant left its domain."""
+        """Solves that used their fallback, plus the step at which the plant stopped."""
         return self.solver_failures + (1 if self.terminated else 0)
 
     @property
     def reference_fallbacks(self) -> int:
-        """Number of steps where a fast solver path failed and the reference path answered."""
+        """Number of steps the reference path answered."""
         return int(np.sum(self.reference_fallback))
 
     @property
@@ -142,12 +116,12 @@ class ClosedLoopResult:
 
     @property
     def x(self) -> np.ndarray:
-        """Absolute states x = x_ref + dx (m/s, rad/s, m/s)."""
+        """Absolute states x_ref + dx (m/s, rad/s, m/s)."""
         return self.dx + self.system.x_ref
 
     @property
     def u(self) -> np.ndarray:
-        """Absolute inputs u = u_ref + du (N)."""
+        """Absolute commanded inputs u_ref + du (N)."""
         return self.du + self.system.u_ref
 
     @property
@@ -160,59 +134,35 @@ class ClosedLoopResult:
 
         Parameters
         ----------
-        X0, Y0 : float
-            Initial position (m).
-        psi0 : float
-            Initial heading (rad).
-
-        Returns
-        -------
-        Pose
+        X0, Y0, psi0 : float (m, m, rad)
         """
         return integrate_pose(self.x, self.Ts, X0, Y0, psi0)
 
     def converged(self, tol: Sequence[float] = (0.05, 0.005, 0.05), window: int = 50) -> bool:
-        """True if the run completed and |dx| <= tol over the last ``window`` samples.
+        """Whether the run completed and abs(dx) <= ``tol`` (m/s, rad/s, m/s; about 1 % of the reference drift state by
+        default) over the last ``window`` samples.
 
         Parameters
         ----------
-        tol : sequence of 3 floats
-            Tolerance on |dx| (m/s, rad/s, m/s); the default is about 1 % of
-            the reference drift state (see the notebooks for the choice).
-        window : int
-            Number of final samples checked.
-
-        Returns
-        -------
-        bool
+        tol, window : 3 floats, int
         """
         if self.terminated or len(self.dx) <= window:
             return False
         return bool(np.all(np.abs(self.dx[-window:]) <= np.asarray(tol)))
 
     def max_constraint_violation(self) -> float:
-        """Largest violation of Delta X (17b) by the states or Delta U (17a) by the inputs (SI units)."""
+        """Largest violation of Delta X (17b) by the states or of Delta U (17a) by the commanded inputs."""
         sx = self.system.state_set.violation(self.dx)
         su = self.system.input_set.violation(self.du) if len(self.du) else np.zeros(1)
         return float(max(np.max(sx), np.max(su)))
 
     def summary(self, **converged_kwargs) -> dict:
-        """JSON-ready summary with the keys used in ``results.json``.
-
-        Solve times are left out on purpose: they differ from run to run, and
-        ``results.json`` must not (timings belong to :mod:`drift.bench`).
+        """The run's record in ``results.json`` (no solve times: they belong to :mod:`drift.bench`).
 
         Parameters
         ----------
         **converged_kwargs
-            Passed to :meth:`converged` (``tol``, ``window``).
-
-        Returns
-        -------
-        dict
-            ``converged``, ``final_error``, ``max_constraint_violation`` (of
-            the commanded inputs), ``solver_failures``, ``reference_fallbacks``,
-            ``failed_steps``, ``clipped_steps``, ``slack_steps``, ``steps``, ``terminated``.
+            Passed to :meth:`converged`.
         """
         return {
             "converged": self.converged(**converged_kwargs),
@@ -229,18 +179,12 @@ class ClosedLoopResult:
 
 
 def step_disturbance(value: Sequence[float], k_start: int, k_end: int) -> Callable[[int], np.ndarray]:
-    """Disturbance d(k) = value for k_start <= k <= k_end, else 0, as in eq. (47).
+    """The disturbance d(k) = ``value`` (m/s, rad/s, m/s per step) for k_start <= k <= k_end, else 0, as in eq. (47).
 
     Parameters
     ----------
     value : sequence of 3 floats
-        d during the pulse (m/s, rad/s, m/s per step).
     k_start, k_end : int
-        First and last step of the pulse.
-
-    Returns
-    -------
-    callable k -> ndarray (3,)
     """
     v = np.asarray(value, dtype=float)
     return lambda k: v if k_start <= k <= k_end else np.zeros_like(v)
@@ -248,30 +192,17 @@ def step_disturbance(value: Sequence[float], k_start: int, k_end: int) -> Callab
 
 @dataclass(frozen=True)
 class DisturbanceSpec:
-    """Additive state disturbance d(k) of eq. (47), described by numbers (picklable, hashable).
-
-    ``value`` for k_start <= k <= k_end, plus optional white noise of standard
-    deviation ``noise_std`` drawn from the run's seed.
-
-    Parameters
-    ----------
-    value : 3 floats
-        Pulse (m/s, rad/s, m/s per step).
-    k_start, k_end : int
-        First and last step of the pulse (``k_end < k_start``: no pulse).
-    noise_std : 3 floats
-        Standard deviation of the noise (m/s, rad/s, m/s per step), >= 0.
-
-    Raises
-    ------
-    ValueError
-        Non-finite values or a negative ``noise_std``.
-    """
+    """The additive state disturbance d(k) of eq. (47) by numbers (picklable, hashable), in m/s, rad/s, m/s per step;
+    ValueError for non-finite values or a negative ``noise_std``."""
 
     value: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The pulse, added for k_start <= k <= k_end."""
     k_start: int = 0
+    """First step of the pulse."""
     k_end: int = -1
+    """Last step of the pulse (before ``k_start``: no pulse)."""
     noise_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Standard deviation of white noise added every step, drawn from the run's seed, >= 0."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "value", finite_tuple(self.value, 3, "disturbance value"))
@@ -280,18 +211,11 @@ class DisturbanceSpec:
             raise ValueError(f"disturbance noise_std must be >= 0, got {self.noise_std}")
 
     def function(self, seed: int, n_steps: int) -> Callable[[int], np.ndarray]:
-        """The callable k -> d(k) used by :func:`simulate`.
+        """The callable k -> d(k) (3,) of a run of ``n_steps`` steps whose noise is drawn with ``seed``.
 
         Parameters
         ----------
-        seed : int
-            Seed of the noise (unused without noise).
-        n_steps : int
-            Steps of the run (length of the noise sequence).
-
-        Returns
-        -------
-        callable k -> ndarray (3,)
+        seed, n_steps : int
         """
         pulse = step_disturbance(self.value, self.k_start, self.k_end)
         if not any(self.noise_std):
@@ -300,44 +224,152 @@ class DisturbanceSpec:
         return lambda k: pulse(k) + noise[k]
 
 
-@dataclass(frozen=True)
-class Plant:
-    """The simulated plant: a vehicle model and T_s.
-
-    Unlike a :class:`~drift.vehicle.transformed.TransformedSystem` it need not
-    have the controller's reference as an equilibrium (:func:`simulate` only
-    uses ``model.step`` and ``Ts``).
+class PlantStopped(Exception):
+    """Raised by :meth:`ClosedLoopPlant.step` when the plant cannot go on; the run ends with ``terminated`` =
+    ``f"{reason} at step {k}: {detail}"``.
 
     Parameters
     ----------
-    model : VehicleModel
-        The plant's model (any object with ``step(x, u, Ts)``).
-    Ts : float
-        Sampling time (s).
+    reason, detail : str
+        What happened (e.g. ``"plant left its domain"``), and the state or the error that shows it.
     """
 
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class PlantStep:
+    """One sampling interval of a plant (:meth:`ClosedLoopPlant.step`)."""
+
+    state: np.ndarray
+    """The plant's state at the end of the interval, in its own coordinates."""
+    u_applied: np.ndarray | None
+    """The input [F_yf, F_xr] (N) the plant received; None: the commanded input."""
+    record: Any = None
+    """What the plant keeps of the step for :meth:`ClosedLoopPlant.trace`."""
+
+
+class ClosedLoopPlant(Protocol):
+    """What :func:`simulate` needs of a plant; each method gets the controller's ``system``, and the plant keeps its
+    state in coordinates of its own."""
+
+    Ts: float
+    """Sampling time (s)."""
+
+    def initial_state(self, system: TransformedSystem, start: Sequence[float]) -> np.ndarray:
+        """The plant's state at k = 0 from ``start`` as the plant reads it; ValueError if it does not fit the plant.
+
+        Parameters
+        ----------
+        system, start : TransformedSystem, sequence of float
+        """
+        ...
+
+    def measure(self, system: TransformedSystem, state: np.ndarray) -> np.ndarray:
+        """The controller's measurement dx = [v_y, gamma, v_x] - x_ref (3,) of the plant's ``state``.
+
+        Parameters
+        ----------
+        system, state : TransformedSystem, ndarray
+        """
+        ...
+
+    def step(self, system: TransformedSystem, state: np.ndarray, u: np.ndarray, d: np.ndarray | None) -> PlantStep:
+        """One sampling interval from ``state`` under the commanded input ``u`` [F_yf, F_xr] (N), of which the plant
+        applies what its tires give, plus d(k) (3,) of (47) if not None; :class:`PlantStopped` if the plant failed.
+
+        Parameters
+        ----------
+        system : TransformedSystem
+        state : ndarray
+        u : ndarray (2,)
+        d : ndarray or None
+        """
+        ...
+
+    def trace(self, states: list[np.ndarray], records: list[Any]) -> Any:
+        """What the run keeps of the plant (:attr:`ClosedLoopResult.trace`), or None.
+
+        Parameters
+        ----------
+        states, records : list
+            The plant's states from k = 0 (n + 1), and each step's :attr:`PlantStep.record` (n).
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The 3-DOF plant, its state dx = x - x_ref, x_ref the controller's (need not be an equilibrium of ``model``)."""
+
     model: VehicleModel
+    """The plant's model (any object with ``step(x, u, Ts)`` and ``params``)."""
     Ts: float = SAMPLE_TIME
+    """Sampling time (s)."""
+
+    def initial_state(self, system: TransformedSystem, start: Sequence[float]) -> np.ndarray:
+        """dx(0) (3,) = ``start`` (m/s, rad/s, m/s).
+
+        Parameters
+        ----------
+        system, start
+            As for :meth:`ClosedLoopPlant.initial_state`.
+        """
+        return np.asarray(start, dtype=float).reshape(3)
+
+    def measure(self, system: TransformedSystem, state: np.ndarray) -> np.ndarray:
+        """``state`` itself: dx, measured exactly.
+
+        Parameters
+        ----------
+        system, state
+            As for :meth:`ClosedLoopPlant.measure`.
+        """
+        return state
+
+    def step(self, system: TransformedSystem, state: np.ndarray, u: np.ndarray, d: np.ndarray | None) -> PlantStep:
+        """The model (1) over T_s under ``u`` saturated by :func:`applied_input`, plus d(k) (47); PlantStopped on a
+        :class:`~drift.errors.DomainError`, a non-finite state or v_x <= 0.
+
+        Parameters
+        ----------
+        system, state, u, d
+            As for :meth:`ClosedLoopPlant.step`.
+        """
+        applied = applied_input(u, self.model.params)
+        clipped = bool(np.any(applied != u))
+        try:
+            x_next = self.model.step(system.x_ref + state, applied, self.Ts)
+        except DomainError as exc:
+            raise PlantStopped("plant left its domain", str(exc)) from exc
+        if d is not None:
+            x_next = x_next + d
+        if not np.all(np.isfinite(x_next)) or x_next[2] <= 0:
+            raise PlantStopped("plant left its domain", f"x = {x_next}")
+        return PlantStep(x_next - system.x_ref, applied if clipped else None)
+
+    def trace(self, states: list[np.ndarray], records: list[Any]) -> None:
+        """None: the result's dx is the whole state of the 3-DOF plant.
+
+        Parameters
+        ----------
+        states, records
+            Ignored.
+        """
+        return None
 
 
 def perturbed_plant(system: TransformedSystem, d_mu: float = 0.0, d_Cx: float = 0.0, d_Cy: float = 0.0) -> Plant:
-    """Plant with mu + d_mu, C_x + d_Cx, C_y + d_Cy and the nominal reading of (4c) (Section 4).
+    """The plant of ``system`` with mu + d_mu, C_x + d_Cx, C_y + d_Cy (-) and the nominal reading of (4c) (Section 4);
+    ValueError if the perturbed parameters are not physical.
 
     Parameters
     ----------
     system : TransformedSystem
-        The nominal system whose model is perturbed.
     d_mu, d_Cx, d_Cy : float
-        Parameter deviations (-).
-
-    Returns
-    -------
-    Plant
-
-    Raises
-    ------
-    ValueError
-        The perturbed parameters are not physical (e.g. mu + d_mu <= 0).
     """
     p = system.model.params
     params = replace(p, mu=p.mu + d_mu, C_x=p.C_x + d_Cx, C_y=p.C_y + d_Cy)
@@ -345,19 +377,13 @@ def perturbed_plant(system: TransformedSystem, d_mu: float = 0.0, d_Cx: float = 
 
 
 def applied_input(u: np.ndarray, params) -> np.ndarray:
-    """The input the plant's tires can give: u = [F_yf, F_xr] saturated at (4a), (4b).
+    """The input (..., 2) the plant's tires can give: the commanded absolute ``u`` = [F_yf, F_xr] (N) saturated at mu
+    F_zf (4a) and mu F_zr (4b) of the plant's ``params``.
 
     Parameters
     ----------
     u : ndarray (..., 2)
-        Commanded absolute input [F_yf, F_xr] (N).
     params : VehicleParams
-        The plant's parameters (its mu and axle loads set the limits mu F_zf, mu F_zr).
-
-    Returns
-    -------
-    ndarray (..., 2)
-        The applied input (N); equal to ``u`` wherever ``u`` lies in U (12a).
     """
     limit = np.array([params.Fyf_max, params.Fxr_max])
     return np.clip(np.asarray(u, dtype=float), -limit, limit)
@@ -368,80 +394,64 @@ def simulate(
     controller: Controller,
     dx0: Sequence[float],
     n_steps: int,
-    plant: TransformedSystem | Plant | None = None,
+    plant: TransformedSystem | ClosedLoopPlant | None = None,
     disturbance: Callable[[int], np.ndarray] | None = None,
 ) -> ClosedLoopResult:
-    """Run ``controller`` in closed loop for ``n_steps`` samples.
+    """Run ``controller`` in closed loop for ``n_steps`` samples, or until the plant stops (``terminated``).
 
-    The run stops early, with ``terminated`` set, if the plant leaves its
-    domain (v_x <= 0 or a non-finite state); no NaN is recorded.  The controller
-    is reset, and if it has an ``initialize(dx0)`` method (the real-time
-    iteration's :meth:`~drift.control.rti.RTINMPC.initialize`) that is called
-    with dx(0) before the first sample, outside the timed steps.  The plant
-    receives the commanded input saturated at its own friction limits
-    (:func:`applied_input`); both are recorded.
+    The controller is reset first, and one with an ``initialize(dx0)`` method
+    (:meth:`~drift.realtime.rti.RTINMPC.initialize`) is initialized outside the timed steps.
 
     Parameters
     ----------
     system : TransformedSystem
-        Nominal transformed system; defines the reference and the constraints.
+        Nominal system: the controller's reference and constraints.
     controller : Controller
-        Works on deviations dx from ``system.x_ref``.
-    dx0 : sequence of 3 floats
-        Initial deviation dx(0) (m/s, rad/s, m/s); must lie in Delta X.
+    dx0 : sequence of float
+        The initial state as the plant reads it: dx(0) (m/s, rad/s, m/s) in Delta X for the 3-DOF plant, the 9 STD
+        states for :class:`drift.plants.STDPlant`.
     n_steps : int
-        Number of control steps (each T_s long), >= 1.
-    plant : TransformedSystem or Plant, optional
-        The plant actually simulated, e.g. with perturbed parameters.  It is
-        stepped in absolute coordinates from the same state; the controller
-        keeps the nominal reference.  Defaults to ``system``.
+        >= 1.
+    plant : TransformedSystem or ClosedLoopPlant, optional
+        Default: ``system``.
     disturbance : callable k -> ndarray (3,), optional
-        Additive state disturbance d(k) of eq. (47).
-
-    Returns
-    -------
-    ClosedLoopResult
+        d(k) of eq. (47), for 3-DOF plants.
 
     Raises
     ------
     ValueError
-        ``n_steps`` < 1 or ``dx0`` outside Delta X.
+        For an argument out of range or a start the plant rejects.
     RuntimeError
-        The controller returned a non-finite input.
+        For a non-finite input from the controller.
     """
-    if n_steps < 1:
-        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
-    dx0 = np.asarray(dx0, dtype=float).reshape(3)
-    system.state_set.require(dx0, "initial state deviation dx0")
+    if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 1:
+        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
     plant = system if plant is None else plant
+    if isinstance(plant, TransformedSystem):
+        plant = Plant(plant.model, plant.Ts)
+    state = plant.initial_state(system, dx0)
+    dx0 = plant.measure(system, state)
+    system.state_set.require(dx0, "initial state deviation dx0")
     controller.reset()
     initialize = getattr(controller, "initialize", None)
     if callable(initialize):  # a controller prepared before the first sample (the RTI's initialization)
         initialize(dx0)
-    dxs, dus, ok, status, fallback, times, iters = [dx0], [], [], [], [], [], []
-    inner, ref_fb, applied, slack = [], [], [], []
+    states, dxs, dus, ok, status, fallback, times, iters = [state], [dx0], [], [], [], [], [], []
+    inner, ref_fb, applied, slack, records = [], [], [], [], []
     terminated = ""
-    for k in range(n_steps):
+    for k in range(int(n_steps)):
         res = controller.solve(dxs[-1])
         du = np.asarray(res.du, dtype=float).reshape(2)
         if not np.all(np.isfinite(du)):
             raise RuntimeError(f"controller returned a non-finite input {du} at step {k} (status {res.status})")
-        x = system.x_ref + dxs[-1]
-        u_commanded = system.u_ref + du
-        u = applied_input(u_commanded, plant.model.params)
-        clipped = bool(np.any(u != u_commanded))
+        d = None if disturbance is None else np.asarray(disturbance(k), dtype=float)
         try:
-            x_next = plant.model.step(x, u, plant.Ts)
-        except DomainError as exc:
-            terminated = f"plant left its domain at step {k}: {exc}"
-            break
-        if disturbance is not None:
-            x_next = x_next + np.asarray(disturbance(k), dtype=float)
-        if not np.all(np.isfinite(x_next)) or x_next[2] <= 0:
-            terminated = f"plant left its domain at step {k}: x = {x_next}"
+            out = plant.step(system, states[-1], system.u_ref + du, d)
+        except PlantStopped as exc:
+            terminated = f"{exc.reason} at step {k}: {exc.detail}"
             break
         dus.append(du)
-        applied.append(u - system.u_ref if clipped else du)
+        applied.append(du if out.u_applied is None else out.u_applied - system.u_ref)
         ok.append(bool(res.success))
         status.append(res.status)
         fallback.append(res.fallback)
@@ -450,7 +460,9 @@ def simulate(
         ref_fb.append(bool(res.reference_fallback))
         slack.append(float(res.slack))
         iters.append(res.iterations)
-        dxs.append(x_next - system.x_ref)
+        records.append(out.record)
+        states.append(out.state)
+        dxs.append(plant.measure(system, out.state))
     return ClosedLoopResult(
         Ts=system.Ts,
         dx=np.array(dxs),
@@ -466,4 +478,5 @@ def simulate(
         reference_fallback=np.array(ref_fb, dtype=bool),
         du_applied=np.array(applied).reshape(-1, 2),
         slack=np.array(slack, dtype=float),
+        trace=plant.trace(states, records),
     )

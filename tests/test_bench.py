@@ -15,25 +15,19 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drift.bench import (
-    CASADI_PEERS,
+from drift.bench import BenchmarkResult, build_cases, cli, format_table, main, run_benchmark
+from drift.bench.cases import (
     CASE_NAMES,
-    MEAN_RATIOS,
+    KOOPMAN_CASES,
+    NMPC_CASES,
     QUICK_PEER_STEPS,
     QUICK_SCENARIO_STEPS,
-    RATIOS,
     BenchmarkCase,
-    BenchmarkResult,
     Scenario,
-    agreement,
-    build_cases,
-    cli,
-    format_table,
-    main,
-    repeat_floor,
-    run_benchmark,
+    paper_scenarios,
 )
-from drift.bench.cases import KOOPMAN_CASES, NMPC_CASES, paper_scenarios
+from drift.bench.peers import CASADI_PEERS
+from drift.bench.timing import MEAN_RATIOS, RATIOS, agreement, repeat_floor
 from drift.results import record
 from drift.scenarios import PAPER_CASE_LABELS
 from drift.simulation import ClosedLoopResult
@@ -167,7 +161,7 @@ def test_ratios_are_quotients_of_the_medians_and_targets_follow_them(run):
     for key, (a, b) in MEAN_RATIOS.items():
         assert d["ratios"][key] == pytest.approx(_case(d, a)["mean_ms"] / _case(d, b)["mean_ms"], rel=1e-12)
     assert d["ratios"]["paper_nmpc_over_kmpc"] == pytest.approx(512 / 4.5, rel=1e-12)
-    from drift.bench import TARGETS_MAX_MS, TARGETS_MS
+    from drift.bench.timing import TARGETS_MAX_MS, TARGETS_MS
 
     for case, target in TARGETS_MS.items():
         assert d["targets"][f"{case}_met"] == (d[case]["median_ms"] <= target)

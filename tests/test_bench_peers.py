@@ -24,13 +24,13 @@ NEAR = np.array([0.3, 0.03, 0.3])
 @pytest.fixture(scope="module")
 def nmpc(nmpc_system, nmpc_terminal) -> NMPC:
     """The paper's NMPC (N = 15, Q, R of (39), alpha = 13433, LQR terminal ingredients)."""
-    return paper_nmpc(nmpc_system)
+    return paper_nmpc(nmpc_system, solver="ipopt")
 
 
 @pytest.fixture(scope="module")
 def peer(nmpc) -> DoMPCPeer:
     """The do-mpc peer of the paper's NMPC."""
-    return DoMPCPeer.from_nmpc(nmpc)
+    return DoMPCPeer(nmpc)
 
 
 def test_first_input_matches_the_reference_near_the_reference(nmpc, peer, rng):
@@ -93,7 +93,7 @@ def test_reset_makes_runs_reproducible(peer):
 
 
 def test_without_terminal_ingredients_and_silent(nmpc_system, capfd):
-    nmpc = paper_nmpc(nmpc_system, terminal=False, horizon=8)
+    nmpc = paper_nmpc(nmpc_system, terminal=False, horizon=8, solver="ipopt")
     peer = DoMPCPeer(nmpc)
     dx = 0.5 * NEAR
     ref, res = nmpc.solve(dx), peer.solve(dx)
@@ -119,7 +119,8 @@ def soft_nmpc(nmpc_system) -> NMPC:
 
 @pytest.mark.parametrize("variant", ["soft", "hard", "hard_no_terminal"])
 def test_stage_order_reorders_the_same_program(variant, nmpc_system, soft_nmpc, rng):
-    ctrl = {"soft": soft_nmpc, "hard": paper_nmpc(nmpc_system)}.get(variant) or paper_nmpc(nmpc_system, terminal=False)
+    hard = paper_nmpc(nmpc_system, solver="ipopt")
+    ctrl = {"soft": soft_nmpc, "hard": hard}.get(variant) or paper_nmpc(nmpc_system, terminal=False, solver="ipopt")
     N, nlp = ctrl.N, ctrl._nlp
     oracle = nlp.solver.oracle()
     order = stage_order(N, ctrl.constraints == "soft", ctrl.terminal is not None)

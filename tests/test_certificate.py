@@ -1,7 +1,7 @@
-"""The computer-assisted proof of the decrease condition (drift.control.certificate) and its ball evaluator.
+"""The computer-assisted proof of the decrease condition (drift.proof.certificate) and its ball evaluator.
 
 The references are independent of the code under test: CasADi's own double evaluation (the enclosures must
-contain it), the NumPy model and the sampled search of drift.control.terminal_region (a sampled violation
+contain it), the NumPy model and the sampled search of drift.proof.sampled (a sampled violation
 must never be proved; a counterexample must be one for the NumPy model too), and a synthetic system whose
 critical level is known in closed form.
 """
@@ -16,16 +16,16 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from drift.control.arb_function import SUPPORTED_OPERATIONS, ArbFunction, UnsupportedOperation
-from drift.control.certificate import (
+from drift.proof.arb import SUPPORTED_OPERATIONS, ArbFunction, UnsupportedOperation
+from drift.proof.certificate import (
     CertificateSettings,
     certify_alpha,
     prove_alpha,
     prove_decrease,
     proved_set_levels,
 )
-from drift.control.decrease_bounds import DecreaseFunctions, taylor_box_bound
-from drift.control.terminal_region import decrease_margin, sample_ellipsoid, worst_decrease
+from drift.proof.decrease import DecreaseFunctions, taylor_box_bound
+from drift.proof.sampled import decrease_margin, sample_ellipsoid, worst_decrease
 from drift.scenarios import PAPER_ALPHA
 from drift.vehicle.constraints import Box
 

@@ -18,21 +18,18 @@ from vehiclemodels.vehicle_dynamics_std import vehicle_dynamics_std
 
 from drift.control.base import ControlResult
 from drift.plants import (
-    STD_STATES,
     STDPlant,
     fit_vehicle,
     measured_state,
-    simulate_std,
     std_parameters,
     std_replay,
     std_state,
     std_steady_drift,
-    std_step,
-    without_effect,
 )
 from drift.plants.actuator import ActuatorLayer
-from drift.plants.effects import UNLIMITED_RATE
-from drift.plants.std import longitudinal_forces, rear_longitudinal_force, std_rear_tire
+from drift.plants.effects import UNLIMITED_RATE, without_effect
+from drift.plants.std import STD_STATES, longitudinal_forces, rear_longitudinal_force, std_rear_tire, std_step
+from drift.simulation import simulate
 from drift.vehicle.equilibria import find_equilibrium
 from drift.vehicle.model import VehicleModel
 from drift.vehicle.transformed import TransformedSystem
@@ -169,26 +166,50 @@ class _Hold:
 
 def test_closed_loop_replays_to_its_final_state(system, drift_state):
     x0 = std_state(drift_state.state3 + np.array([-0.1, 0.01, -0.1]), drift_state.delta, *drift_state.x[7:9])
-    run = simulate_std(system, _Hold(), x0, 30)
-    assert run.u_std.shape == (30, 2) and run.x_std.shape == (31, 9)
-    np.testing.assert_allclose(run.run.dx, measured_state(run.x_std) - system.x_ref, atol=1e-12)
+    run = simulate(system, _Hold(), x0, 30, plant=STDPlant())
+    trace = run.trace
+    assert trace.u_std.shape == (30, 2) and trace.x_std.shape == (31, 9) and trace.plant == STDPlant()
+    np.testing.assert_allclose(run.dx, measured_state(trace.x_std) - system.x_ref, atol=1e-12)
     # the recorded inputs, rounded to 12 digits as results.json stores them, replay to x_final
-    u = np.array([[float(f"{v:.12g}") for v in row] for row in run.u_std])
+    u = np.array([[float(f"{v:.12g}") for v in row] for row in trace.u_std])
     replay = _rk4_by_hand(x0, u[0], 0.001, 10)
     for row in u[1:]:
         replay = _rk4_by_hand(replay, row, 0.001, 10)
-    np.testing.assert_allclose(replay, run.x_std[-1], rtol=0, atol=1e-8)
-    assert run.run.solver_failures == 0 and not run.run.terminated
+    np.testing.assert_allclose(replay, trace.x_std[-1], rtol=0, atol=1e-8)
+    assert run.solver_failures == 0 and not run.terminated
+    # the controller's input reached the STD through the actuator layer, step by step as recorded
+    layer = STDPlant().actuator(system.model)
+    for k in (0, 29):
+        cmd = layer.command(trace.x_std[k], system.u_ref + run.du[k])
+        np.testing.assert_array_equal(cmd.u_std, trace.u_std[k])
+        np.testing.assert_array_equal(cmd.u_realized - system.u_ref, run.du_applied[k])
+        assert trace.rear_force[k] == std_rear_tire(trace.x_std[k], cmd.u_std[1], P).Fx
 
 
 def test_closed_loop_rejects_a_far_start(system, drift_state):
     far = std_state(drift_state.state3 + np.array([0.0, 5.0, 0.0]), drift_state.delta, *drift_state.x[7:9])
     with pytest.raises(ValueError, match="dx0"):
-        simulate_std(system, _Hold(), far, 5)
+        simulate(system, _Hold(), far, 5, plant=STDPlant())
     with pytest.raises(ValueError, match="n_steps"):
-        simulate_std(system, _Hold(), drift_state.x, 0)
+        simulate(system, _Hold(), drift_state.x, 0, plant=STDPlant())
     with pytest.raises(ValueError, match="Ts"):
-        simulate_std(system, _Hold(), drift_state.x, 5, dataclasses.replace(STDPlant(), Ts=0.02))
+        simulate(system, _Hold(), drift_state.x, 5, plant=dataclasses.replace(STDPlant(), Ts=0.02))
+    with pytest.raises(ValueError, match="9 finite"):
+        simulate(system, _Hold(), drift_state.x[:7], 5, plant=STDPlant())
+    with pytest.raises(ValueError, match="disturbance"):
+        simulate(system, _Hold(), drift_state.x, 5, plant=STDPlant(), disturbance=lambda k: np.zeros(3))
+    with pytest.raises(ValueError, match="drive"):
+        STDPlant(drive="torque")
+
+
+def test_a_run_that_leaves_the_domain_ends_with_a_finite_record(system, drift_state):
+    brake = _Hold()
+    brake.solve = lambda dx: ControlResult(du=np.array([0.0, -9000.0]), success=True, status="brake", solve_time=0.0)
+    run = simulate(system, brake, drift_state.x, 400, plant=STDPlant(drive="direct"))
+    n = len(run.du)
+    assert run.terminated.startswith(f"plant left its domain at step {n}: x = [") and run.failed_steps == 1
+    assert run.trace.x_std.shape == (n + 1, 9) and len(run.trace.rear_force) == n
+    assert np.all(np.isfinite(run.trace.x_std)) and np.all(np.isfinite(run.dx))
 
 
 def test_rear_tire_matches_the_raw_wheel_equation(drift_state):

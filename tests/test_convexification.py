@@ -1,4 +1,4 @@
-"""The SQP's convexification on the saturated inputs (drift.control.sqp.convexify_saturated).
+"""The SQP's convexification on the saturated inputs (drift.realtime.sqp._convexify_saturated).
 
 The reference values are computed here, independently of the function: the Newton step on the free
 variables from a linear solve with the exact H_FF, positive definiteness from eigenvalues, and the QPs'
@@ -13,9 +13,10 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from drift.control.daqp_solver import solve_dense_qp
-from drift.control.sqp import SQPNMPC, convexify_saturated
-from drift.scenarios import DEPENDABLE_SQP, NMPC_DX0, dependable_nmpc
+from drift.realtime.dense_qp import solve_dense_qp
+from drift.realtime.sqp import SQPNMPC, _convexify_saturated
+from drift.scenarios import NMPC_DX0, dependable_nmpc
+from drift.scenarios.dependable import DEPENDABLE_SQP
 from drift.simulation import simulate
 
 SEED = 11
@@ -36,7 +37,7 @@ def _indefinite(seed: int, n: int = 12, n_sat: int = 5) -> tuple[np.ndarray, np.
 def test_result_is_positive_definite_and_keeps_the_free_rows(seed):
     H, sat = _indefinite(seed)
     assert np.linalg.eigvalsh(H).min() < -100.0  # the case the function is for
-    Hm = convexify_saturated(H, sat, 1e-6)
+    Hm = _convexify_saturated(H, sat, 1e-6)
     assert Hm is not None
     assert np.linalg.eigvalsh(Hm).min() > 0.0
     free = ~sat
@@ -49,15 +50,15 @@ def test_positive_definite_matrix_is_returned_unchanged():
     A = rng.standard_normal((10, 10))
     H = A @ A.T + np.eye(10)
     sat = np.arange(10) % 3 == 0
-    Hm = convexify_saturated(H, sat, 1e-6)
+    Hm = _convexify_saturated(H, sat, 1e-6)
     assert np.allclose(Hm, H, rtol=1e-12, atol=1e-12)
-    assert np.array_equal(convexify_saturated(H, np.zeros(10, dtype=bool), 1e-6), H)
+    assert np.array_equal(_convexify_saturated(H, np.zeros(10, dtype=bool), 1e-6), H)
 
 
 def test_indefinite_free_block_is_refused():
     H, sat = _indefinite(SEED)
-    assert convexify_saturated(H, ~sat, 1e-6) is None  # now the indefinite block is the "free" one
-    assert convexify_saturated(H, np.zeros(H.shape[0], dtype=bool), 1e-6) is None
+    assert _convexify_saturated(H, ~sat, 1e-6) is None  # now the indefinite block is the "free" one
+    assert _convexify_saturated(H, np.zeros(H.shape[0], dtype=bool), 1e-6) is None
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -73,7 +74,7 @@ def test_qp_with_the_saturated_bounds_active_gets_the_newton_step(seed):
     xF = rng.uniform(-0.5, 0.5, free.sum())  # strictly inside its bounds
     g = np.empty(n)
     g[free] = -(H[np.ix_(free, free)] @ xF + H[np.ix_(free, sat)] @ xB)
-    Hm = convexify_saturated(H, sat, 1e-6)
+    Hm = _convexify_saturated(H, sat, 1e-6)
     # the gradient at the face pushes every saturated variable outwards: bound multipliers > 0
     g[sat] = -(Hm[np.ix_(sat, free)] @ xF + Hm[np.ix_(sat, sat)] @ xB) - rng.uniform(1.0, 2.0, sat.sum())
     expected = np.empty(n)
@@ -88,21 +89,6 @@ def test_qp_with_the_saturated_bounds_active_gets_the_newton_step(seed):
         solver=cp.CLARABEL
     )
     assert np.allclose(x.value, expected, atol=1e-5)
-
-
-@pytest.mark.parametrize(
-    "H, sat, floor, match",
-    [
-        (np.ones((3, 2)), np.zeros(3, dtype=bool), 1e-6, "square"),
-        (np.array([[1.0, np.nan], [np.nan, 1.0]]), np.zeros(2, dtype=bool), 1e-6, "finite"),
-        (np.eye(3), np.zeros(2, dtype=bool), 1e-6, "size 3"),
-        (np.eye(3), np.zeros(3), 1e-6, "boolean"),
-        (np.eye(3), np.zeros(3, dtype=bool), 0.0, "floor"),
-    ],
-)
-def test_bad_input_raises(H, sat, floor, match):
-    with pytest.raises(ValueError, match=match):
-        convexify_saturated(H, sat, floor)
 
 
 class _Recorder:

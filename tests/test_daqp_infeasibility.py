@@ -1,4 +1,4 @@
-"""The checked infeasibility certificate of DAQP's verdicts (drift.control.daqp_solver.InfeasibilityCheck).
+"""The checked infeasibility certificate of DAQP's verdicts (drift.realtime.dense_qp.InfeasibilityCheck).
 
 The proofs are checked against an independent computation: the smallest largest row violation over
 the box, t*, from a linear program solved by HiGHS (scipy).  A proof is sound if its margin never
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from drift.control import DAQP_INF, InfeasibilityCheck
+from drift.realtime.dense_qp import DAQP_INF, InfeasibilityCheck
 
 SEED = 20261220
 

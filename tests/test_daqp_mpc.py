@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 from conftest import SEED
-from drift.koopman import daqp_mpc
 from drift.koopman.daqp_mpc import DaqpKoopmanMPC
 from drift.koopman.mpc import KoopmanMPC, QPSolve
 from drift.koopman.qp import condensed_qp, daqp_form
@@ -139,7 +138,7 @@ def test_same_optimum_as_problem2_on_many_states(design, terminal):
 
 def test_closed_loop_matches_problem2(design):
     d = design
-    ref = simulate(d.system, d.controller(clarabel=TIGHT_TOLERANCES), KOOPMAN_DX0, 300)
+    ref = simulate(d.system, d.controller(solver="cvxpy", clarabel=TIGHT_TOLERANCES), KOOPMAN_DX0, 300)
     run = simulate(d.system, d.controller(solver="daqp"), KOOPMAN_DX0, 300)
     assert not run.terminated and run.solver_failures == 0 and run.reference_fallbacks == 0
     assert np.linalg.norm(run.dx[-1]) < 0.5 * np.linalg.norm(run.dx[0])  # on its way to the reference
@@ -203,7 +202,7 @@ def test_non_finite_daqp_output_is_never_applied(design, monkeypatch):
             x, fval, flag, info = super().solve()
             return np.full_like(x, np.nan), fval, flag, info
 
-    monkeypatch.setattr(daqp_mpc.daqp, "Model", NaNModel)
+    monkeypatch.setattr(daqp, "Model", NaNModel)  # the Model of every DaqpWorkspace made from now on
     ctl = design.controller(solver="daqp")
     res = ctl.solve(KOOPMAN_DX0)
     assert res.success and res.reference_fallback

@@ -1,4 +1,5 @@
-"""solve_dense_qp: DAQP's answer, and the Jacobi-scaled QP after DAQP fails on a badly scaled one.
+"""The DAQP workspace, and solve_dense_qp: DAQP's answer, and the Jacobi-scaled QP after DAQP fails on a badly
+scaled one.
 
 The reference values are independent of DAQP: the KKT conditions of the QP, and the optimum of cvxpy + Clarabel.
 """
@@ -8,8 +9,9 @@ from __future__ import annotations
 import cvxpy as cp
 import daqp
 import numpy as np
+import pytest
 
-from drift.control.daqp_solver import DAQP_INF, DAQP_RESCALED_FLAGS, solve_dense_qp
+from drift.realtime.dense_qp import DAQP_INF, DAQP_RESCALED_FLAGS, DaqpWorkspace, solve_dense_qp
 
 
 def _badly_scaled_qp(seed: int, n: int = 30, m: int = 40):
@@ -92,3 +94,60 @@ def test_a_hessian_without_a_positive_diagonal_is_not_rescaled():
     assert first[2] in DAQP_RESCALED_FLAGS  # a failure that would be rescaled if it could be
     sol = solve_dense_qp(H, f, A, bu, bl, iter_limit=200)
     assert not sol.rescaled and sol.flag == first[2] and sol.iterations == first[3]["iterations"]
+
+
+def _small_qp(seed: int = 3, n: int = 8, m: int = 12):
+    """A well-scaled strictly convex QP with a box and one-sided rows, some of them active at the optimum."""
+    rng = np.random.default_rng(seed)
+    M = rng.standard_normal((n, n))
+    H = M @ M.T + np.eye(n)
+    A = rng.standard_normal((m, n))
+    f = 5 * rng.standard_normal(n)
+    bu = np.concatenate([np.ones(n), rng.uniform(0.1, 1.0, m)])
+    bl = np.concatenate([-np.ones(n), np.full(m, -DAQP_INF)])
+    return H, f, A, bu, bl
+
+
+def test_workspace_warm_starts_and_a_reset_repeats_the_cold_solve():
+    H, f, A, bu, bl = _small_qp()
+    ws = DaqpWorkspace()
+    assert ws.setup(H, f.copy(), A, bu.copy(), bl.copy())
+    first = ws.solve()
+    new = DaqpWorkspace.solve_new(H, f, A, bu, bl)  # the same QP from scratch
+    assert first.optimal and first.status == "optimal" and first.iterations == new.iterations > 1
+    np.testing.assert_allclose(first.x, new.x, atol=1e-12)
+    assert first.fval == pytest.approx(0.5 * first.x @ H @ first.x + f @ first.x, rel=1e-12)
+    ws.update(f=f)
+    assert ws.solve().iterations == 1  # from the optimal working set: one iteration confirms it
+    ws.reset()
+    assert ws.cold
+    ws.update(f=f)
+    assert not ws.cold
+    again = ws.solve()
+    assert again.iterations == first.iterations
+    np.testing.assert_allclose(again.x, first.x, atol=1e-12)  # the same working sets; round-off of the update
+
+
+def test_workspace_reads_its_buffers_and_copies_other_values_into_them():
+    H, f, A, bu, bl = _small_qp()
+    ws = DaqpWorkspace()
+    buffer = f.copy()
+    ws.setup(H, buffer, A, bu.copy(), bl.copy())
+    assert ws.f is buffer and ws.bounds_read_in_place()
+    shifted = f + 1.0
+    ws.update(f=shifted)  # copied into the buffer, which stays DAQP's
+    assert ws.f is buffer and np.array_equal(buffer, shifted)
+    np.testing.assert_allclose(ws.solve().x, DaqpWorkspace.solve_new(H, shifted, A, bu, bl).x, atol=1e-12)
+
+
+def test_workspace_settings_and_setup_failures():
+    H, f, A, bu, bl = _small_qp()
+    with pytest.raises(ValueError, match="bogus"):
+        DaqpWorkspace({"bogus": 1})
+    limited = DaqpWorkspace({"iter_limit": 1})
+    limited.setup(H, f.copy(), A, bu.copy(), bl.copy())
+    assert limited.settings["iter_limit"] == 1 and limited.solve().status == "iteration_limit"
+    ws = DaqpWorkspace()
+    assert not ws.setup(-H, f.copy(), A, bu.copy(), bl.copy())  # a negative definite Hessian
+    with pytest.raises(RuntimeError, match="setup of the test QP failed with exit flag -5"):
+        ws.setup(-H, f.copy(), A, bu.copy(), bl.copy(), name="the test QP")

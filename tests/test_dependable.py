@@ -14,14 +14,9 @@ import numpy as np
 import pytest
 
 from drift.cli import simulate_main
-from drift.control.certificate import prove_decrease, proved_set_levels
-from drift.scenarios import (
-    PROVED_ALPHA,
-    TARGET_MARGIN_FRACTIONS,
-    border_states,
-    dependable_kmpc,
-    target_margin,
-)
+from drift.proof.certificate import prove_decrease, proved_set_levels
+from drift.scenarios import dependable_kmpc
+from drift.scenarios.dependable import PROVED_ALPHA, TARGET_MARGIN_FRACTIONS, border_states, target_margin
 from drift.simulation import ClosedLoopResult
 from drift.studies.dependable import (
     DEPENDABLE_CASES,
@@ -128,7 +123,8 @@ def test_run_scenario_rejects_bad_input(kwargs, match):
 
 @pytest.fixture(scope="module")
 def kmpc_penalty_small():
-    from drift.scenarios import kmpc_penalty, paper_koopman_design
+    from drift.scenarios import paper_koopman_design
+    from drift.scenarios.dependable import kmpc_penalty
 
     design = paper_koopman_design()
     return design, kmpc_penalty(design, True)
@@ -172,7 +168,8 @@ def test_cli_bad_arguments_exit_2(argv, capsys):
 
 
 def test_variant_alpha_is_the_papers_the_proved_or_a_smaller_proved_level(nmpc_system):
-    from drift.scenarios import PAPER_ALPHA, variant_alpha
+    from drift.scenarios import PAPER_ALPHA
+    from drift.scenarios.dependable import variant_alpha
 
     assert variant_alpha("paper", nmpc_system) == PAPER_ALPHA
     assert variant_alpha("soft", nmpc_system) == PROVED_ALPHA

@@ -134,7 +134,7 @@ def test_zoh_matrices_equal_a_fine_integration_of_the_linear_system(base):
 def test_zoh_map_is_the_exact_flow(base, rng):
     dx, du = _samples(rng, 15, box="data")
     exact = _exact_flow(base, dx, du)
-    # the module docstring states 4e-15 measured over the data box; one RK4 step is off by up to ~5e-11 there
+    # over the data box the sub-stepped flow is exact to rounding, while one RK4 step is off by up to ~5e-11
     np.testing.assert_allclose(_with(base, "zoh").step(dx, du), exact, rtol=0, atol=1e-13)
     assert np.max(np.abs(base.step(dx, du) - exact)) > 1e-13  # so the check above can tell the readings apart
 

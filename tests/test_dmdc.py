@@ -7,15 +7,8 @@ import pytest
 from pydmd import DMDc
 
 from drift.koopman.dmdc import fit_dmdc, fit_dmdc_ranks, generate_snapshots, rmse_percent, validate
-from drift.scenarios import (
-    DMDC_INPUT_BOX,
-    DMDC_STATE_BOX,
-    DMDC_VALIDATION_DX0,
-    DMDC_VALIDATION_STEPS,
-    KOOPMAN_REFERENCE,
-    paper_koopman_data,
-    reference_system,
-)
+from drift.scenarios import KOOPMAN_REFERENCE, paper_koopman_data, reference_system
+from drift.scenarios.paper import DMDC_INPUT_BOX, DMDC_STATE_BOX, DMDC_VALIDATION_DX0, DMDC_VALIDATION_STEPS
 from drift.studies.dmdc_seeds import seed_study
 
 BOXES = {"state_box": DMDC_STATE_BOX, "input_box": DMDC_INPUT_BOX}

@@ -12,18 +12,21 @@ import numpy as np
 import pytest
 
 from drift.control.terminal import alpha_input_set, alpha_state_set
-from drift.control.terminal_region import worst_decrease
-from drift.scenarios import nmpc_penalty
+from drift.plants import STDPlant, STDTrace
+from drift.proof.sampled import worst_decrease
+from drift.scenarios import independent_setup
+from drift.scenarios.dependable import nmpc_penalty
+from drift.scenarios.fitted import INDEPENDENT_ALPHA_HEADROOM, independent_initial_state, independent_nmpc_penalty
 from drift.studies.independent_plant import (
     HOLD_BETA,
     HOLD_WINDOW,
-    INDEPENDENT_ALPHA_HEADROOM,
-    RunCase,
+    PlantCase,
     _run_case,
     effect_cases,
+    effect_summary,
     hold_verdict,
-    independent_nmpc_penalty,
-    independent_setup,
+    independent_record,
+    rear_force_error,
     run_cases,
     run_on_model,
 )
@@ -96,13 +99,16 @@ def test_penalty_rules(setup):
 
 def test_effect_cases_carry_the_penalty_rule():
     cases = effect_cases("nmpc_soft", ("wheel_spin",), penalty="exact")
-    assert cases == [RunCase("nmpc_soft", (), penalty="exact"), RunCase("nmpc_soft", ("wheel_spin",), penalty="exact")]
+    assert cases == [
+        PlantCase("nmpc_soft", (), penalty="exact"),
+        PlantCase("nmpc_soft", ("wheel_spin",), penalty="exact"),
+    ]
 
 
 def test_badly_scaled_qps_far_from_the_drift_are_solved_not_handed_to_ipopt(setup, monkeypatch):
     """Off the drift, the exact-penalty offset-free NMPC's condensed Hessians reach a diagonal of 1e11: DAQP
     cycled on them and the steps went to IPOPT; solved Jacobi-scaled, the SQP answers every step itself."""
-    import drift.control.sqp as sqp_module
+    import drift.realtime.sqp as sqp_module
 
     solve = sqp_module.solve_dense_qp
     rescaled = []
@@ -113,7 +119,7 @@ def test_badly_scaled_qps_far_from_the_drift_are_solved_not_handed_to_ipopt(setu
         return sol
 
     monkeypatch.setattr(sqp_module, "solve_dense_qp", spy)
-    run = _run_case(RunCase("nmpc_offset_free", ("acceleration_limit",), steps=100, penalty="exact"), setup).std.run
+    run = _run_case(PlantCase("nmpc_offset_free", ("acceleration_limit",), steps=100, penalty="exact"), setup).run
     assert sum(rescaled) > 0  # the run does meet QPs that DAQP fails on as given
     assert not [s for s in run.status if "qp_" in s or "ipopt" in s]
     assert run.reference_fallbacks == 0 and run.solver_failures == 0
@@ -124,13 +130,30 @@ def test_badly_scaled_qps_far_from_the_drift_are_solved_not_handed_to_ipopt(setu
 
 def test_run_cases_returns_the_runs_in_the_order_of_the_cases(setup):
     cases = [
-        RunCase("kmpc_paper", steps=30),
-        RunCase("nmpc_soft", steps=30),
-        RunCase("kmpc_paper", ("wheel_spin",), steps=30),
+        PlantCase("kmpc_paper", steps=30),
+        PlantCase("nmpc_soft", steps=30),
+        PlantCase("kmpc_paper", ("wheel_spin",), steps=30),
     ]
     parallel = run_cases(cases, setup, n_jobs=2)
     for case, run in zip(cases, parallel):
         alone = _run_case(case, setup)
         assert run.name == case.name
-        np.testing.assert_array_equal(run.std.run.x, alone.std.run.x)
-        np.testing.assert_array_equal(run.std.run.u_applied, alone.std.run.u_applied)
+        np.testing.assert_array_equal(run.run.x, alone.run.x)
+        np.testing.assert_array_equal(run.run.u_applied, alone.run.u_applied)
+
+
+def test_a_run_on_the_std_plant_holds_its_record_one_level_deep(setup):
+    case = PlantCase("kmpc_paper", ("load_transfer",), drive="direct", steps=40)
+    r = _run_case(case, setup)
+    trace = r.run.trace
+    assert isinstance(trace, STDTrace) and trace.plant == STDPlant(effects_off=("load_transfer",), drive="direct")
+    np.testing.assert_array_equal(trace.x_std[0], independent_initial_state(setup))
+    np.testing.assert_array_equal(r.verdict.beta_last, trace.beta[-HOLD_WINDOW:])
+    rec = independent_record(r)
+    assert rec["plant"] == "commonroad std" and rec["drive"] == "direct" and rec["effects_off"] == ["load_transfer"]
+    assert rec["trajectory"]["n_sub"] == trace.plant.n_sub and rec["trajectory"]["u"] is trace.u_std
+    gap = r.run.u[:, 1] - trace.rear_force
+    assert rear_force_error(r.run) == pytest.approx(float(np.sqrt(np.mean(gap**2))), rel=1e-15)
+    assert effect_summary(r)["effects_off"] == ["load_transfer"] and effect_summary(r)["drive"] == "direct"
+    with pytest.raises(ValueError, match="STD plant"):
+        rear_force_error(run_on_model("kmpc_paper", setup, steps=5).run)

@@ -187,7 +187,7 @@ def test_bad_arguments_raise(design, penalty):
     with pytest.raises(ValueError, match="constraints='soft' needs penalty=SoftPenalty"):
         KoopmanMPC(*base, constraints="soft", penalty=(1.0, 1.0))
     with pytest.raises(ValueError, match="penalty is used only with constraints='soft'"):
-        d.controller(penalty=penalty)
+        d.controller(solver="cvxpy", penalty=penalty)
     soft = d.controller(solver="clarabel", constraints="soft", penalty=penalty)
     with pytest.raises(ValueError, match="needs the hard controller"):
         soft.exact_penalty(np.zeros((1, 3)))

@@ -204,7 +204,7 @@ def test_tightened_terminal_set_keeps_targets_inside(design):
     class Margin:
         x, u = MARGIN
 
-    np.testing.assert_array_equal(design.controller(target_margin=Margin()).terminal_set.b, X_f.b)
+    np.testing.assert_array_equal(design.controller(solver="cvxpy", target_margin=Margin()).terminal_set.b, X_f.b)
 
 
 def test_bad_margins_and_targets_raise(design):
@@ -220,9 +220,9 @@ def test_bad_margins_and_targets_raise(design):
     with pytest.raises(ValueError, match=r"margin_u\[0\] = 1200 leaves no room for dF_yf"):
         tightened_terminal_set(ti.A_k, ti.K, xs, us, mx, np.array([1200.0, 300.0]))
     with pytest.raises(ValueError, match="needs terminal=True"):
-        design.controller(terminal=False, target_margin=MARGIN)
+        design.controller(terminal=False, solver="cvxpy", target_margin=MARGIN)
     with pytest.raises(ValueError, match="target_margin must be a pair"):
-        design.controller(target_margin=np.zeros(5))
+        design.controller(solver="cvxpy", target_margin=np.zeros(5))
     for solver in SOLVERS:
         with pytest.raises(ValueError, match="target must be a drift.control.base.Target"):
             design.controller(solver=solver).solve(KOOPMAN_DX0, target=np.zeros(8))

@@ -16,7 +16,7 @@ def design():
 
 
 def test_problem2_is_dpp_and_solves(design):
-    ctl = design.controller()
+    ctl = design.controller(solver="cvxpy")
     assert ctl.problem.is_dpp()
     res = ctl.solve(np.array([-1.0, 0.2, -2.0]))
     assert res.success and res.status == "optimal" and not res.fallback
@@ -81,7 +81,7 @@ def test_infeasible_initial_state_uses_documented_fallback(design, solver):
 
 
 def test_short_closed_loop_respects_constraints(design):
-    run = simulate(design.system, design.controller(), [-1.0, 0.2, -2.0], 120)
+    run = simulate(design.system, design.controller(solver="cvxpy"), [-1.0, 0.2, -2.0], 120)
     assert run.solver_failures == 0 and not run.terminated
     assert run.max_constraint_violation() <= 1e-6  # solver feasibility tolerance on O(1e4) N inputs
     assert np.linalg.norm(run.dx[-1]) < 0.5 * np.linalg.norm(run.dx[0])
@@ -102,4 +102,4 @@ def test_bad_arguments_raise(design):
     with pytest.raises(ValueError, match="horizon must be an integer"):
         KoopmanMPC(d.dmdc.A_D, d.dmdc.B_D, d.Q, d.R, 15.5, d.state_set, d.input_set)
     with pytest.raises(ValueError, match="unknown Clarabel settings"):
-        d.controller(clarabel={"tol_gap": 1e-9})
+        d.controller(solver="cvxpy", clarabel={"tol_gap": 1e-9})

@@ -1,18 +1,21 @@
 """The package's architecture: subpackages by role, imports that run one way, matplotlib only in drift.plots.
 
-The import graph is read from the source with ``ast`` (imports inside
-functions included, relative imports resolved), so the checks do not depend on
-what a test happens to have imported.  The layers, from the bottom:
+The import graph is the library's (:mod:`drift.sources`): read from the source with ``ast``, imports inside
+functions included, relative imports resolved, and a factory string ``"drift.x.y:function"`` (a
+``ControllerSpec``'s, imported with importlib) counted as an import of ``drift.x.y``; so the checks do not
+depend on what a test happens to have imported.  The layers, from the bottom:
 
-0. ``drift.errors``, ``drift.results``
+0. ``drift.errors``, ``drift.results``, ``drift.sources``
 1. ``drift.vehicle``
 2. ``drift.control``
-3. ``drift.simulation``, ``drift.koopman``
-4. ``drift.scenarios``
-5. ``drift.studies``, ``drift.bench``, ``drift.report``
-6. ``drift.plots``
-7. ``drift`` (the package itself) and ``drift.cli`` (the ``simulate`` command, which draws)
-8. ``drift.__main__`` (dispatches the commands)
+3. ``drift.realtime``, ``drift.proof``
+4. ``drift.simulation``, ``drift.koopman``
+5. ``drift.plants``
+6. ``drift.scenarios``
+7. ``drift.studies``, ``drift.bench``, ``drift.report``
+8. ``drift.plots``
+9. ``drift`` (the package itself) and ``drift.cli`` (the ``simulate`` command, which draws)
+10. ``drift.__main__`` (dispatches the commands)
 
 A module may import its own unit (a subpackage or a top-level module) and any
 unit of a lower layer; two different units of the same layer do not import
@@ -24,76 +27,50 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 import drift
+from drift.sources import imports, module_files, package_dir
 
-PACKAGE = Path(drift.__file__).resolve().parent
+PACKAGE = package_dir()
 
 LAYERS = {
     "errors": 0,
     "results": 0,
+    "sources": 0,
     "vehicle": 1,
     "control": 2,
-    "simulation": 3,
-    "koopman": 3,
-    "scenarios": 4,
-    "plants": 4,
-    "studies": 5,
-    "bench": 5,
-    "report": 5,
-    "plots": 6,
-    "": 7,
-    "cli": 7,
-    "__main__": 8,
+    "realtime": 3,
+    "proof": 3,
+    "simulation": 4,
+    "koopman": 4,
+    "plants": 5,
+    "scenarios": 6,
+    "studies": 7,
+    "bench": 7,
+    "report": 7,
+    "plots": 8,
+    "": 9,
+    "cli": 9,
+    "__main__": 10,
 }
 """Unit (second part of a dotted name; "" for the package itself) -> layer."""
 
-
-def _modules() -> dict[str, Path]:
-    """Dotted name -> source file of every module of the package."""
-    out = {}
-    for path in sorted(PACKAGE.rglob("*.py")):
-        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
-        if parts[-1] == "__init__":
-            parts = parts[:-1]
-        out[".".join(parts)] = path
-    return out
+MODULES = module_files()
+"""Dotted name -> source file of every module of the package."""
 
 
-MODULES = _modules()
+def import_graph(root=None) -> dict[str, set[str]]:
+    """Module -> the drift modules it imports (:func:`drift.sources.imports`) of the package under ``root``."""
+    modules = module_files(root)
+    graph = {name: imports(name, root) for name in modules}
+    unknown = {name: sorted(found - set(modules)) for name, found in graph.items() if found - set(modules)}
+    assert not unknown, f"imports of modules that do not exist: {unknown}"
+    return graph
 
 
-def _imports(name: str, path: Path) -> set[str]:
-    """The drift modules that module ``name`` imports (exact modules, relative imports resolved)."""
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                parts = package.split(".")
-                parts = parts[: len(parts) - node.level + 1]
-                base = ".".join(parts + ([node.module] if node.module else []))
-            else:
-                base = node.module or ""
-            if base.split(".")[0] != "drift":
-                continue
-            subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in MODULES]
-            if subs and len(subs) == len(node.names):
-                found.update(subs)  # "from . import x": the submodules only
-            else:
-                found.add(base)
-                found.update(subs)
-        elif isinstance(node, ast.Import):
-            found.update(a.name for a in node.names if a.name.split(".")[0] == "drift")
-    unknown = found - set(MODULES)
-    assert not unknown, f"{name} imports modules that do not exist: {sorted(unknown)}"
-    return found
-
-
-GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+GRAPH = import_graph()
 
 
 def _unit(name: str) -> str:
@@ -165,6 +142,27 @@ def test_the_checker_sees_a_cycle_and_an_upward_import():
     assert upward_imports({"drift.koopman.x": {"drift.simulation"}}, "drift.koopman.x") == ["drift.simulation"]
 
 
+def test_a_dynamic_import_to_a_higher_layer_fails(tmp_path):
+    """A factory string "drift.x.y:function" (a ControllerSpec's, imported with importlib) is an import of drift.x.y:
+    in a synthetic package, one in drift.vehicle naming a factory of drift.plots is an upward import."""
+    for path, text in {
+        "__init__.py": "",
+        "vehicle/__init__.py": "",
+        "vehicle/a.py": '"""Names "drift.plots.fig:make" in its docstring, which is no import."""\n'
+        'SPEC = ("fig", "drift.plots.fig:make")\n',
+        "vehicle/b.py": '"""Plain."""\n\nNAME = "drift.plots.fig:make, drift.plots.fig"\n',
+        "plots/__init__.py": "",
+        "plots/fig.py": 'def make():\n    return "drift.vehicle.b:nothing"\n',
+    }.items():
+        (tmp_path / path).parent.mkdir(exist_ok=True)
+        (tmp_path / path).write_text(text)
+    graph = import_graph(tmp_path)
+    assert graph["drift.vehicle.a"] == {"drift.plots.fig"}
+    assert upward_imports(graph, "drift.vehicle.a") == ["drift.plots.fig"]
+    assert graph["drift.vehicle.b"] == set()  # a string that is not exactly a factory names no module
+    assert graph["drift.plots.fig"] == {"drift.vehicle.b"} and upward_imports(graph, "drift.plots.fig") == []
+
+
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if _unit(n) != "plots"))
 def test_only_plots_import_matplotlib(name):
     tree = ast.parse(MODULES[name].read_text())
@@ -181,8 +179,8 @@ def test_only_plots_import_matplotlib(name):
 
 def test_importing_drift_loads_no_matplotlib():
     code = (
-        "import sys, drift, drift.vehicle, drift.control, drift.koopman, drift.simulation, drift.scenarios, "
-        "drift.studies, drift.bench, drift.report; "
+        "import sys, drift, drift.vehicle, drift.control, drift.realtime, drift.proof, drift.koopman, "
+        "drift.simulation, drift.plants, drift.scenarios, drift.studies, drift.bench, drift.report; "
         "print(sorted(m for m in ('matplotlib', 'control', 'cvxpy', 'do_mpc') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -213,7 +211,8 @@ def test_entry_points_stay_at_the_top():
 
 
 @pytest.mark.parametrize("package", sorted(n for n, p in MODULES.items() if p.name == "__init__.py" and n != "drift"))
-def test_subpackages_reexport_by_name(package):
+def test_subpackages_export_by_name(package):
+    """A subpackage's ``__init__`` exports the entry points a user calls, each imported by name (no ``*``)."""
     tree = ast.parse(MODULES[package].read_text())
     stars = [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and any(a.name == "*" for a in n.names)]
     assert not stars, f"{package} re-exports with *"
@@ -221,10 +220,13 @@ def test_subpackages_reexport_by_name(package):
     exported = set(module.__all__)
     imported = {a.asname or a.name for n in tree.body if isinstance(n, ast.ImportFrom) for a in n.names}
     assert exported == imported, (sorted(exported - imported), sorted(imported - exported))
-    for sub in (m for m in MODULES if m.startswith(package + ".") and m.count(".") == package.count(".") + 1):
-        if sub.rpartition(".")[2].startswith("_") or MODULES[sub].name == "__init__.py":
-            continue
-        public = set(getattr(__import__(sub, fromlist=["__all__"]), "__all__", ()))
-        assert public <= exported or sub.endswith(".__main__"), (
-            f"{package} does not re-export {sorted(public - exported)}"
-        )
+
+
+def test_every_module_declares_its_public_names():
+    def declares_all(tree: ast.Module) -> bool:
+        targets = [t for n in tree.body if isinstance(n, ast.Assign) for t in n.targets]
+        targets += [n.target for n in tree.body if isinstance(n, ast.AnnAssign)]
+        return any(isinstance(t, ast.Name) and t.id == "__all__" for t in targets)
+
+    missing = [name for name, path in MODULES.items() if not declares_all(ast.parse(path.read_text()))]
+    assert not missing, f"modules without __all__: {missing}"

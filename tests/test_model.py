@@ -143,7 +143,7 @@ def test_rk4_matches_an_accurate_ode_solution(model, Ts, n_steps):
     x, xc = x0.copy(), x0.copy()
     for _ in range(n_steps):
         x = model.step(x, u, Ts)
-        xc = model.car_step(xc, -0.1, 1500.0, Ts)
+        xc = rk4_step(lambda z, _: model.car_rates(z, -0.1, 1500.0), xc, None, Ts)
     ref = solve_ivp(lambda t, z: model.rates(z, u), (0, Ts * n_steps), x0, method="DOP853", rtol=1e-12, atol=1e-12)
     refc = solve_ivp(
         lambda t, z: model.car_rates(z, -0.1, 1500.0), (0, Ts * n_steps), x0, method="DOP853", rtol=1e-12, atol=1e-12
@@ -198,8 +198,6 @@ def test_wrong_shapes_raise(model):
 def test_non_positive_sampling_time_raises(model, Ts):
     with pytest.raises(ValueError, match="Ts"):
         model.step(np.array([0.0, 0.0, 20.0]), np.zeros(2), Ts)
-    with pytest.raises(ValueError, match="Ts"):
-        model.car_step(np.array([0.0, 0.0, 20.0]), 0.0, 0.0, Ts)
 
 
 def test_model_construction_is_validated_and_hashable():

@@ -1,6 +1,6 @@
 """Problem 1 with soft state and terminal constraints (exact l1 penalty) and with a steady-state target.
 
-Checks, for the IPOPT reference (drift.control.nmpc) and the SQP path (drift.control.sqp):
+Checks, for the IPOPT reference (drift.control.nmpc) and the SQP path (drift.realtime.sqp):
 
 * exactness: with weights calibrated by NMPC.exact_penalty, the soft problem returns the hard solution
   wherever the hard problem is feasible with multipliers below the weights, and a weight below the
@@ -28,7 +28,7 @@ from scipy.optimize import fsolve
 
 from drift.control.base import SLACK_TOL, SoftPenalty, Target
 from drift.control.nmpc import NMPC
-from drift.control.sqp import SQPNMPC, SQPSettings
+from drift.realtime.sqp import SQPNMPC, SQPSettings
 from drift.scenarios import NMPC_DX0 as DX0
 from drift.scenarios import PAPER_ALPHA
 from drift.scenarios import PAPER_Q as Q

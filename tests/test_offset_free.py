@@ -17,21 +17,17 @@ from drift.control.base import ControlResult, Target
 from drift.control.nmpc import require_target
 from drift.control.offset_free import (
     DRIFT_TRACKED,
-    TARGET_FLAGS,
-    DisturbanceObserver,
     ObserverTuning,
     OffsetFreeMPC,
-    SteadyStateTarget,
     TargetMargin,
     TargetSettings,
-    augmented_model,
-    design_observer_gain,
-    detectability,
-    require_tracked,
     tightened_alpha,
-    tightened_boxes,
-    tracked_outputs,
 )
+from drift.control.offset_free.gain import augmented_model, design_observer_gain, detectability
+from drift.control.offset_free.margin import tightened_boxes
+from drift.control.offset_free.observer import DisturbanceObserver
+from drift.control.offset_free.outputs import require_tracked, tracked_outputs
+from drift.control.offset_free.target import TARGET_FLAGS, SteadyStateTarget
 from drift.control.terminal import alpha_input_set, alpha_state_set, lqr_terminal
 from drift.errors import DomainError
 from drift.koopman.offset_free import koopman_offset_free
@@ -238,13 +234,14 @@ def test_observer_from_a_casadi_step_is_the_systems(system):
 def test_observer_needs_the_previous_input_and_resets(system):
     obs = DisturbanceObserver.from_system(system)
     first = obs.update(np.array([0.1, 0.0, 0.2]))
-    assert obs.initialized and first.dx == pytest.approx([0.1, 0.0, 0.2]) and not np.any(first.d)
+    assert first.dx == pytest.approx([0.1, 0.0, 0.2]) and not np.any(first.d)
     with pytest.raises(ValueError, match="du_prev"):
         obs.update(np.zeros(3))
     with pytest.raises(ValueError, match="measurement y"):
         obs.update(np.zeros(2), np.zeros(2))
     obs.reset()
-    assert not obs.initialized
+    again = obs.update(np.array([0.3, 0.0, 0.0]))  # the first measurement again: no du_prev, d^ = 0
+    assert again.dx == pytest.approx([0.3, 0.0, 0.0]) and not np.any(again.d)
 
 
 # ------------------------------------------------------------------ steady-state target
@@ -277,7 +274,7 @@ def test_target_of_a_linear_model(system):
     dx_s, du_s = sol.target.dx, sol.target.du
     assert np.max(np.abs(A @ dx_s + B @ du_s + D_TRUE - dx_s)) < 1e-10
     assert dx_s[:2] == pytest.approx([0.0, 0.0], abs=1e-12)  # v_y and gamma held
-    assert np.max(np.abs(solver.residuals(dx_s, du_s, D_TRUE))) < 1e-10
+    assert sol.converged and sol.residual <= 1e-10
 
 
 def test_rejected_targets_keep_the_previous_one_and_say_why(system):
@@ -382,7 +379,8 @@ def test_reset_forgets_everything_and_the_run_repeats(system, gain_K, mu_runs):
     assert np.array_equal(again.dx, first.dx) and np.array_equal(ofc.history.d_hat, d_first)
     assert inner.targets[0].is_zero  # d^ = 0 and the reference target at the first step after reset
     ofc.reset()
-    assert ofc.history.d_hat.shape == (0, 3) and ofc.history.accepted.shape == (0,) and not ofc.observer.initialized
+    assert ofc.history.d_hat.shape == (0, 3) and ofc.history.accepted.shape == (0,)
+    assert not np.any(ofc.observer.update(np.zeros(3)).d)  # the observer starts again: no du_prev, d^ = 0
 
 
 def test_an_impossible_margin_flags_every_moved_target(system, gain_K):

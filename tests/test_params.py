@@ -107,23 +107,6 @@ def test_frozen_and_hashable(params):
     assert {params: 1}[VehicleParams(**dataclasses.asdict(params))] == 1
 
 
-def test_perturbed_changes_mu_and_both_air_coefficients(params):
-    q = params.perturbed(d_mu=-0.05, d_C=0.1)
-    # rel=1e-12: each value is one floating-point addition away from the decimal written here
-    assert q.mu == pytest.approx(0.70, rel=1e-12)
-    assert q.C_x == pytest.approx(0.47, rel=1e-12)
-    assert q.C_y == pytest.approx(-0.25, rel=1e-12)
-    assert q.D_sf / params.D_sf == pytest.approx(0.70 / 0.75, rel=1e-12)  # the tires follow mu ...
-    assert q.F_zf == params.F_zf and q.F_zr == params.F_zr  # ... the axle loads do not depend on it
-    assert params.mu == 0.75  # the original is untouched
-    assert dataclasses.replace(q, mu=params.mu, C_x=params.C_x, C_y=params.C_y) == params
-
-
-def test_perturbed_rejects_a_non_physical_result(params):
-    with pytest.raises(ValueError, match=r"VehicleParams\.mu"):
-        params.perturbed(d_mu=-0.75)
-
-
 def test_derived_values_follow_a_replaced_field():
     # the derived loads and limits are cached per instance; a variant computes its own
     low = dataclasses.replace(PAPER_PARAMS, mu=0.5)

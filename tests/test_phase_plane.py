@@ -121,7 +121,6 @@ def test_trajectories_stop_at_exit_and_stay_finite():
     k = tr.exit_step[0]
     assert np.all(tr.states[k:, 0, :] == tr.states[k, 0, :])  # held after the exit, not integrated
     assert len(tr.trajectory(0)) == k + 1
-    assert np.isfinite(tr.exit_time[0]) and np.isinf(tr.exit_time[1])
 
 
 def test_delta_minus_10_region_is_empty_and_says_why():

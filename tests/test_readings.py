@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 
 from drift.control.terminal import lqr_terminal
-from drift.control.terminal_region import decrease_margin, sample_ellipsoid
 from drift.koopman.dmdc import fit_dmdc
+from drift.proof.sampled import decrease_margin, sample_ellipsoid
 from drift.report import load_claims as _load_claims
 from drift.scenarios import (
-    DMDC_RANK_PAPER,
     KOOPMAN_REFERENCE,
     NMPC_REFERENCE,
     PAPER_KAPPA,
@@ -23,33 +22,36 @@ from drift.scenarios import (
     paper_koopman_data,
     reference_system,
 )
+from drift.scenarios.paper import DMDC_RANK_PAPER
 from drift.studies.readings import (
-    DISCRETIZATION_FAMILY,
     DISCRETIZATION_RULE,
-    DMDC_FAMILY,
     DMDC_RULE,
     FAMILIES,
-    FIG2_STEERING_DEG,
-    REAR_LIMIT_FAMILY,
     REAR_LIMIT_RULE,
-    Reading,
-    ReadingFamily,
     ReadingSettings,
-    best_reading,
-    count_claim_holds,
-    discretization_numbers,
-    paper_references,
-    printed_value,
     readings_record,
-    reference_record,
-    relative_error,
-    relative_errors,
     score_discretizations,
     score_dmdc,
-    score_family,
-    score_reading,
     score_rear_limits,
 )
+from drift.studies.readings.families import (
+    DISCRETIZATION_FAMILY,
+    DMDC_FAMILY,
+    FIG2_STEERING_DEG,
+    REAR_LIMIT_FAMILY,
+    Reading,
+    ReadingFamily,
+)
+from drift.studies.readings.numbers import discretization_numbers
+from drift.studies.readings.rear_limit import (
+    best_reading,
+    count_claim_holds,
+    paper_references,
+    reference_record,
+    relative_errors,
+    score_reading,
+)
+from drift.studies.readings.scoring import printed_value, relative_error, score_family
 from drift.vehicle.model import VehicleModel
 from drift.vehicle.transformed import TransformedSystem
 

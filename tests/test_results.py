@@ -108,3 +108,26 @@ def test_concurrent_processes_lose_no_entry(tmp_path):
     assert [p.exitcode for p in procs] == [0, 0, 0, 0]
     data = load_results(path)
     assert {w: sorted(data[f"w{w}"].values()) for w in range(4)} == {w: list(range(40)) for w in range(4)}
+
+
+def test_jsonable_keeps_floats_exact_and_writes_dataclasses_on_request():
+    import dataclasses
+
+    from drift.results import jsonable
+
+    @dataclasses.dataclass(frozen=True)
+    class Spec:
+        name: str
+        gain: tuple
+        note: str = dataclasses.field(default="", compare=False)
+
+    value = {"x": 0.1 + 0.2, 1: (np.float32(0.5), np.int64(2), np.bool_(False)), "a": np.eye(2)}
+    assert jsonable(value) == {"x": 0.3, "1": [0.5, 2, False], "a": [[1.0, 0.0], [0.0, 1.0]]}
+    assert jsonable(value, digits=None)["x"] == 0.1 + 0.2  # exact: a cache key tells 0.30000000000000004 from 0.3
+    assert jsonable(np.float64(1 / 3), digits=4) == 0.3333
+    spec = Spec("lqr", (1.0, 2.5), note="not an input")
+    assert jsonable(spec, dataclass_fields=True) == {"__type__": "Spec", "name": "lqr", "gain": [1.0, 2.5]}
+    with pytest.raises(TypeError, match="Spec"):
+        jsonable(spec)
+    with pytest.raises(ValueError, match="non-finite"):
+        jsonable([np.nan], digits=None)

@@ -7,7 +7,7 @@ import pytest
 
 from drift.control.base import ControlResult, LinearFeedback
 from drift.scenarios import NMPC_REFERENCE, reference_system
-from drift.simulation import applied_input, perturbed_plant, simulate
+from drift.simulation import PlantStep, PlantStopped, applied_input, perturbed_plant, simulate
 from drift.vehicle.params import PAPER_PARAMS
 
 
@@ -88,3 +88,52 @@ def test_a_large_lqr_start_is_no_longer_helped_by_impossible_forces(system):
 def test_the_step_where_the_plant_leaves_its_domain_counts_as_failed(system):
     run = simulate(system, ConstantInput([0.0, -4e4]), [0.0, 0.0, 0.0], 4000)  # brakes until v_x <= 0
     assert run.terminated and run.solver_failures == 0 and run.failed_steps == 1
+
+
+class _AbsolutePlant:
+    """A plant of its own (the :class:`drift.simulation.ClosedLoopPlant` interface): the 3-DOF model, whose
+    state it keeps in absolute coordinates, and a trace of the inputs it was given."""
+
+    Ts = 0.01
+
+    def __init__(self, model):
+        self.model = model
+
+    def initial_state(self, system, start):
+        return system.x_ref + np.asarray(start, dtype=float)
+
+    def measure(self, system, state):
+        return state - system.x_ref
+
+    def step(self, system, state, u, disturbance):
+        if state[2] > system.x_ref[2] + 0.35:
+            raise PlantStopped("plant stopped", "too fast")
+        return PlantStep(self.model.step(state, u, self.Ts), None, u.copy())
+
+    def trace(self, states, records):
+        return np.array(records)
+
+
+def test_any_plant_with_the_interface_runs_in_the_one_loop(system):
+    plant = _AbsolutePlant(system.model)
+    run = simulate(system, ConstantInput([0.0, 500.0]), [0.0, 0.0, 0.3], 50, plant=plant)
+    n = len(run.du)
+    assert run.terminated == f"plant stopped at step {n}: too fast" and 0 < n < 50
+    np.testing.assert_array_equal(run.du_applied, run.du)  # None: the commanded input itself
+    np.testing.assert_array_equal(run.trace, system.u_ref + run.du)
+    x = system.x_ref + np.array([0.0, 0.0, 0.3])
+    for _ in range(n):
+        x = system.model.step(x, system.u_ref + np.array([0.0, 500.0]), system.Ts)
+    np.testing.assert_array_equal(run.x[-1] - system.x_ref, x - system.x_ref)
+
+
+def test_the_3dof_plant_keeps_no_trace_and_adds_the_disturbance(system):
+    d = np.array([0.01, -0.01, 0.01])
+    run = simulate(system, ConstantInput([0.0, 0.0]), [0.0, 0.0, 0.0], 3, disturbance=lambda k: d)
+    assert run.trace is None
+    x = system.x_ref.copy()
+    for _ in range(3):
+        x = system.x_ref + ((system.model.step(x, system.u_ref, system.Ts) + d) - system.x_ref)
+    np.testing.assert_array_equal(run.dx[-1], x - system.x_ref)
+    with pytest.raises(ValueError, match="n_steps"):
+        simulate(system, ConstantInput([0.0, 0.0]), [0.0, 0.0, 0.0], True)

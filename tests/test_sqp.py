@@ -1,4 +1,4 @@
-"""Real-time path of Problem 1 (drift.control.sqp): same answers as the IPOPT reference, visible fallback, bad input.
+"""Real-time path of Problem 1 (drift.realtime.sqp): same answers as the IPOPT reference, visible fallback, bad input.
 
 Tolerances (stated in the module docstring of the tests and in notebook 09):
 
@@ -20,7 +20,8 @@ import pytest
 
 from drift.control.codegen import NumericFunction, compile_function
 from drift.control.nmpc import NMPC
-from drift.control.sqp import SQPNMPC, SQPSettings, problem1_controller
+from drift.realtime import problem1_controller
+from drift.realtime.sqp import SQPNMPC, SQPSettings
 from drift.scenarios import NMPC_DX0 as DX0
 from drift.scenarios import PAPER_ALPHA
 from drift.scenarios import PAPER_Q as Q
@@ -203,7 +204,7 @@ def test_bad_settings_raise(bad):
 
 def test_solver_vocabulary(reference):
     assert problem1_controller(reference, "ipopt") is reference
-    with pytest.raises(ValueError, match=r"solver must be one of \('ipopt', 'sqp'\), got 'fast'"):
+    with pytest.raises(ValueError, match=r"solver must be one of \('ipopt', 'sqp', 'rti'\), got 'fast'"):
         problem1_controller(reference, "fast")
     with pytest.raises(ValueError, match="settings must be SQPSettings"):
         SQPNMPC(reference, {"max_iter": 3})

@@ -1,4 +1,4 @@
-"""The real-time iteration of Problem 1 (drift.control.rti) and the SQP's caps on its work per step.
+"""The real-time iteration of Problem 1 (drift.realtime.rti) and the SQP's caps on its work per step.
 
 Behaviour only, never a timing: the classic RTI (``preparation="shift"``) converges to the SQP's solution
 when it is called repeatedly at a fixed state (each call is one more SQP iteration from the shifted plan,
@@ -18,8 +18,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drift.control.rti import RTINMPC
-from drift.control.sqp import CAP_STATUS, SQPNMPC, SQPSettings
+from drift.realtime.rti import RTINMPC
+from drift.realtime.sqp import CAP_STATUS, SQPNMPC, SQPSettings
 from drift.scenarios import NMPC_DX0, PAPER_PERTURBATIONS, dependable_nmpc
 from drift.scenarios.dependable import DEPENDABLE_SQP
 from drift.simulation import perturbed_plant, simulate
@@ -157,8 +157,8 @@ def test_bad_new_settings_raise(bad):
 def test_terminal_slack_qp_is_the_soft_qp_where_the_state_rows_are_priced_below_their_weight():
     # a random strictly convex condensed QP (n = 6 inputs, 4 state rows, a terminal row the origin violates)
     from drift.control.base import SoftPenalty
-    from drift.control.daqp_solver import DAQP_INF, solve_dense_qp
-    from drift.control.sqp_slack_qp import SlackQP
+    from drift.realtime.dense_qp import DAQP_INF, solve_dense_qp
+    from drift.realtime.slack_qp import SlackQP
 
     rng = np.random.default_rng(7)
     n, ns = 6, 4

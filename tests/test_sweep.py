@@ -8,28 +8,31 @@ import numpy as np
 import pytest
 
 from drift.control.base import ControlResult
-from drift.scenarios import NMPC_REFERENCE, PAPER_CASE_LABELS, PAPER_DISTURBANCE, reference_system
+from drift.scenarios import NMPC_REFERENCE, PAPER_CASE_LABELS, PAPER_DISTURBANCE, ControllerSpec, reference_system
 from drift.simulation import ClosedLoopResult, perturbed_plant
 from drift.studies.sweep import (
-    ControllerSpec,
     RunCase,
     SuccessCriterion,
     build_controller,
-    evaluate,
     monte_carlo_cases,
     paper_cases,
     random_cases,
-    random_initial_states,
     roa_cases,
     run_case,
     run_sweep,
 )
 from drift.studies.sweep.cache import RunCache, code_version, input_key
+from drift.studies.sweep.runs import evaluate
 
-LQR = ControllerSpec("lqr", "drift.studies.sweep.factories:lqr_controller")
-ZERO = ControllerSpec("zero", "drift.studies.sweep.factories:zero_controller")
+LQR = ControllerSpec("lqr", "drift.scenarios.specs:lqr_controller")
+ZERO = ControllerSpec("zero", "test_sweep:zero_controller")
 # Small initial deviation, well inside the LQR's basin: converges in far less than 2 s.
 SMALL = (0.2, 0.02, 0.3)
+
+
+def _same_trajectory(a, b) -> bool:
+    """Identical states, inputs and step successes (``==`` of RunResult leaves the arrays out)."""
+    return np.array_equal(a.dx, b.dx) and np.array_equal(a.du, b.du) and np.array_equal(a.step_success, b.step_success)
 
 
 class NaNController:
@@ -156,9 +159,6 @@ def test_random_draws_are_prefix_stable_and_seeded():
     a, b = random_cases(5, seed=7, d_mu=(-0.1, 0.1)), random_cases(3, seed=7, d_mu=(-0.1, 0.1))
     assert a[:3] == b
     assert random_cases(3, seed=8, d_mu=(-0.1, 0.1)) != b
-    x = random_initial_states(4, seed=3, half_width=(1.0, 0.1, 2.0))
-    assert x.shape == (4, 3) and np.all(np.abs(x) <= [1.0, 0.1, 2.0])
-    np.testing.assert_array_equal(x, random_initial_states(4, seed=3, half_width=(1.0, 0.1, 2.0)))
 
 
 def test_monte_carlo_cases_cover_their_ranges_and_are_prefix_stable():
@@ -211,7 +211,7 @@ def test_parallel_and_serial_are_identical():
     serial = run_sweep(LQR, cases, n_jobs=1, cache_dir=False, progress=False)
     parallel = run_sweep(LQR, cases, n_jobs=2, cache_dir=False, progress=False)
     assert serial.runs == parallel.runs  # every deterministic field, exact equality
-    assert all(a.same_trajectory(b) for a, b in zip(serial.runs, parallel.runs))
+    assert all(_same_trajectory(a, b) for a, b in zip(serial.runs, parallel.runs))
     assert serial.n_computed == parallel.n_computed == len(cases)
 
 
@@ -222,7 +222,7 @@ def test_cache_hit_and_invalidation(tmp_path):
     second = run_sweep(LQR, cases, n_jobs=1, cache_dir=tmp_path, progress=False)
     assert (second.n_computed, second.n_cached) == (0, 4)
     assert second.runs == first.runs and all(r.from_cache for r in second.runs)
-    assert all(a.same_trajectory(b) for a, b in zip(first.runs, second.runs))
+    assert all(_same_trajectory(a, b) for a, b in zip(first.runs, second.runs))
     np.testing.assert_array_equal(second.runs[0].solve_time, first.runs[0].solve_time)
     # one case changed: only it is recomputed
     changed = list(cases)
@@ -257,6 +257,16 @@ def test_code_version_enters_the_key():
     assert input_key(LQR, case) != input_key(LQR, replace(case, seed=1))
 
 
+def test_input_key_hashes_exact_floats():
+    case = RunCase(SMALL)
+    assert input_key(LQR, case, 0.1 + 0.2, version="v") != input_key(LQR, case, 0.3, version="v")
+    assert input_key(LQR, case, np.float64(0.3), version="v") == input_key(LQR, case, 0.3, version="v")
+    with pytest.raises(ValueError, match="non-finite"):
+        input_key(LQR, case, float("nan"), version="v")
+    with pytest.raises(TypeError, match="object"):
+        input_key(LQR, case, object(), version="v")
+
+
 def test_dask_backend_on_a_local_cluster():
     distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
     cases = quick_cases()[:2]
@@ -267,7 +277,7 @@ def test_dask_backend_on_a_local_cluster():
     ):
         on_dask = run_sweep(LQR, cases, backend="dask", n_jobs=-1, cache_dir=False, progress=False)
     assert on_dask.runs == serial.runs
-    assert all(a.same_trajectory(b) for a, b in zip(serial.runs, on_dask.runs))
+    assert all(_same_trajectory(a, b) for a, b in zip(serial.runs, on_dask.runs))
 
 
 def test_dask_backend_without_client_raises():
@@ -299,13 +309,19 @@ class FailingController:
 
 def anti_lqr_controller(system):
     from drift.control.base import LinearFeedback
-    from drift.studies.sweep.factories import lqr_gain
+    from drift.scenarios.specs import lqr_gain
 
     return LinearFeedback(-lqr_gain(system))
 
 
 def failing_controller(system):
     return FailingController()
+
+
+def zero_controller(system):
+    from drift.control.base import ZeroController
+
+    return ZeroController()
 
 
 def test_offset_run_settles_without_converging():
@@ -431,9 +447,9 @@ def test_tracked_criterion_judges_the_tracked_outputs(nmpc_system):
 
 def test_paper_specs_build_the_real_time_solvers():
     from drift.control.nmpc import NMPC
-    from drift.control.sqp import SQPNMPC
     from drift.koopman.daqp_mpc import DaqpKoopmanMPC
-    from drift.studies.sweep.factories import KMPC_SPEC, NMPC_SPEC
+    from drift.realtime.sqp import SQPNMPC
+    from drift.scenarios import KMPC_SPEC, NMPC_SPEC
 
     assert isinstance(build_controller(NMPC_SPEC)[1], SQPNMPC)
     reference = build_controller(NMPC_SPEC.with_options(solver="ipopt"))[1]
@@ -475,14 +491,15 @@ def test_code_version_follows_dotted_and_relative_imports(tmp_path):
 
 
 def test_code_modules_of_a_sweep_cover_the_numerics():
-    from drift.studies.sweep.cache import code_modules
+    from drift.sources import package_dir
+    from drift.studies.sweep.cache import _closure
 
-    names = code_modules(("drift.studies.sweep.parallel", "drift.studies.sweep.factories"))
+    names = set(_closure(package_dir(), ("drift.studies.sweep.parallel", "drift.scenarios.specs")))
     for needed in (
         "drift.vehicle.tire",
         "drift.vehicle.model",
-        "drift.control.sqp",
-        "drift.control.sqp_functions",
+        "drift.realtime.sqp",
+        "drift.realtime.functions",
         "drift.control.codegen",
         "drift.koopman.daqp_mpc",
         "drift.scenarios",
@@ -494,8 +511,7 @@ def test_code_modules_of_a_sweep_cover_the_numerics():
 
 def test_terminal_outline_of_each_controller():
     from drift.plots.robustness import terminal_outline
-    from drift.scenarios import PAPER_ALPHA
-    from drift.studies.sweep.factories import KMPC_SPEC, LQR_SPEC, NMPC_SPEC
+    from drift.scenarios import KMPC_SPEC, LQR_SPEC, NMPC_SPEC, PAPER_ALPHA
 
     sys20, nmpc = build_controller(NMPC_SPEC)
     label, poly = terminal_outline(nmpc, sys20.x_ref)
@@ -517,8 +533,9 @@ def test_a_sweep_without_a_progress_bar_does_not_import_tqdm_auto():
 
     code = (
         "import sys\n"
-        "from drift.studies.sweep import ControllerSpec, RunCase, run_sweep\n"
-        "spec = ControllerSpec('lqr', 'drift.studies.sweep.factories:lqr_controller')\n"
+        "from drift.scenarios import ControllerSpec\n"
+        "from drift.studies.sweep import RunCase, run_sweep\n"
+        "spec = ControllerSpec('lqr', 'drift.scenarios.specs:lqr_controller')\n"
         "run_sweep(spec, [RunCase((0.2, 0.02, 0.3), n_steps=5)], n_jobs=1, cache_dir=False, progress=False)\n"
         "print('tqdm.auto' in sys.modules)\n"
     )

@@ -7,8 +7,8 @@ import pytest
 import scipy.linalg as sla
 
 from drift.control.terminal import alpha_input_set, alpha_state_set, lqr_terminal
-from drift.control.terminal_region import check_alpha, estimate_alpha, worst_decrease
 from drift.plots.closed_loop import ellipse_projection
+from drift.proof.sampled import check_alpha, estimate_alpha, worst_decrease
 from drift.scenarios import PAPER_ALPHA as ALPHA_PAPER
 from drift.scenarios import PAPER_Q as Q
 from drift.scenarios import PAPER_R as R
@@ -141,7 +141,7 @@ def test_car_outline_nose_points_along_heading():
 def test_rowwise_margins_equal_single_evaluations(nmpc_system, nmpc_terminal):
     # worst_decrease evaluates SLSQP's finite-difference points as one stack; each value must be the
     # bitwise value of a single evaluation (a stacked matrix product would round differently)
-    from drift.control.terminal_region import _rowwise_margin, decrease_margin, sample_ellipsoid
+    from drift.proof.sampled import _rowwise_margin, decrease_margin, sample_ellipsoid
 
     pts = sample_ellipsoid(nmpc_terminal.P, 5e4, 40, np.random.default_rng(11))
     pts[5] = [0.0, 0.0, -25.0]  # successor with v_x <= 0: outside the model's domain

@@ -1,33 +1,11 @@
-"""The cases of the solve-time benchmark :mod:`drift.bench`: controllers, closed loops, scenarios.
+"""The cases of the solve-time benchmark, one controller on one closed loop of the paper each, built once outside any
+timing (:func:`build_cases`).
 
-The cases, each one controller on one closed loop of the paper, built once
-(outside any timing) by :func:`build_cases`:
-
-* on the loop of Section 4.1 (reference (36), dx0 = [-1.2, 0.2, -2]), Problem 1 with the soft
-  constraints of :func:`drift.scenarios.dependable_nmpc` (``"soft"``: from dx0 the paper's hard
-  Problem 1 has no solution): ``nmpc``, the SQP :class:`drift.control.sqp.SQPNMPC` with its work
-  per step capped (:data:`BENCH_SQP`); ``nmpc_rti``, its real-time iteration
-  :class:`drift.control.rti.RTINMPC`; ``peers.ipopt_reference``, the same problem with CasADi + IPOPT
-  (:class:`drift.control.nmpc.NMPC`, its derivatives compiled: :meth:`~drift.control.nmpc.NMPC.compile_derivatives`);
-  the CasADi ``nlpsol`` peers ``peers.casadi_sqp_<qp>`` and
-  ``peers.fatrop`` (:func:`drift.bench.peers.casadi_peer`, :data:`CASADI_PEER_CASES`); and
-  ``peers.do_mpc``, the paper's hard Problem 1 posed in do-mpc (:class:`drift.bench.peers.DoMPCPeer`,
-  which poses hard constraints only);
-* on the loop of Section 4.2 (reference (43), dx0 = [-1, 0.2, -2]): ``kmpc``,
-  Problem 3 (35) with DAQP (:mod:`drift.koopman.daqp_mpc`);
-  ``peers.cvxpy_clarabel``, Problem 2 (33)-(34) in cvxpy (DPP) with
-  Clarabel; ``peers.clarabel_problem3``, Problem 3 with Clarabel, the
-  reference path of ``kmpc``.
-
-A case runs one or more :class:`Scenario` s: the nominal loop, and in full
-mode also the perturbed plants of Figs. 9-10 and 16-17 and the disturbance
-(47) (:func:`paper_scenarios`); the fast paths run each scenario several times (:data:`MODES`), the peers
-once (:data:`PEER_REPEATS`).  Quick mode, notebook 09's, fits a time budget of tens of
-seconds: the fast paths run the nominal loop three times (300 steps), the peers once and over
-fewer steps (:data:`QUICK_PEER_STEPS`: they take up to 250 ms per step), and ``nmpc`` and
-``nmpc_rti`` also run the five other cases once, over :data:`QUICK_SCENARIO_STEPS` steps, for
-the RTI's closed-loop cost ratio on the six cases (those runs are kept out of the pooled
-statistics: ``Scenario.pooled``).
+Section 4.1's loop runs Problem 1 with soft constraints (from dx0 the paper's hard one has no solution): ``nmpc`` (the
+capped SQP), ``nmpc_rti``, ``peers.ipopt_reference``, the CasADi peers and ``peers.do_mpc`` (the hard problem). Section
+4.2's loop: ``kmpc`` (Problem 3, DAQP), ``peers.cvxpy_clarabel`` (Problem 2) and ``peers.clarabel_problem3``. Full mode
+adds the perturbed plants and the disturbance (47); quick mode (notebook 09) runs the peers over fewer steps, and
+``nmpc`` and ``nmpc_rti`` once on the other cases for the RTI's cost ratio, outside the pooled statistics.
 """
 
 from __future__ import annotations
@@ -38,7 +16,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..control.base import Controller
-from ..control.rti import RTINMPC
 from ..scenarios import (
     KOOPMAN_DX0,
     NMPC_DX0,
@@ -47,9 +24,11 @@ from ..scenarios import (
     PAPER_DISTURBANCE,
     PAPER_PERTURBATIONS,
     dependable_nmpc,
+    paper_kmpc,
     paper_koopman_design,
     paper_nmpc,
     reference_system,
+    same_problem,
 )
 from ..scenarios.dependable import DEPENDABLE_SQP
 from ..simulation import Plant, perturbed_plant
@@ -82,8 +61,7 @@ PAPER_KMPC_MS = 4.5
 """Average Koopman-MPC computation time of the paper (ms)."""
 
 NMPC_CASES = ("nmpc", "nmpc_rti", "peers.ipopt_reference", "peers.do_mpc")
-"""Cases on the closed loop of Section 4.1 (Problem 1), fast paths first (the CasADi peers of
-:data:`CASADI_PEER_CASES` are added by :func:`build_cases` where they can be set up)."""
+"""Cases on the loop of Section 4.1, fast paths first; :func:`build_cases` adds the CasADi peers."""
 
 CASADI_PEER_CASES = {"quick": tuple(CASADI_PEERS), "full": tuple(CASADI_PEERS)}
 """Mode -> the CasADi ``nlpsol`` peers (:data:`drift.bench.peers.CASADI_PEERS`) timed, as ``peers.<name>``."""
@@ -99,20 +77,13 @@ QUICK_PEER_STEPS = {
     "peers.casadi_sqp_hpipm": 40,
     "peers.fatrop": 40,
 }
-"""Peer -> closed-loop steps of its single run in quick mode (at most ``n_steps``).  The first steps are the
-transient, the dearest part of the loop; the ratios to the fast paths compare the same steps
-(:meth:`drift.bench.timing.BenchmarkResult.ratios`).  IPOPT and do-mpc take 10-40 ms per step there, the
-CasADi ``sqpmethod`` peers 30-250 ms; fatrop 10-90 ms and hpipm, which fails in its first iteration, under
-1 ms."""
+"""Peer -> closed-loop steps of its run in quick mode (at most ``n_steps``): the transient, dearest part of the loop."""
 
 QUICK_SCENARIO_STEPS = 80
-"""Steps of the single runs of ``nmpc`` and ``nmpc_rti`` on the five cases besides the nominal one in quick
-mode (the RTI's cost ratio by case; the transient, where most of the closed-loop cost accrues)."""
+"""Steps of the quick-mode runs of ``nmpc`` and ``nmpc_rti`` on the five other cases (the transient)."""
 
 BENCH_SQP = DEPENDABLE_SQP
-"""SQP settings of the ``nmpc`` case: the soft NMPC's (:data:`drift.scenarios.DEPENDABLE_SQP`), its work per
-step capped (8 iterations, 6 backtracks), the best iterate kept and reported (``"sqp:iteration_cap"``) when a
-cap is hit."""
+"""SQP settings of the ``nmpc`` case: the soft NMPC's, :data:`drift.scenarios.dependable.DEPENDABLE_SQP`."""
 
 KOOPMAN_CASES = ("kmpc", "peers.cvxpy_clarabel", "peers.clarabel_problem3")
 """Cases on the closed loop of Section 4.2 (Problems 2 and 3), fast path first."""
@@ -121,50 +92,32 @@ CASE_NAMES = NMPC_CASES + KOOPMAN_CASES
 """All cases, in the order of the tables."""
 
 MODES = {"quick": (3, 3), "full": (5, 5)}
-"""Mode -> (repeats of the fast paths' runs per scenario, NMPC side and Koopman side); the peers run
-each scenario once (:data:`PEER_REPEATS`), in quick mode over fewer steps (:data:`QUICK_PEER_STEPS`)."""
+"""Mode -> runs of the fast paths per scenario (NMPC side, Koopman side)."""
 
 PEER_STEP_BUDGET_S = 10.0
-"""Seconds a step of a CasADi ``nlpsol`` peer may take before the benchmark records it as hung
-(:attr:`BenchmarkCase.watchdog_s`): six times the slowest step measured of these peers (sqpmethod with
-osqp, 1.7 s, in a ``--full`` run; the others stay under 0.3 s).  These peers run in a child process because
-fatrop, given Problem 1 in stage order, does not return from some solves."""
+"""Seconds a step of a CasADi peer may take before it is recorded as hung (they run in a child process, since fatrop
+does not return from some solves)."""
 
 PEER_REPEATS = 1
-"""Runs of each scenario per peer in both modes (unless ``repeats`` is given): a peer's run costs up to
-250 ms per step, and the ratios compare medians over the steps both cases timed, which one run per
-scenario gives."""
+"""Runs of each scenario per peer, unless ``repeats`` is given."""
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One closed-loop setting of a case.
-
-    Attributes
-    ----------
-    label : str
-        ``"nominal"``, a label of :data:`drift.scenarios.PAPER_CASE_LABELS`
-        or ``"disturbance (47)"``.
-    plant : Plant, optional
-        Simulated plant (``plant=`` of :func:`drift.simulation.simulate`);
-        None is the nominal plant.
-    disturbance : callable k -> ndarray (3,), optional
-        Additive state disturbance (m/s, rad/s, m/s).
-    n_steps : int, optional
-        Closed-loop steps of its runs (>= 1); None: the case's ``n_steps``.
-    repeats : int, optional
-        Its runs (>= 1); None: the case's ``repeats``.
-    pooled : bool
-        Whether its runs enter the case's pooled statistics (:class:`drift.bench.timing.TimingStats`, the
-        ratios and the per-step times); False: only its own ``by_scenario`` entry and the RTI's cost ratio.
-    """
+    """One closed-loop setting of a case."""
 
     label: str
+    """``"nominal"``, a label of :data:`drift.scenarios.PAPER_CASE_LABELS` or ``"disturbance (47)"``."""
     plant: Plant | None = None
+    """``plant=`` of :func:`drift.simulation.simulate`; None: the nominal plant."""
     disturbance: Callable[[int], np.ndarray] | None = None
+    """Additive state disturbance k -> d(k) (m/s, rad/s, m/s); None: none."""
     n_steps: int | None = None
+    """Steps of its runs (>= 1); None: the case's."""
     repeats: int | None = None
+    """Its runs (>= 1); None: the case's."""
     pooled: bool = True
+    """Whether its runs enter the case's pooled statistics and ratios (else only ``by_scenario`` and the cost ratio)."""
 
     def __post_init__(self) -> None:
         for name in ("n_steps", "repeats"):
@@ -175,44 +128,29 @@ class Scenario:
 
 @dataclass(frozen=True)
 class BenchmarkCase:
-    """One controller on its closed loop.
-
-    Attributes
-    ----------
-    label : str
-        Readable description (controller, problem, solver).
-    system : TransformedSystem
-        Nominal system: reference and constraints of the loop.
-    controller : Controller
-        Built once, outside the timing.
-    dx0 : sequence of 3 floats
-        Initial deviation (m/s, rad/s, m/s).
-    n_steps : int
-        Closed-loop steps per run (>= 1).
-    repeats : int
-        Runs of each scenario (>= 1).
-    paper_ms : float
-        The paper's average time of this controller class (ms).
-    scenarios : tuple of Scenario
-        Settings run in each repeat; the first is the nominal loop used by :func:`agreement`.
-    setup_error : str
-        Why the controller could not be built (a peer that refuses the problem); ``""`` if it was.  Such a
-        case is recorded with its error and not timed.
-    watchdog_s : float, optional
-        Run the closed loops in a child process (:func:`drift.bench.isolation.simulate_watched`), a step
-        that has not returned after this many seconds recorded as hung; None: in the benchmark's process.
-    """
+    """One controller on its closed loop."""
 
     label: str
+    """Readable description (controller, problem, solver)."""
     system: TransformedSystem
+    """Nominal system of the loop."""
     controller: Controller
+    """Built once, outside the timing."""
     dx0: Sequence[float]
+    """Initial deviation (m/s, rad/s, m/s)."""
     n_steps: int
+    """Closed-loop steps per run, >= 1."""
     repeats: int
+    """Runs of each scenario, >= 1."""
     paper_ms: float
+    """The paper's average time of this controller class (ms)."""
     scenarios: tuple[Scenario, ...] = (Scenario("nominal"),)
+    """Settings run in each repeat; the first is the nominal loop of :func:`~drift.bench.timing.agreement`."""
     setup_error: str = ""
+    """Why the controller could not be built (``""`` if it was); such a case is recorded, not timed."""
     watchdog_s: float | None = None
+    """Run the loops in a child process (:func:`drift.bench.isolation.simulate_watched`), a step slower than this (s)
+    recorded as hung; None: in this process."""
 
     def __post_init__(self) -> None:
         for name in ("n_steps", "repeats"):
@@ -226,19 +164,13 @@ class BenchmarkCase:
 
 
 def paper_scenarios(system: TransformedSystem, n_steps: int) -> tuple[Scenario, ...]:
-    """Nominal loop, the perturbed plants of Figs. 9-10 / 16-17 and the disturbance (47) on the nominal plant.
+    """The nominal loop, the perturbed plants of Figs. 9-10 / 16-17 and the disturbance (47) of the nominal ``system``,
+    in that order, the disturbance ``n_steps`` long.
 
     Parameters
     ----------
     system : TransformedSystem
-        The nominal system of the loop.
     n_steps : int
-        Steps per run (length of the disturbance sequence).
-
-    Returns
-    -------
-    tuple of Scenario
-        Nominal first, then the cases of :data:`drift.scenarios.PAPER_CASE_LABELS`, then the disturbance.
     """
     out = [
         Scenario(label)
@@ -251,21 +183,15 @@ def paper_scenarios(system: TransformedSystem, n_steps: int) -> tuple[Scenario, 
 
 
 def build_cases(mode: str = "quick", n_steps: int = 300, repeats: int | None = None) -> dict[str, BenchmarkCase]:
-    """The six cases of the module docstring, built once.
+    """The cases of the module docstring; ValueError for an unknown mode or a count that is not a positive integer.
 
     Parameters
     ----------
     mode : {"quick", "full"}
-        See :data:`MODES`; ``"full"`` adds the scenarios of :func:`paper_scenarios`.
     n_steps : int
-        Closed-loop steps per run (300 = 3 s in the paper).
+        Closed-loop steps per run.
     repeats : int, optional
-        Runs of each scenario for every case, instead of the mode's.
-
-    Raises
-    ------
-    ValueError
-        Unknown mode, or ``n_steps`` / ``repeats`` not a positive integer.
+        Runs of each scenario for every case. Default: the mode's (:data:`MODES`, :data:`PEER_REPEATS`).
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {sorted(MODES)}, got {mode!r}")
@@ -307,20 +233,24 @@ def build_cases(mode: str = "quick", n_steps: int = 300, repeats: int | None = N
     cases = {
         "nmpc": BenchmarkCase("NMPC, Problem 1 (soft), condensed SQP + DAQP, capped", controller=soft_sqp, **fast_n),
         "nmpc_rti": BenchmarkCase(
-            "NMPC, Problem 1 (soft), real-time iteration", controller=RTINMPC(soft_ref, DEPENDABLE_SQP), **fast_n
+            "NMPC, Problem 1 (soft), real-time iteration",
+            controller=same_problem(soft_sqp, "rti", DEPENDABLE_SQP),
+            **fast_n,
         ),
         "peers.ipopt_reference": BenchmarkCase(
             "NMPC, Problem 1 (soft), CasADi + IPOPT (reference)", controller=soft_ref, **loop_n
         ),
         "peers.do_mpc": BenchmarkCase(
-            "NMPC, Problem 1 (hard, the paper's), do-mpc + IPOPT", controller=DoMPCPeer(paper_nmpc(system)), **loop_n
+            "NMPC, Problem 1 (hard, the paper's), do-mpc + IPOPT",
+            controller=DoMPCPeer(paper_nmpc(system, solver="ipopt")),
+            **loop_n,
         ),
-        "kmpc": BenchmarkCase("Koopman-MPC, Problem 3, DAQP", controller=design.controller(solver="daqp"), **loop_k),
+        "kmpc": BenchmarkCase("Koopman-MPC, Problem 3, DAQP", controller=paper_kmpc(design, solver="daqp"), **loop_k),
         "peers.cvxpy_clarabel": BenchmarkCase(
-            "Koopman-MPC, Problem 2, cvxpy + Clarabel", controller=design.controller(solver="cvxpy"), **loop_k
+            "Koopman-MPC, Problem 2, cvxpy + Clarabel", controller=paper_kmpc(design, solver="cvxpy"), **loop_k
         ),
         "peers.clarabel_problem3": BenchmarkCase(
-            "Koopman-MPC, Problem 3, Clarabel (reference)", controller=design.controller(solver="clarabel"), **loop_k
+            "Koopman-MPC, Problem 3, Clarabel (reference)", controller=paper_kmpc(design, solver="clarabel"), **loop_k
         ),
     }
     for name in CASADI_PEER_CASES[mode]:

@@ -1,9 +1,4 @@
-"""Solve-time benchmark of Section 4.2 (last paragraph): ``python -m drift.bench`` (or ``python -m drift bench``).
-
-Builds the cases of :mod:`drift.bench.cases`, times them with
-:func:`drift.bench.timing.run_benchmark`, and prints the table of
-:func:`drift.bench.timing.format_table` or the JSON form.
-"""
+"""Solve-time benchmark of Section 4.2 (last paragraph): ``python -m drift.bench`` (or ``python -m drift bench``)."""
 
 from __future__ import annotations
 
@@ -30,19 +25,15 @@ def _positive_int(text: str) -> int:
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m drift.bench") -> int:
-    """Command line ``python -m drift.bench [--full] [--json] [--output PATH] [--steps N] [--repeats N]``.
+    """``python -m drift.bench [--full] [--json] [--output PATH] [--steps N] [--repeats N]``; exit status 0 (argparse
+    exits with 2 on bad arguments).
 
     Parameters
     ----------
     argv : sequence of str, optional
-        Arguments; ``sys.argv[1:]`` by default.
+        Default: ``sys.argv[1:]``.
     prog : str
-        Program name shown in the usage text.
-
-    Returns
-    -------
-    int
-        Exit status 0 (argparse exits with 2 on bad arguments).
+        Program name in the usage text.
     """
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument(

@@ -1,14 +1,6 @@
-"""Closed loops of a peer in a child process, with a watchdog on every step.
-
-A peer's solver runs in C and cannot be interrupted from Python: one that never returns from a solve
-(fatrop on Problem 1 does, inside an iteration, from some states of the nominal loop) would stop the
-benchmark for good.  :func:`simulate_watched` therefore runs the closed loop of
-:func:`drift.simulation.simulate` in a forked child process, which reports each finished step to the
-parent.  If no step finishes within ``budget_s`` seconds, the child is killed and the step is recorded
-as hung; the steps before it are run again, in a new child, to give their
-:class:`~drift.simulation.ClosedLoopResult` (the loop is deterministic).  The child times its steps as
-:func:`~drift.simulation.simulate` does in the benchmark's own process, so the timings are comparable;
-the fork happens outside the timing.
+"""Closed loops of a peer in a forked child process with a watchdog on every step, since a solver in C that never
+returns cannot be interrupted from Python: a hung step is recorded and the steps before it are run again (the loop is
+deterministic) for their result. The fork happens outside the timing.
 """
 
 from __future__ import annotations
@@ -29,22 +21,14 @@ __all__ = ["WatchedRun", "simulate_watched"]
 
 @dataclass(frozen=True)
 class WatchedRun:
-    """A closed loop run under a watchdog (:func:`simulate_watched`).
-
-    Attributes
-    ----------
-    run : ClosedLoopResult or None
-        The closed loop; after a hang, its steps before the hung one (None if there were none, or if
-        their rerun hung as well).
-    hung_step : int or None
-        Index of the step whose solve did not return within the budget; None if the run finished.
-    budget_s : float
-        The watchdog's budget per step (s).
-    """
+    """A closed loop run under a watchdog (:func:`simulate_watched`)."""
 
     run: ClosedLoopResult | None
+    """The closed loop; after a hang, its steps before the hung one (None if none, or if their rerun hung too)."""
     hung_step: int | None
+    """Index of the step that did not return within the budget; None if the run finished."""
     budget_s: float
+    """The budget per step (s)."""
 
 
 class _Reporting:
@@ -122,28 +106,17 @@ def simulate_watched(
     budget_s: float = 30.0,
     warm_up: bool = True,
 ) -> WatchedRun:
-    """:func:`drift.simulation.simulate` in a child process, a step that does not return in ``budget_s`` recorded.
+    """:func:`drift.simulation.simulate` on a copy of the controller in a child process, a step (or the untimed first
+    call) slower than ``budget_s`` recorded as hung; ValueError for ``budget_s`` not > 0 or ``n_steps`` < 1,
+    RuntimeError if the loop raised in the child or the child died.
 
     Parameters
     ----------
     system, controller, dx0, n_steps, plant, disturbance
-        As for :func:`~drift.simulation.simulate`.  The controller is used in the child (a copy of this
-        process); its state here is not changed.
-    budget_s : float
-        Seconds a step may take before it counts as hung (> 0); the untimed first call gets the same.
+        As for :func:`~drift.simulation.simulate`.
+    budget_s : float (s)
     warm_up : bool
-        Make the benchmark's untimed first call ``controller.solve(dx0)`` in the child before the run.
-
-    Returns
-    -------
-    WatchedRun
-
-    Raises
-    ------
-    ValueError
-        ``budget_s`` not > 0 or ``n_steps`` < 1.
-    RuntimeError
-        The closed loop raised in the child (its message), or the child died.
+        Make the benchmark's untimed call ``controller.solve(dx0)`` first.
     """
     if not budget_s > 0:
         raise ValueError(f"budget_s must be > 0, got {budget_s!r}")

@@ -1,69 +1,8 @@
-"""A do-mpc peer of the reference NMPC (Problem 1, eqs. (18)-(19)), for the benchmark.
-
-:class:`DoMPCPeer` poses the nonlinear program of :class:`drift.control.nmpc.NMPC`
-with **do-mpc** (``do_mpc.controller.MPC``, which wraps CasADi and IPOPT),
-built from an existing ``NMPC`` instance so that the problem is the same by
-construction:
-
-* model: a do-mpc ``"discrete"`` model whose next state is the NMPC's own
-  prediction map f~ of (15) (:meth:`NMPC.prediction_step`: RK4, smoothed
-  rear clip, f~(0, 0) = 0), state dx (3,) (m/s, rad/s, m/s), input dU (2,) (N);
-* horizon N, sampling time T_s, multiple shooting with dx(0..N) and
-  dU(0..N-1) as decision variables (do-mpc's discrete transcription), in the
-  same order as the NMPC's;
-* cost (19): ``lterm`` = dx'Q dx + dU'R dU on stages 0..N-1 and ``mterm`` =
-  dx(N)'P dx(N) (19c); do-mpc's ``rterm`` (a penalty on dU(k) - dU(k-1)) is
-  zero, since (19b) penalizes dU itself;
-* bounds: dU in the tightened Delta U (17a) of the NMPC (``input_margin``)
-  on every stage; dx in Delta X (17b) on stages 1..N-1 (do-mpc leaves stage
-  0 free; it is fixed to the measured dx(k) by the initial condition (18c),
-  and :meth:`DoMPCPeer.solve` checks that dx(k) lies in Delta X as the NMPC
-  does); no box on dx(N) (``use_terminal_bounds=False``), as in Problem 1,
-  which bounds dx for tau = k..k+N-1 only;
-* terminal constraint (18f) dx(N)'P dx(N) <= alpha: do-mpc's ``set_nl_cons``
-  is imposed on stages 0..N-1 only (its MPC loop evaluates it at dx(k),
-  dU(k) for k < N, never at dx(N)), and its ``terminal_bounds`` are a box.
-  The constraint is therefore appended, in the NMPC's scaled form
-  dx(N)'P dx(N) / alpha <= 1 on do-mpc's own dx(N) variable, with do-mpc's
-  documented low-level route (``prepare_nlp``, then ``nlp_cons``,
-  ``nlp_cons_lb``, ``nlp_cons_ub``, then ``create_nlp``): it holds at stage
-  N only, exactly;
-* scaling: do-mpc's ``scaling`` with the NMPC's factors (1, 0.1, 1) for dx
-  and 1e3 N for dU; the initial condition and the dynamics are scaled by the
-  state factors as in the NMPC;
-* IPOPT options: the NMPC's (``nmpc.ipopt``, :class:`~drift.control.nmpc.IpoptSettings`: tol 1e-8,
-  max_iter 200, no printing), with CasADi's ``record_time`` so that IPOPT's own wall time
-  ``t_wall_total`` is reported (``solver_time``); it does not change the
-  iterates.
-
-Where the two differ (the optimal solutions agree to IPOPT's tolerance when
-both find the same local solution; the iterates, iteration counts and times
-differ):
-
-* warm start: do-mpc starts each solve from the previous solution as it is
-  (not shifted) and passes the previous multipliers, which IPOPT ignores
-  without ``warm_start_init_point``; the NMPC shifts its plan by one step;
-* cold start (the first solve after :meth:`DoMPCPeer.reset` and after a
-  failure): do-mpc's constant guess, dx(k) on every stage and the saturated
-  LQR input K dx(k) on every stage (``x0``, ``u0``, ``set_initial_guess``);
-  the NMPC simulates the saturated LQR feedback over the horizon;
-* stage-0 state bound: see above (the feasible sets are equal).
-
-Failure policy (as the NMPC's, never silent): if IPOPT does not report
-success, raises, or the measured state lies outside Delta X, ``solve``
-returns ``success=False`` with the status and applies the fallback: the next
-input of the last successful plan, shifted by the number of steps since that
-plan (``"shifted_plan"``), then the LQR input K dx saturated to Delta U
-(``"lqr_saturated"``); the next solve starts cold.
-
-do-mpc is imported when a peer is built, so the rest of :mod:`drift` does not
-need it.
-
-:func:`casadi_peer` gives the peers a CasADi user would try before writing an SQP: the *same* NLP of an
-:class:`~drift.control.nmpc.NMPC` (its ``nlpsol`` oracle, bounds, warm start, statuses and fallback),
-solved by another ``nlpsol`` plugin (:data:`CASADI_PEERS`: ``sqpmethod`` with the QP plugins that ship in
-the casadi wheel, and ``fatrop``).  A plugin that cannot be set up on this problem is recorded by the
-benchmark with its error, not dropped.
+"""Peers of the reference NMPC (Problem 1, (18)-(19)) for the benchmark: :class:`DoMPCPeer` poses the same problem in
+do-mpc, built from the :class:`~drift.control.nmpc.NMPC` so that it is the same by construction (its prediction map f~
+(15), cost, bounds, terminal constraint (18f), scaling and IPOPT options); :func:`casadi_peer` solves the NMPC's own NLP
+by another CasADi ``nlpsol`` plugin (:data:`CASADI_PEERS`). The peers differ from the NMPC in their warm and cold
+starts, so their iterates and times differ while their solutions agree to IPOPT's tolerance.
 """
 
 from __future__ import annotations
@@ -122,36 +61,23 @@ CASADI_PEERS: dict[str, CasadiPeer] = {
         "fatrop", {"structure_detection": "auto", "fatrop.print_level": 0, "fatrop.max_iter": 200}, "stage_wise"
     ),
 }
-"""Peer name -> :class:`CasadiPeer` for :func:`casadi_peer`: CasADi's ``sqpmethod`` (exact Hessian,
-reflected to convexity as in the SQP of :mod:`drift.control.sqp`, at most 100 iterations) with the QP
-plugins qrqp, osqp, daqp and hpipm of the casadi wheel, and fatrop (an interior-point method on the
-Riccati structure) with its structure detection and IPOPT's iteration budget (200).  hpipm and fatrop
-are given the NLP in stage order (:func:`drift.control.nmpc_nlp.stage_order`): in the NMPC's order (all
-states, then all inputs) both refuse it at setup.  How each fares on the closed loop is measured by the
-benchmark (notebook 09)."""
+"""Peer name -> :class:`CasadiPeer`: CasADi's ``sqpmethod`` (exact Hessian reflected to convexity) with the QP plugins
+of the casadi wheel, and fatrop; hpipm and fatrop get the NLP in stage order, since both refuse the NMPC's at setup."""
 
 
 class StageWiseSolver:
-    """An ``nlpsol`` on the NLP of Problem 1 in its stage-wise order, called in the NMPC's order.
-
-    The NMPC calls its solver with z, g and their bounds in the layout of
-    :func:`drift.control.nmpc_nlp.problem1_nlp` (all states, then all inputs, then the slacks); this solver
-    reorders them (:func:`drift.control.nmpc_nlp.stage_order`), calls the structure-exploiting plugin on
-    the reordered program and returns its solution in the NMPC's order.
+    """An ``nlpsol`` on the NLP of Problem 1 in stage order, called and answering in the NMPC's order (all states, then
+    all inputs, then the slacks).
 
     Parameters
     ----------
     oracle : casadi.Function
-        The NMPC's NLP, ``(x, p) -> (f, g)`` (its ``nlpsol``'s oracle).
+        The NMPC's NLP ``(x, p) -> (f, g)``.
     order : StageOrder
-        The stage-wise permutation of that NLP.
     plugin : str
-        ``nlpsol`` plugin.
     options : dict
-        Its options.  For fatrop, ``"equality"`` (which rows are equalities) is derived from the bounds
-        unless given.
+        For fatrop ``"equality"`` is derived from ``lbg``, ``ubg`` unless given.
     lbg, ubg : ndarray (n_g,)
-        The NMPC's bounds of g (for fatrop's ``"equality"``).
     """
 
     def __init__(
@@ -204,32 +130,16 @@ class StageWiseSolver:
 
 
 def casadi_peer(nmpc: NMPC, plugin: str, options: dict[str, Any], layout: PeerLayout = "nmpc") -> NMPC:
-    """The NLP of ``nmpc`` solved by another CasADi ``nlpsol`` plugin (a copy of ``nmpc``; same statuses, fallback).
+    """A copy of ``nmpc`` (reset) whose NLP is solved by the CasADi ``nlpsol`` ``plugin`` with ``options``, in the
+    NMPC's order or in stage order (:class:`StageWiseSolver`); ValueError for an argument of the wrong kind,
+    RuntimeError (CasADi's) if the plugin cannot be set up on this NLP.
 
     Parameters
     ----------
     nmpc : NMPC
-        The controller whose NLP (for the paper's zero target) is taken.
     plugin : str
-        ``nlpsol`` plugin, e.g. ``"sqpmethod"`` or ``"fatrop"``.
     options : dict
-        Its options (``print_time`` and ``show_eval_warnings`` off and ``record_time`` on are added, so that
-        ``solver_time`` is reported and a NaN in an evaluation is a failed step, not a printed warning).
     layout : {"nmpc", "stage_wise"}
-        ``"nmpc"``: the NLP as the NMPC poses it; ``"stage_wise"``: the same NLP with its variables and
-        constraints in stage order (:class:`StageWiseSolver`), as structure-exploiting plugins need.
-
-    Returns
-    -------
-    NMPC
-        A shallow copy of ``nmpc`` whose solver is the new plugin, reset.
-
-    Raises
-    ------
-    ValueError
-        ``nmpc`` is not an NMPC, or an unknown ``layout``.
-    RuntimeError
-        The plugin cannot be set up on this NLP (CasADi's error).
     """
     if not isinstance(nmpc, NMPC):
         raise ValueError(f"nmpc must be a drift.control.nmpc.NMPC, got {type(nmpc).__name__}")
@@ -260,24 +170,13 @@ def _import_do_mpc() -> Any:
 
 
 class DoMPCPeer:
-    """Problem 1 of an :class:`~drift.control.nmpc.NMPC`, solved with do-mpc (see the module docstring).
+    """Problem 1 of ``nmpc`` solved with do-mpc (module docstring), with IPOPT's options ``ipopt`` (default: the
+    NMPC's); ValueError for arguments of another type, ImportError without do-mpc.
 
     Parameters
     ----------
     nmpc : NMPC
-        The reference controller whose problem is posed: its prediction map,
-        N, Q, R, terminal ingredients P, K and alpha, Delta X, tightened
-        Delta U and IPOPT options.
     ipopt : IpoptSettings, optional
-        IPOPT's options; by default the reference's (``nmpc.ipopt``), so that
-        both solve with the same tolerances.
-
-    Raises
-    ------
-    ValueError
-        ``nmpc`` is not an NMPC, or ``ipopt`` is not IpoptSettings.
-    ImportError
-        do-mpc is not installed.
     """
 
     def __init__(self, nmpc: NMPC, ipopt: IpoptSettings | None = None) -> None:
@@ -290,31 +189,6 @@ class DoMPCPeer:
         self.options: dict[str, Any] = (nmpc.ipopt if ipopt is None else ipopt).casadi_options()
         self._build(_import_do_mpc())
         self.reset()
-
-    @classmethod
-    def from_nmpc(cls, nmpc: NMPC, ipopt: IpoptSettings | None = None) -> DoMPCPeer:
-        """The do-mpc peer of ``nmpc`` (same as ``DoMPCPeer(nmpc, ipopt)``).
-
-        Parameters
-        ----------
-        nmpc : NMPC
-            The reference controller whose Problem 1 is posed.
-        ipopt : IpoptSettings, optional
-            IPOPT's options; by default the reference's.
-
-        Returns
-        -------
-        DoMPCPeer
-            The peer, reset (its first solve starts cold).
-
-        Raises
-        ------
-        ValueError
-            ``nmpc`` is not an NMPC, or ``ipopt`` is not IpoptSettings.
-        ImportError
-            do-mpc is not installed.
-        """
-        return cls(nmpc, ipopt)
 
     # ----------------------------------------------------------------- NLP
     def _build(self, do_mpc: Any) -> None:
@@ -363,14 +237,13 @@ class DoMPCPeer:
 
     # ------------------------------------------------------------ interface
     def reset(self) -> None:
-        """Forget do-mpc's history and warm start and the last successful plan (next solve starts cold)."""
+        """Forget do-mpc's history, its warm start and the last plan: the next solve starts cold."""
         self.mpc.reset_history()
         self._cold = True
         self._plan: np.ndarray | None = None
         self._plan_age = 0
 
     def _cold_start(self, dx: np.ndarray) -> None:
-        """do-mpc's constant initial guess: dx on every stage, saturated K dx on every input."""
         self.mpc.x0 = dx
         self.mpc.u0 = self.nmpc.saturate(self.nmpc.K @ dx)
         self.mpc.set_initial_guess()
@@ -387,7 +260,6 @@ class DoMPCPeer:
         return ControlResult.failed(du, fb, status, solve_time, iterations, solver_time)
 
     def _cost(self, dxs: np.ndarray, dus: np.ndarray) -> float:
-        """Cost (19) of a predicted trajectory."""
         nmpc = self.nmpc
         J = float(np.einsum("ki,ij,kj->", dxs[:-1], nmpc.Q, dxs[:-1]) + np.einsum("ki,ij,kj->", dus, nmpc.R, dus))
         if nmpc.terminal is not None:
@@ -395,29 +267,13 @@ class DoMPCPeer:
         return J
 
     def solve(self, dx: np.ndarray) -> ControlResult:
-        """Solve Problem 1 with do-mpc for the measured deviation dx(k) (m/s, rad/s, m/s).
+        """Solve Problem 1 with do-mpc from the measured deviation ``dx`` (18c), answering as
+        :meth:`~drift.control.nmpc.NMPC.solve` (the NMPC's fallback on failure or outside Delta X); ValueError if ``dx``
+        is not a finite 3-vector.
 
         Parameters
         ----------
-        dx : array_like (3,)
-            Measured state deviation dx(k) = x(k) - x_ref (m/s, rad/s, m/s), the
-            initial condition (18c).
-
-        Returns
-        -------
-        ControlResult
-            The first optimal input dU*(k) (N) with the predicted trajectories,
-            IPOPT status and iteration count, the wall time of ``make_step``
-            (``solve_time``, s), IPOPT's own wall time (``solver_time``, s)
-            and the cost (19); on failure ``success=False`` and the fallback
-            input of the module docstring (also, with ``solve_time`` 0 and
-            status ``"initial_state_outside_state_set"``, when dx(k) lies
-            outside Delta X).
-
-        Raises
-        ------
-        ValueError
-            dx is not a finite 3-vector.
+        dx : array_like (3,) (m/s, rad/s, m/s)
         """
         dx = deviation_vector(dx)
         self._plan_age += 1

@@ -1,47 +1,9 @@
 """Timing of the benchmark: interleaved closed loops, per-step statistics, ratios and agreement.
 
-The paper reports average computation times of 512 ms for the NMPC and
-4.5 ms for the Koopman-MPC (MATLAB R2015b, Intel i7-10700), against a
-sampling time T_s = 10 ms.  Absolute times depend on the machine, the
-language and the solver, so this module measures every controller in the
-same process, on the paper's closed loops, and compares each real-time path
-with peers that solve the same problem: the fast paths ``nmpc`` (SQP + DAQP)
-and ``kmpc`` (Problem 3 with DAQP) against IPOPT, do-mpc, cvxpy + Clarabel
-and Clarabel (the cases of :mod:`drift.bench.cases`).
-
-Every controller is built once, outside the timing, and solves one untimed step before each run
-(first-call overheads); :func:`drift.simulation.simulate` resets it before the run.  The untimed
-step is made before every run, not only the first: the peers under the watchdog run in forked
-child processes (:mod:`drift.bench.isolation`), and after a fork the parent's first writes to each
-memory page fault (copy on write).  Measured: the first run of the SQP after a fork took 1 700 to
-12 000 more minor page faults than the run before it, and its first step 2 to 110 ms longer; in two
-full runs without this warm-up, the SQP's runs that followed a fork had their slowest step at 5.0
-to 10.4 ms, its other runs at 3.4 to 5.5 ms.  A controller that runs every sample, as a real-time
-one does, keeps its pages resident.  For the same reason every object alive before a run (the
-setup's, and the earlier runs' results) is frozen (:func:`gc.freeze`) before it: the benchmark's
-process holds every case at once (CasADi, cvxpy and do-mpc objects), far more than a controller's
-own process.  Measured with :data:`gc.callbacks` in a process holding the full mode's cases: a
-full collection of 63 ms fell into a step of the first SQP run (its slowest step, 64 ms; 5.3 ms
-with the freeze, and no full collection).  The collector still collects what each run allocates.
-The runs are interleaved (case A repeat 1, case B repeat 1, ..., case A repeat 2, ...), so that a
-change of machine load hits all cases alike.  The statistics are over all closed-loop steps of all runs:
-the wall time of each controller call (``ClosedLoopResult.solve_time``,
-modelling layer included) and the time the solver reports for itself
-(``solver_time``; equal to the wall time where a solver reports none).  A deterministic controller repeats
-the same computation in every run of a scenario; the slowest step with each step timed as the fastest of its
-repeats (:func:`repeat_floor`) is reported beside the measured maximum: it leaves out what disturbed some
-repeats and not others (interrupts, other processes), and keeps what disturbed all of them.
-
-Quick mode (default, notebook 09's): the nominal loops, 3 runs of each fast path, one shorter run of
-each peer (:data:`drift.bench.cases.QUICK_PEER_STEPS`), and single short runs of ``nmpc`` and
-``nmpc_rti`` on the five other cases for the RTI's cost ratio (kept out of the pooled statistics).
-Full mode (``--full``): every case over the nominal loop, the four perturbed plants of Figs. 9-10 and
-16-17 (:data:`drift.scenarios.PAPER_PERTURBATIONS`) and the disturbance (47), 300 steps each, 5 runs of
-each of these six cases for the fast paths and one for each peer.  The
-ratios compare two cases over the steps both timed (the scenarios both ran, the first steps of each
-run up to the shorter run's length), so that a peer timed over the transient only is compared with the
-fast path's transient.  The same run also measures how closely the fast paths follow their references
-(:func:`agreement`).  Nothing here is asserted in a test.
+Every controller is timed in one process on the paper's closed loops beside peers that solve the same problems
+(:mod:`drift.bench.cases`), against T_s = 10 ms and the paper's times. The runs of all cases are interleaved, each after
+an untimed step and :func:`gc.freeze`; the statistics pool every step of every run (wall time and the solver's own
+time), and ratios compare two cases over the steps both timed (:meth:`BenchmarkResult.matched_times`).
 """
 
 from __future__ import annotations
@@ -57,9 +19,9 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from ..control.rti import RTINMPC
-from ..control.sqp import CAP_STATUS
-from ..scenarios import PAPER_Q, PAPER_R
+from ..realtime.rti import RTINMPC
+from ..realtime.sqp import CAP_STATUS
+from ..scenarios import PAPER_Q, PAPER_R, same_problem
 from ..simulation import ClosedLoopResult, simulate
 from .cases import CASE_NAMES, PAPER_KMPC_MS, PAPER_NMPC_MS, BenchmarkCase
 from .isolation import simulate_watched
@@ -89,11 +51,10 @@ TARGETS_MAX_MS = {"nmpc": 10.0, "nmpc_rti": 1.0, "kmpc": 1.0}
 """Largest wall time per step that the fast paths aim at (ms)."""
 
 TARGET_RATIOS = {"do_mpc_over_nmpc": 20.0, "cvxpy_clarabel_over_kmpc": 150.0}
-"""Ratio of :data:`RATIOS` -> the least value the fast paths aim at against their first peer (median over the
-steps both timed)."""
+"""Ratio of :data:`RATIOS` -> the least value the fast paths aim at against their first peer."""
 
 RTI_COST_TOLERANCE = 0.02
-"""Target of ``nmpc_rti.cost_ratio``: the RTI's closed-loop cost within 2 % of the converged SQP's."""
+"""Target of ``nmpc_rti.cost_ratio``: the RTI's closed-loop cost within 2 % of that of ``nmpc``."""
 
 RATIOS = {
     "do_mpc_over_nmpc": ("peers.do_mpc", "nmpc"),
@@ -105,47 +66,37 @@ RATIOS = {
     "nmpc_over_kmpc": ("nmpc", "kmpc"),
     "ipopt_reference_over_cvxpy_clarabel": ("peers.ipopt_reference", "peers.cvxpy_clarabel"),
 }
-"""Ratio name -> (numerator case, denominator case), of the median wall times over the steps both timed."""
+"""Ratio name -> (numerator case, denominator case) of the median wall times over the steps both timed."""
 
 MEAN_RATIOS = {
     "nmpc_over_kmpc_mean": ("nmpc", "kmpc"),
     "ipopt_reference_over_cvxpy_clarabel_mean": ("peers.ipopt_reference", "peers.cvxpy_clarabel"),
 }
-"""Ratio name -> (numerator, denominator), of the mean wall times over the steps both timed (the paper's
-"average computation time")."""
+"""Ratio name -> (numerator, denominator) of the mean wall times (the paper's "average computation time")."""
 
 
 @dataclass(frozen=True)
 class TimingStats:
-    """Per-step solve-time statistics of one case over all its runs (ms).
+    """Per-step solve-time statistics of one case over all its runs; times in ms.
 
     Attributes
     ----------
-    median_ms, p95_ms, mean_ms, max_ms : float
-        Of the wall time of each controller call (ms).
+    median_ms, p95_ms, mean_ms, max_ms, p99_ms : float
+        Of the wall time of each controller call.
     solver_median_ms, solver_p95_ms : float
-        Of the solver's own reported time (ms; the wall time where none is reported).
+        Of the solver's own reported time (the wall time where none is reported).
     n_solves, failures, reference_fallbacks : int
         Controller calls; calls with ``success=False``; calls answered by the reference path.
     runs, terminated_runs : int
-        Closed loops timed; those that ended early (plant left its domain).
+        Closed loops timed; those that ended early.
     paper_ms : float
-        The paper's average time of the controller class (ms).
+        The paper's average time of the controller class.
     solver_time_reported : bool
-        Whether the solver reported its own time on some step (else the
-        solver columns repeat the wall time).
-    run_mean_ms : tuple of float
-        Mean wall time per step of each run (ms), in the order run: the
-        repeated measurements behind a threshold verdict
-        (:func:`drift.studies.verdicts.threshold_verdict`).
-    p99_ms : float
-        99th percentile of the wall time (ms).
+        Whether the solver reported its own time on some step.
+    run_mean_ms, run_max_ms : tuple of float
+        Mean and largest wall time of each run, in the order run (for :func:`drift.studies.verdicts.threshold_verdict`).
     capped_steps : int
-        Steps answered by the SQP's best iterate after a cap on its work or time (a status of
-        :data:`drift.control.sqp.CAP_STATUS`, :attr:`drift.control.sqp.SQPSettings.cap_policy`).
-    run_max_ms : tuple of float
-        Largest wall time of each run (ms), in the order run: the repeated measurements behind a
-        worst-case threshold verdict.
+        Steps answered by the SQP's best iterate after a cap (a status of :data:`drift.realtime.sqp.CAP_STATUS`).
     """
 
     median_ms: float
@@ -168,29 +119,14 @@ class TimingStats:
 
     @classmethod
     def from_runs(cls, name: str, runs: Sequence[ClosedLoopResult], paper_ms: float) -> TimingStats:
-        """Statistics of the closed loops ``runs`` of case ``name``; ValueError if no step was timed.
+        """Statistics of the closed loops ``runs`` of case ``name``, with the paper's time (ms); ValueError if no step
+        was timed.
 
         Parameters
         ----------
         name : str
-            Case name (used in the error message only).
         runs : sequence of ClosedLoopResult
-            The timed closed loops of the case; their ``solve_time`` and
-            ``solver_time`` (s) are converted to ms and pooled over all runs.
         paper_ms : float
-            The paper's average time of the controller class (ms), stored as ``paper_ms``.
-
-        Returns
-        -------
-        TimingStats
-            Median, 95th percentile, mean and maximum of the pooled wall times
-            and median and 95th percentile of the solver times (ms), with the
-            counts of solves, failures, reference fallbacks, runs and terminated runs.
-
-        Raises
-        ------
-        ValueError
-            ``runs`` is empty or holds no timed step.
         """
         wall = 1e3 * np.concatenate([r.solve_time for r in runs]) if runs else np.zeros(0)
         inner = 1e3 * np.concatenate([r.solver_time for r in runs]) if runs else np.zeros(0)
@@ -219,90 +155,47 @@ class TimingStats:
 
 @dataclass(frozen=True)
 class BenchmarkResult:
-    """Statistics of every case, the agreement of the fast paths, and the raw per-step times.
-
-    ``by_scenario`` holds, per case and scenario label, the median wall time
-    (ms), failures, reference fallbacks and runs.  ``wall_ms`` and
-    ``solver_ms`` hold the per-step times of each case (ms, all runs
-    concatenated), for plots; they are not part of :meth:`as_dict`.
-
-    Attributes
-    ----------
-    stats : mapping case name -> TimingStats
-        Per-step statistics of each case over all its runs (ms).
-    agreement : mapping str -> dict
-        How closely the fast paths follow their references, as :func:`agreement` returns.
-    mode : str
-        Mode label, as passed to :func:`run_benchmark` (``"quick"`` by default).
-    steps : int
-        Closed-loop steps per run (``n_steps`` of the ``nmpc`` case).
-    repeats : mapping case name -> int
-        Runs of each scenario of each case.
-    machine : mapping str -> object
-        The machine and package versions, as :func:`machine_info` returns.
-    by_scenario : mapping case name -> dict
-        Per scenario label: ``median_ms`` (ms; None if no step was timed),
-        ``runs``, ``failures``, ``reference_fallbacks``, ``terminated_runs``, ``p99_ms``, ``max_ms``,
-        ``capped_steps``, ``repeats_identical`` (whether the runs repeated one computation to the last bit;
-        None for a single run) and ``repeat_min_max_ms`` (the largest of the per-step fastest times,
-        :func:`repeat_floor`; None unless the repeats are identical).
-    wall_ms : mapping case name -> ndarray (n_solves,)
-        Wall time of each controller call (ms), all runs concatenated.
-    solver_ms : mapping case name -> ndarray (n_solves,)
-        The solver's own time of each call (ms; the wall time where none is reported), all runs concatenated.
-    extras : mapping case name -> dict
-        Entries added to a case's JSON form: for ``nmpc_rti`` ``preparation`` (which preparation the RTI
-        runs, :data:`drift.control.rti.RTI_PREPARATIONS`), ``preparation_median_ms``,
-        ``preparation_p99_ms``, ``preparation_max_ms``, ``preparation_status`` (status of the preparations
-        -> count), ``initialization_max_ms`` (the slowest :meth:`~drift.control.rti.RTINMPC.initialize`
-        before a run, not a step), ``cost_ratio`` (closed-loop cost of the RTI over that of ``nmpc``, same
-        scenario and repeat, summed over the runs) and ``cost_ratio_shift`` with
-        ``cost_ratio_shift_by_scenario`` (the same for the classic RTI, ``preparation="shift"``, run once
-        per scenario, untimed); for each fast path of :data:`TARGETS_MS` ``repeat_min_max_ms`` (its slowest
-        step with every step timed as the fastest of its identical repeats, :func:`repeat_floor`; None unless
-        every pooled scenario was repeated identically) and ``repeat_min_worst_step`` (that step: scenario,
-        index, the fastest and every measured time in ms, SQP iterations, status); for a peer that could not
-        be set up ``setup_error``; for a case run under a
-        watchdog (:attr:`~drift.bench.cases.BenchmarkCase.watchdog_s`) ``watchdog_s`` and ``hangs``
-        (scenario, repeat and index of each step that did not return; the steps before it are timed), and
-        ``run_error`` if no step of it finished.
-    preparation_ms : mapping case name -> ndarray
-        Preparation time of each step of a real-time-iteration case (ms), for plots.
-    steps_per_run : mapping case name -> int
-        Closed-loop steps of each run of a case's pooled scenarios (fewer for the peers in quick mode).
-    run_wall_ms : mapping case name -> {scenario label: tuple of ndarray}
-        Wall time of each step of each pooled run (ms), by scenario: what :meth:`ratios` matches.
-    """
+    """Statistics of every case, the agreement of the fast paths, and the raw per-step times (ms)."""
 
     stats: Mapping[str, TimingStats]
+    """Case name -> :class:`TimingStats`."""
     agreement: Mapping[str, dict]
+    """:func:`agreement`."""
     mode: str
+    """As passed to :func:`run_benchmark`."""
     steps: int
+    """Closed-loop steps per run of the ``nmpc`` case."""
     repeats: Mapping[str, int]
+    """Case name -> runs of each scenario."""
     machine: Mapping[str, object] = field(default_factory=dict)
+    """:func:`machine_info`."""
     by_scenario: Mapping[str, dict] = field(default_factory=dict)
+    """Case name -> scenario label -> statistics of its runs, with ``repeats_identical`` (None for one run) and
+    ``repeat_min_max_ms`` (the largest :func:`repeat_floor`, None unless the repeats are identical)."""
     wall_ms: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
+    """Case name -> wall time of each controller call, all runs concatenated (not in :meth:`as_dict`)."""
     solver_ms: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
+    """Case name -> the solver's own time of each call, all runs concatenated (not in :meth:`as_dict`)."""
     extras: Mapping[str, dict] = field(default_factory=dict)
+    """Case name -> entries added to its JSON form: for ``nmpc_rti`` its preparation times and statuses,
+    ``initialization_max_ms`` and ``cost_ratio`` (closed-loop cost over that of ``nmpc``; ``cost_ratio_shift`` for
+    ``preparation="shift"``); for each fast path of :data:`TARGETS_MS` ``repeat_min_max_ms`` and
+    ``repeat_min_worst_step``; ``setup_error``, ``watchdog_s``, ``hangs`` and ``run_error`` where they apply."""
     preparation_ms: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
+    """Case name -> preparation time of each step of a real-time-iteration case."""
     steps_per_run: Mapping[str, int] = field(default_factory=dict)
+    """Case name -> closed-loop steps of each run of its pooled scenarios."""
     run_wall_ms: Mapping[str, Mapping[str, tuple[np.ndarray, ...]]] = field(default_factory=dict, repr=False)
+    """Case name -> scenario label -> wall time of each step of each pooled run (what :meth:`ratios` matches)."""
 
     def matched_times(self, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
-        """The wall times (ms) of cases ``a`` and ``b`` over the steps both timed.
-
-        The runs of the scenarios both ran, each cut to the length of the shortest of them (the first
-        steps of every run); the pooled per-step times when :attr:`run_wall_ms` holds no common scenario.
+        """The wall times (ms) of cases ``a`` and ``b`` over the runs of the scenarios both ran, each cut to the
+        shortest of them; the pooled times when they share no scenario.
 
         Parameters
         ----------
         a, b : str
             Case names.
-
-        Returns
-        -------
-        (ndarray, ndarray)
-            The matched per-step wall times of ``a`` and of ``b`` (ms), all runs concatenated.
         """
         ra, rb = self.run_wall_ms.get(a, {}), self.run_wall_ms.get(b, {})
         labels = [label for label in ra if label in rb]
@@ -319,18 +212,9 @@ class BenchmarkResult:
         return getattr(self.stats[a], pooled) / getattr(self.stats[b], pooled)
 
     def ratios(self) -> dict[str, float | None]:
-        """Ratios of the median wall times (:data:`RATIOS`), of the means (:data:`MEAN_RATIOS`),
-        and the paper's 512 / 4.5 (``paper_nmpc_over_kmpc``), each over the steps both cases timed
-        (:meth:`matched_times`; the quotient of the pooled statistics where no per-step times are held).
-
-        Returns
-        -------
-        dict str -> float
-            The ratios (dimensionless), keyed by the names of :data:`RATIOS`
-            and :data:`MEAN_RATIOS`, ``<peer>_over_nmpc`` for every CasADi peer timed (None for one that
-            solved none of its steps: its time is that of failing), and
-            ``paper_nmpc_over_kmpc``.
-        """
+        """The ratios of :data:`RATIOS` (medians) and :data:`MEAN_RATIOS` (means) over the steps both cases timed,
+        ``<peer>_over_nmpc`` for every CasADi peer timed (None for one that solved none of its steps) and the paper's
+        ``paper_nmpc_over_kmpc``."""
         st = self.stats
         out = {k: self._ratio(a, b, np.median, "median_ms") for k, (a, b) in RATIOS.items() if a in st and b in st}
         out.update(
@@ -346,17 +230,7 @@ class BenchmarkResult:
 
     def targets(self) -> dict[str, float | bool]:
         """The targets of :data:`TARGETS_MS`, :data:`TARGETS_MAX_MS`, :data:`TARGET_RATIOS` and
-        :data:`RTI_COST_TOLERANCE`, and whether the fast paths meet them.
-
-        Returns
-        -------
-        dict str -> float or bool
-            For each case of :data:`TARGETS_MS`: ``<case>_median_ms``, the
-            target (ms), and ``<case>_met``, whether the case's median wall
-            time is at most the target; ``<case>_max_ms`` and ``<case>_max_met`` for its largest step;
-            for each ratio of :data:`TARGET_RATIOS` that was measured ``<ratio>_target`` and
-            ``<ratio>_met``; ``nmpc_rti_cost_ratio_tolerance`` and ``nmpc_rti_cost_met``.
-        """
+        :data:`RTI_COST_TOLERANCE`, each with whether the fast paths meet it (``<key>_met``)."""
         out: dict[str, float | bool] = {}
         for case, target in TARGETS_MS.items():
             out[f"{case}_median_ms"] = target
@@ -375,19 +249,9 @@ class BenchmarkResult:
         return out
 
     def as_dict(self) -> dict:
-        """JSON-ready form: ``nmpc``, ``kmpc``, ``peers.<name>``, ``ratios``, ``targets``, ``agreement``, ...
-        (no timestamps).
-
-        Returns
-        -------
-        dict
-            ``mode``, ``steps``, ``repeats``, ``steps_per_run``, ``ratios`` (:meth:`ratios`),
-            ``targets`` (:meth:`targets`), ``agreement``, ``machine``; the
-            fields of each case's :class:`TimingStats` (ms) with its
-            ``by_scenario`` entry, under the case name, the ``peers.`` cases
-            under ``peers`` -> name without the prefix.  ``wall_ms`` and
-            ``solver_ms`` are left out.
-        """
+        """JSON-ready form (no timestamps): ``mode``, ``steps``, ``repeats``, ``steps_per_run``, ``ratios``,
+        ``targets``, ``agreement``, ``machine``, and under each case name its :class:`TimingStats` fields with its
+        extras and ``by_scenario`` (the ``peers.`` cases under ``peers``, without the prefix)."""
         out: dict = {
             "mode": self.mode,
             "steps": self.steps,
@@ -420,12 +284,6 @@ def closed_loop_cost(run: ClosedLoopResult) -> float:
     Parameters
     ----------
     run : ClosedLoopResult
-        A closed loop (states m/s, rad/s, m/s; applied commands N).
-
-    Returns
-    -------
-    float
-        The cost over the run's steps (cost units of (19)).
     """
     dx, du = run.dx[: len(run.du)], run.du
     return float(np.einsum("ki,ij,kj->", dx, PAPER_Q, dx) + np.einsum("ki,ij,kj->", du, PAPER_R, du))
@@ -446,29 +304,14 @@ def _difference(a: ClosedLoopResult, b: ClosedLoopResult, first: int) -> dict[st
 
 
 def agreement(runs: Mapping[str, ClosedLoopResult], first: int = 20) -> dict[str, dict]:
-    """How closely the fast paths follow their references, on the nominal loops.
+    """How closely ``nmpc`` and ``kmpc`` follow ``peers.ipopt_reference`` and ``peers.cvxpy_clarabel`` on the
+    nominal loops (KeyError if one is missing): the largest state difference over steps 0..``first`` and over all
+    steps (m/s, rad/s, m/s), the largest input difference (N) and the steps compared.
 
     Parameters
     ----------
     runs : mapping case name -> ClosedLoopResult
-        One nominal run of ``nmpc``, ``peers.ipopt_reference``, ``kmpc`` and
-        ``peers.cvxpy_clarabel``.
     first : int
-        Length of the initial window (steps).
-
-    Returns
-    -------
-    dict
-        ``nmpc_vs_ipopt_reference`` and ``kmpc_vs_cvxpy_clarabel``, each with
-        ``dx_max_first_steps`` (max |dx difference| over steps 0..first, over
-        the three states: m/s, rad/s, m/s), ``dx_max`` (over all steps),
-        ``du_max`` (max |dU difference|, N), ``steps`` and ``first_steps``
-        (steps compared).
-
-    Raises
-    ------
-    KeyError
-        One of the four runs is missing from ``runs``.
     """
     return {
         "nmpc_vs_ipopt_reference": _difference(runs["nmpc"], runs["peers.ipopt_reference"], first),
@@ -477,18 +320,8 @@ def agreement(runs: Mapping[str, ClosedLoopResult], first: int = 20) -> dict[str
 
 
 def machine_info() -> dict[str, object]:
-    """CPU model (``/proc/cpuinfo``), cores, Python and the versions of the numerical packages.
-
-    Returns
-    -------
-    dict str -> object
-        ``cpu`` (model name, else :func:`platform.processor` or
-        :func:`platform.machine`), ``cores`` (:func:`os.cpu_count`),
-        ``usable_cores`` (cores this process may run on), ``blas_threads`` (the thread counts of the BLAS
-        libraries loaded, threadpoolctl), ``python``,
-        ``system`` and ``versions`` (package -> version, or ``"not
-        installed"``, for numpy, scipy, casadi, daqp, cvxpy, clarabel, do-mpc).
-    """
+    """The machine: ``cpu``, ``cores``, ``usable_cores``, ``blas_threads`` (threadpoolctl), ``python``, ``system`` and
+    ``versions`` of the numerical packages."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -517,23 +350,12 @@ def machine_info() -> dict[str, object]:
 
 
 def repeat_floor(runs: Sequence[ClosedLoopResult]) -> np.ndarray | None:
-    """Each step's fastest wall time over repeated closed loops that compute the same thing (ms).
-
-    A deterministic controller run twice on the same loop does the same work at every step; what differs
-    between the repeats' times is the machine (interrupts, other processes, caches).  The fastest of a step's
-    repeats holds the least of that interference, so the largest of these per-step minima is the slowest step
-    with the machine's share reduced to what every repeat of it met, beside the measured ``max_ms``.
+    """Each step's fastest wall time (ms) over ``runs``, repeated closed loops of one scenario; None for fewer than two
+    runs, or when their states, inputs, statuses, iterations or lengths differ.
 
     Parameters
     ----------
     runs : sequence of ClosedLoopResult
-        The repeats of one scenario.
-
-    Returns
-    -------
-    ndarray (steps,) or None
-        The per-step minimum over ``runs`` (ms); None for fewer than two runs, or when the runs are not the
-        same computation (their states, inputs, statuses or iteration counts differ anywhere, or their lengths).
     """
     if len(runs) < 2:
         return None
@@ -554,8 +376,7 @@ def repeat_floor(runs: Sequence[ClosedLoopResult]) -> np.ndarray | None:
 def _slowest_repeat_step(
     by_label: Mapping[str, Sequence[ClosedLoopResult]], floors: Mapping[str, np.ndarray | None]
 ) -> dict:
-    """``repeat_min_max_ms`` and ``repeat_min_worst_step`` of a case over the scenarios of ``by_label``, from
-    their :func:`repeat_floor` ``floors``; both None unless every scenario was repeated identically."""
+    """``repeat_min_max_ms`` and ``repeat_min_worst_step`` of a case; None unless all scenarios repeated identically."""
     worst, where = None, None
     for label, runs in by_label.items():
         floor = floors[label]
@@ -577,7 +398,7 @@ def _slowest_repeat_step(
 
 
 def _scenario_summary(runs: Sequence[ClosedLoopResult], floor: np.ndarray | None) -> dict:
-    """The ``by_scenario`` entry of one scenario's runs; ``floor`` is their :func:`repeat_floor`."""
+    """The ``by_scenario`` entry of one scenario's runs."""
     wall = 1e3 * np.concatenate([r.solve_time for r in runs])
     return {
         "median_ms": float(np.median(wall)) if wall.size else None,
@@ -594,10 +415,9 @@ def _scenario_summary(runs: Sequence[ClosedLoopResult], floor: np.ndarray | None
 
 
 def _classic_rti_cost(case: BenchmarkCase, cost: Mapping[tuple[str, int, str], float]) -> dict:
-    """The closed-loop cost of the classic RTI (``preparation="shift"``) on each scenario of ``case``, once,
-    over that of ``nmpc`` in the first repeat: ``cost_ratio_shift`` and ``cost_ratio_shift_by_scenario``."""
+    """``cost_ratio_shift`` and its values by scenario: the classic RTI's cost over that of ``nmpc``, once, untimed."""
     rti = case.controller
-    classic = RTINMPC(rti.reference, rti.settings, preparation="shift")
+    classic = same_problem(rti, "rti", preparation="shift")
     mine, theirs, by = 0.0, 0.0, {}
     for sc in case.scenarios:
         sqp = cost.get(("nmpc", 0, sc.label))
@@ -613,11 +433,7 @@ def _classic_rti_cost(case: BenchmarkCase, cost: Mapping[tuple[str, int, str], f
 
 
 BENCH_BLAS_THREADS = 1
-"""BLAS threads while the benchmark runs (threadpoolctl), for every case alike.  The controllers' matrices are
-small (at most 73 x 73) and OpenBLAS's threads cost more than they save on them: measured on the 2-core machine
-over 3000 captured Hessians, the SQP's convexification (:func:`drift.control.sqp.convexify_saturated`) took 51 us
-per call on average with two threads, 0.24 ms at the 99th percentile and up to 8.3 ms, and 44 us, 0.13 ms and
-0.4 ms with one."""
+"""BLAS threads while the benchmark runs (threadpoolctl), for every case alike: the controllers' matrices are small."""
 
 
 def run_benchmark(
@@ -626,31 +442,19 @@ def run_benchmark(
     first: int = 20,
     progress: Callable[[str, int, str], None] | None = None,
 ) -> BenchmarkResult:
-    """Time every case's closed loops, interleaved (see the module docstring), with :data:`BENCH_BLAS_THREADS`.
+    """Time the closed loops of ``cases`` (every name of :data:`~drift.bench.cases.CASE_NAMES`, as
+    :func:`~drift.bench.cases.build_cases` returns them) interleaved (module docstring), with
+    :data:`BENCH_BLAS_THREADS`; ValueError if a case is missing or recorded no solve time.
 
     Parameters
     ----------
     cases : mapping name -> BenchmarkCase
-        Must hold every name of :data:`CASE_NAMES` (as :func:`build_cases` returns).
     mode : str
         Recorded in the result.
     first : int
         Initial window of :func:`agreement` (steps).
     progress : callable(name, repeat, scenario label), optional
         Called before each run.
-
-    Returns
-    -------
-    BenchmarkResult
-        Statistics of the cases of :data:`CASE_NAMES` (ms), the agreement on
-        each case's first (nominal) run, per-scenario summaries, the
-        per-step times and :func:`machine_info`.
-
-    Raises
-    ------
-    ValueError
-        A case of :data:`CASE_NAMES` is missing, or a case recorded no solve time
-        (:meth:`TimingStats.from_runs`).
     """
     with threadpool_limits(limits=BENCH_BLAS_THREADS, user_api="blas"):
         return _run_benchmark(cases, mode, first, progress)
@@ -773,28 +577,13 @@ def _run_benchmark(
 
 
 def format_table(result: BenchmarkResult | Mapping) -> str:
-    """Readable table of a result (or of its :meth:`~BenchmarkResult.as_dict` form): per case the runs and
-    steps per run, the median, 95th percentile and mean wall time, the solver's own median (ms), failures,
-    reference fallbacks, the paper's time (ms) and the ratio of the medians to the fast path (or, for
-    ``nmpc``, to ``kmpc``) over the steps both timed.
+    """Readable table of a result or of its :meth:`~BenchmarkResult.as_dict` form: per case the times (ms), failures,
+    fallbacks, the paper's time and the ratio to the fast path; then targets, agreement and machine. KeyError if the
+    mapping lacks an entry.
 
     Parameters
     ----------
     result : BenchmarkResult or mapping
-        A result of :func:`run_benchmark`, or its :meth:`~BenchmarkResult.as_dict` form (e.g. read back from JSON).
-
-    Returns
-    -------
-    str
-        The table, followed by the nmpc / kmpc ratios against the paper's,
-        the median targets, the failures and fallbacks by scenario (cases
-        with more than one scenario), the agreement and the machine; lines
-        separated by newlines.
-
-    Raises
-    ------
-    KeyError
-        The mapping lacks an entry of the :meth:`~BenchmarkResult.as_dict` form.
     """
     d = result.as_dict() if isinstance(result, BenchmarkResult) else result
     peer_of = {a: (k, b) for k, (a, b) in RATIOS.items() if b in ("nmpc", "kmpc")}

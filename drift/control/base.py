@@ -1,15 +1,8 @@
-"""What every controller of :mod:`drift` shares: the result of one call, the interface, a static feedback.
+"""What every controller shares: the result of a call, the interface, static feedbacks, the soft penalty, the target.
 
-Every controller works in the deviation coordinates of the transformed system
-(13)-(15) and implements :class:`Controller`: ``solve(dx)`` returns a
-:class:`ControlResult` with the input dU to apply, the solver status and
-timing.  A failed solve is never applied silently: the controller puts its
-documented fallback input in the result and marks ``success=False``;
-:func:`drift.simulation.simulate` records it and counts it.
-
-The solvers of Problems 1-3 scale their input variables to kN so that the
-weights R (1e-5 per N^2) and the state weights have comparable magnitudes;
-:data:`INPUT_UNIT` is that one scale.
+Controllers work in the deviations of (13)-(15): dx = x - x_ref [v_y, gamma, v_x] (m/s, rad/s, m/s) and
+dU = u - u_ref [F_yf, F_xr] (N). A failed solve returns the controller's documented fallback input with
+``success=False``. Invalid arguments raise ValueError naming them.
 """
 
 from __future__ import annotations
@@ -35,12 +28,11 @@ __all__ = [
 ]
 
 INPUT_UNIT = 1e3
-"""Newtons per internal input unit (kN), the scale of the input variables of every solver."""
+"""Newtons per internal input unit (kN), the input scale of every solver: R and Q then have like sizes."""
 
 ConstraintMode = Literal["hard", "soft"]
-"""How an MPC imposes its state and terminal constraints: as the paper does (``"hard"``), or relaxed by
-slack variables with an exact l1 penalty (``"soft"``, :class:`SoftPenalty`).  Input constraints are always
-hard: they are the tires' friction limits."""
+"""State and terminal constraints as the paper imposes them (``"hard"``) or relaxed by slacks with an exact l1
+penalty (``"soft"``, :class:`SoftPenalty`); input constraints, the tires' limits, are always hard."""
 
 CONSTRAINT_MODES: tuple[str, ...] = ("hard", "soft")
 """The values of :data:`ConstraintMode`."""
@@ -51,30 +43,16 @@ SLACK_TOL = 1e-6
 
 @dataclass(frozen=True)
 class SoftPenalty:
-    """Weights of the exact l1 penalty on the slack variables of soft state and terminal constraints.
+    """Weights of the exact l1 penalty ``state * sum(s_x) + terminal * sum(s_f)`` of soft constraints, finite and > 0.
 
-    The soft problem adds ``state * sum(s_x) + terminal * sum(s_f)`` to the cost, where s_x >= 0 relaxes each
-    row of the state box (18e)/(33e) and s_f >= 0 the terminal constraint ((18f) or the rows of X_f (33f)).
-    Each slack is measured in the relative units of its constraint: a state-box row in units of its
-    half-width, the ellipsoid (18f) in units of alpha (V(dx_N)/alpha <= 1 + s_f), a row of X_f in units of
-    its right-hand side.  With weights above the largest multiplier (in the same units) of the hard problem
-    the penalty is exact: wherever the hard problem is feasible the soft one has the same solution.
-
-    Attributes
-    ----------
-    state : float
-        Weight per unit slack of a state-box row (cost units), > 0 and finite.
-    terminal : float
-        Weight per unit slack of the terminal constraint (cost units), > 0 and finite.
-
-    Raises
-    ------
-    ValueError
-        A weight that is not a finite number > 0.
-    """
+    s_x >= 0 relaxes a row of the state box (18e)/(33e) in units of its half-width; s_f >= 0 the terminal constraint
+    in units of alpha ((18f): V(dx_N) / alpha <= 1 + s_f) or of each right-hand side (X_f (33f)). Weights above the
+    hard problem's largest multipliers make the penalty exact (docs/control.md)."""
 
     state: float
+    """Weight per unit slack of a state-box row (cost units)."""
     terminal: float
+    """Weight per unit slack of the terminal constraint (cost units)."""
 
     def __post_init__(self) -> None:
         for name in ("state", "terminal"):
@@ -90,22 +68,10 @@ class SoftPenalty:
         Parameters
         ----------
         state, terminal : float
-            Largest absolute multiplier found for the state-box rows and for the terminal constraint, in the
-            relative units of :class:`SoftPenalty` (>= 0).
-        factor : float
-            Safety factor > 1 (the penalty is exact for weights strictly above the multipliers).  Default: 2.
-        floor : float
-            Smallest multiplier assumed (cost units), > 0, so that a constraint never active on the samples
-            still gets a positive weight.  Default: 1.
-
-        Returns
-        -------
-        SoftPenalty
-
-        Raises
-        ------
-        ValueError
-            ``factor`` <= 1, ``floor`` <= 0, or a multiplier that is negative or not finite.
+            Largest absolute multipliers of the state-box rows and of the terminal constraint (relative units), >= 0.
+        factor, floor : float
+            Safety factor > 1 (exactness needs weights strictly above the multipliers) and the smallest multiplier
+            assumed (cost units), > 0, so that a constraint never active still gets a weight. Defaults: 2 and 1.
         """
         if not (math.isfinite(factor) and factor > 1):
             raise ValueError(f"factor must be a finite number > 1, got {factor!r}")
@@ -119,32 +85,16 @@ class SoftPenalty:
 
 @dataclass(frozen=True)
 class Target:
-    """A steady-state target of offset-free MPC, in the controller's deviation coordinates.
+    """Steady-state target of offset-free MPC, (dx_s, du_s) with dx_s = f(dx_s, du_s) + d; ``Target()`` is the paper's.
 
-    The prediction model becomes dx(k+1) = f(dx(k), du(k)) + d with the estimated constant disturbance d;
-    (dx, du) is a steady state of that model, dx = f(dx, du) + d, and the MPC regulates to it: stage cost
-    (dx - dx_s)'Q(dx - dx_s) + (du - du_s)'R(du - du_s), terminal penalty and constraint centred on dx_s.
-    The state and input boxes stay those of the design reference.  ``Target()`` (all zeros) is the paper's
-    problem.
-
-    Attributes
-    ----------
-    dx : ndarray (3,)
-        Target state deviation dx_s (m/s, rad/s, m/s).
-    du : ndarray (2,)
-        Target input deviation du_s (N).
-    d : ndarray (3,)
-        Additive disturbance of the prediction model per step (m/s, rad/s, m/s).
-
-    Raises
-    ------
-    ValueError
-        Wrong shapes or non-finite entries.
-    """
+    The stage cost, terminal penalty and terminal constraint are centred on it; the boxes stay the reference's."""
 
     dx: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Target state deviation dx_s (3,)."""
     du: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    """Target input deviation du_s (2,) (N)."""
     d: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Additive disturbance d (3,) of the prediction model per step."""
 
     def __post_init__(self) -> None:
         for name, n in (("dx", 3), ("du", 2), ("d", 3)):
@@ -155,12 +105,7 @@ class Target:
 
     @classmethod
     def zero(cls) -> Target:
-        """``Target()`` with read-only arrays, safe to share (the paper's problem).
-
-        Returns
-        -------
-        Target
-        """
+        """``Target()`` with read-only arrays, safe to share."""
         t = cls()
         for v in (t.dx, t.du, t.d):
             v.setflags(write=False)
@@ -179,74 +124,40 @@ class Target:
 
 @dataclass(frozen=True)
 class ControlResult:
-    """Outcome of one controller call.
-
-    Attributes
-    ----------
-    du : ndarray (2,)
-        Input deviation dU = u - u_ref (N) to apply: the optimal one, or the
-        fallback input when ``success`` is False.
-    success : bool
-        Whether the solver returned a solution it certifies.
-    status : str
-        Solver status text (e.g. ``"Solve_Succeeded"``, ``"optimal"``, ``"infeasible"``).
-    solve_time : float
-        Wall-clock time of the solve (s).
-    iterations : int
-        Solver iterations (0 for a static feedback).
-    fallback : str
-        What was applied instead of a solution (``""`` on success).
-    dx_pred, du_pred : ndarray or None
-        Predicted state (N+1, 3) and input (N, 2) trajectories, if any.
-    cost : float
-        Optimal cost, NaN-free (``inf`` if unknown).
-    solver_time : float or None
-        Time spent inside the numerical solver (s), as the solver reports it
-        (IPOPT's ``t_wall_total``, DAQP's or Clarabel's ``solve_time``);
-        ``None`` if the solver reports none.  ``solve_time`` is the wall time
-        of the whole call, modelling layer included.
-    reference_fallback : bool
-        True if a fast solver path failed and this result came from the
-        controller's reference path instead (see :mod:`drift.control.sqp` and
-        :mod:`drift.koopman.daqp_mpc`); counted by :func:`drift.simulation.simulate`.
-    slack : float
-        Largest slack of the returned plan's soft constraints (:data:`ConstraintMode` ``"soft"``), in the
-        relative units of :class:`SoftPenalty`; 0 for hard constraints.  A step with ``slack`` above
-        :data:`SLACK_TOL` is counted by :func:`drift.simulation.simulate` (``slack_steps``).
-    """
+    """Outcome of one controller call."""
 
     du: np.ndarray
+    """Input deviation (2,) (N) to apply: the optimal one, or the fallback when ``success`` is False."""
     success: bool
+    """Whether the solver returned a solution it certifies."""
     status: str
+    """The solver's status text, e.g. ``"Solve_Succeeded"``, ``"optimal"``, ``"infeasible"``."""
     solve_time: float
+    """Wall-clock time of the whole call, modelling layer included (s)."""
     iterations: int = 0
+    """Solver iterations (0 for a static feedback)."""
     fallback: str = ""
+    """Name of the input applied instead of a solution (``""`` on success)."""
     dx_pred: np.ndarray | None = None
+    """Predicted states (N+1, 3), if any."""
     du_pred: np.ndarray | None = None
+    """Predicted inputs (N, 2), if any."""
     cost: float = float("inf")
+    """Optimal cost (``inf`` if unknown)."""
     solver_time: float | None = None
+    """Time inside the numerical solver as it reports it (s), e.g. IPOPT's ``t_wall_total``; or None."""
     reference_fallback: bool = False
+    """True if a fast path failed and the controller's reference path made this result."""
     slack: float = 0.0
+    """Largest slack of the plan's soft constraints (units of :class:`SoftPenalty`); 0 with hard ones."""
 
     def with_fields(self, **changes: Any) -> ControlResult:
-        """This result with the fields ``changes`` replaced, as :func:`dataclasses.replace` but without reading
-        the other fields: a result whose plan and cost are computed when first read (the DAQP Koopman-MPC's)
-        keeps them pending in the copy.
+        """This result with the fields ``changes`` replaced, like :func:`dataclasses.replace` (TypeError for others);
+        the other fields are not read, so a plan computed when first read (the DAQP Koopman-MPC's) stays pending.
 
         Parameters
         ----------
         **changes
-            Field name -> new value.
-
-        Returns
-        -------
-        ControlResult
-            A new result of the same class.
-
-        Raises
-        ------
-        TypeError
-            A name is not a field of ControlResult.
         """
         unknown = set(changes) - _RESULT_FIELDS
         if unknown:
@@ -269,27 +180,12 @@ class ControlResult:
         iterations: int = 0,
         solver_time: float | None = None,
     ) -> ControlResult:
-        """The result of a failed solve: ``du`` is the documented fallback input named ``fallback``.
+        """The result of a failed solve (``success=False``): ``du`` is the fallback input named ``fallback``.
 
         Parameters
         ----------
-        du : ndarray (2,)
-            The fallback input deviation (N).
-        fallback : str
-            Its name (e.g. ``"shifted_plan"``, ``"lqr_saturated"``).
-        status : str
-            Why the solve failed (the solver's status).
-        solve_time : float
-            Wall time of the call (s).
-        iterations : int
-            Solver iterations spent.
-        solver_time : float, optional
-            Time the solver reports for itself (s).
-
-        Returns
-        -------
-        ControlResult
-            With ``success=False``.
+        du, fallback, status, solve_time, iterations, solver_time
+            The fields of these names.
         """
         return cls(
             du=du,
@@ -306,24 +202,15 @@ _RESULT_FIELDS = frozenset(f.name for f in fields(ControlResult))
 
 
 class Controller(Protocol):
-    """What :func:`drift.simulation.simulate` needs of a controller (deviation coordinates).
-
-    A controller may also have ``initialize(dx0)``, which :func:`~drift.simulation.simulate` calls once
-    after :meth:`reset` with the initial deviation, before the first sample (e.g.
-    :meth:`drift.control.rti.RTINMPC.initialize`).
-    """
+    """What :func:`drift.simulation.simulate` needs of a controller; an optional ``initialize(dx0)`` is called once
+    after :meth:`reset` (e.g. :meth:`drift.realtime.rti.RTINMPC.initialize`)."""
 
     def solve(self, dx: np.ndarray) -> ControlResult:
-        """Input for the measured state deviation.
+        """Input for the measured state deviation x - x_ref.
 
         Parameters
         ----------
         dx : ndarray (3,)
-            Measured deviation x - x_ref (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ControlResult
         """
         ...
 
@@ -333,19 +220,12 @@ class Controller(Protocol):
 
 
 class LinearFeedback:
-    """Unconstrained linear state feedback dU = K dx (the LQR of Fig. 18).
-
-    Never fails; ``solve_time`` is measured like any other controller's.
+    """Unconstrained linear state feedback dU = K dx (the LQR of Fig. 18); never fails.
 
     Parameters
     ----------
     K : ndarray (2, 3)
-        Gain in the paper's sign, dU = K dx (N s/m, N s/rad, N s/m).
-
-    Raises
-    ------
-    ValueError
-        ``K`` is not 2 x 3 or not finite.
+        Gain in the paper's sign (N s/m, N s/rad, N s/m), finite.
     """
 
     def __init__(self, K: np.ndarray) -> None:
@@ -359,17 +239,11 @@ class LinearFeedback:
         """Nothing to reset."""
 
     def solve(self, dx: np.ndarray) -> ControlResult:
-        """dU = K dx.
+        """dU = K dx, status ``"feedback"``.
 
         Parameters
         ----------
         dx : ndarray (3,)
-            Measured deviation (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ControlResult
-            Always ``success=True``, status ``"feedback"``.
         """
         t0 = time.perf_counter()
         du = self.K @ np.asarray(dx, dtype=float)
@@ -383,16 +257,10 @@ class ZeroController:
         """Nothing to reset."""
 
     def solve(self, dx: np.ndarray) -> ControlResult:
-        """dU = 0.
+        """dU = 0, status ``"open loop"``.
 
         Parameters
         ----------
         dx : ndarray (3,)
-            Measured deviation (m/s, rad/s, m/s); not used.
-
-        Returns
-        -------
-        ControlResult
-            Always ``success=True``, status ``"open loop"``.
         """
         return ControlResult(du=np.zeros(2), success=True, status="open loop", solve_time=0.0)

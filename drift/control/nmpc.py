@@ -1,55 +1,13 @@
-"""Quasi-infinite-horizon NMPC, Problem 1, eqs. (18)-(19), with CasADi and IPOPT.
+"""Quasi-infinite-horizon NMPC of Problem 1, eqs. (18)-(19), with CasADi and IPOPT.
 
-:class:`NMPC` builds the nonlinear program once, with the measured state
-deviation dx(k) as a parameter, and solves it at every sampling instant:
-
-* multiple shooting on the RK4 transformed map f~ of (15)
-  (:attr:`drift.vehicle.transformed.TransformedSystem.casadi_step`), decision
-  variables dx(0..N) and dU(0..N-1), dynamics (18b) and initial condition
-  (18c) as equality constraints;
-* input constraints (18d) dU in Delta U (17a) and state constraints (18e)
-  dx in Delta X (17b) for tau = k..k+N-1, as simple bounds;
-* with terminal ingredients (:mod:`drift.control.terminal`): terminal constraint
-  (18f) dx(N)'P dx(N) <= alpha and terminal penalty (19c);
-* cost (19): sum dx'Q dx + dU'R dU (+ dx(N)'P dx(N)).
-
-Two extensions, both off by default (then the NLP is the paper's):
-
-* **soft constraints** (``constraints="soft"``, :mod:`drift.control.soft_constraints`): the rows of
-  (18e) at tau = k+1..k+N-1 and (18f) get slacks s >= 0 in relative units with the exact l1 penalty
-  :class:`~drift.control.base.SoftPenalty`; the input box (18d) stays hard, and the measured state,
-  fixed by (18c), is not checked against Delta X.  :meth:`NMPC.exact_penalty` calibrates the weights
-  from the hard problem's multipliers;
-* **a steady-state target** (:class:`~drift.control.base.Target`, ``solve(dx, target)``, for offset-free
-  MPC): the prediction model f~(dx, dU) + d, the stage cost (dx - dx_s)'Q(dx - dx_s) +
-  (dU - dU_s)'R(dU - dU_s), the terminal penalty and (18f) centred on dx_s; Delta X and Delta U stay the
-  design reference's.  The NLP's parameter is p = [dx(k); dx_s; dU_s; d] (11,); ``Target()`` is the
-  paper's problem.
-
-The NLP itself, its variables, their scaling (forces by
-:data:`~drift.control.base.INPUT_UNIT`, yaw rates by 0.1 rad/s, so that IPOPT
-sees O(1) numbers) and its constraint rows are those of
-:mod:`drift.control.nmpc_nlp`; IPOPT's options are the fields of
-:class:`~drift.control.ipopt_settings.IpoptSettings`.
-Each solve is warm-started from the previous plan shifted by one step.
-
-Failure policy (documented, never silent): if IPOPT does not report
-success, or the measured state lies outside Delta X, :meth:`NMPC.solve`
-returns ``success=False`` with the IPOPT status and applies the **fallback**:
-the next input of the last successful plan, shifted by the number of steps
-since that plan (``fallback="shifted_plan"``); once that plan is used up, the
-LQR input K (dx - dx_s) + dU_s saturated to Delta U (``fallback="lqr_saturated"``;
-K dx for the paper's zero target), with K the terminal gain or, without
-terminal ingredients, the LQR gain of the linearization (22) for the same Q
-and R.  With soft constraints a measured state outside Delta X is solved, not
-rejected.
-
-"Acceptable" terminations (:mod:`drift.control.ipopt_settings`): a status
-:data:`IPOPT_ACCEPTABLE` counts as a success unless
-:attr:`IpoptSettings.accept_acceptable` is False, when the fallback is applied.
-Either way the status is kept in :attr:`drift.control.base.ControlResult.status`,
-so a closed loop can count those steps (``run.status.count(IPOPT_ACCEPTABLE)``
-on a :class:`~drift.simulation.ClosedLoopResult`).
+:class:`NMPC` builds the NLP of :mod:`drift.control.nmpc_nlp` once and solves it at every sampling instant from the
+previous plan shifted by one step; soft constraints (:mod:`drift.control.soft_constraints`) and a steady-state target
+(model f~ + d, costs and (18f) centred on (dx_s, dU_s)) are options. If IPOPT fails (a status
+:data:`~drift.control.ipopt_settings.IPOPT_ACCEPTABLE` succeeds unless ``IpoptSettings.accept_acceptable`` is False)
+or, with hard constraints, dx is outside Delta X (17b), :meth:`NMPC.solve` returns ``success=False`` and the next
+input of the last successful plan (``"shifted_plan"``) while it lasts, then K (dx - dx_s) + dU_s saturated to Delta U
+(``"lqr_saturated"``), K the terminal gain or the LQR gain of (22). ``dx`` is a state deviation (3,) (m/s, rad/s,
+m/s), ``target`` a :class:`~drift.control.base.Target` (None: ``Target()``); bad arguments raise ValueError.
 """
 
 from __future__ import annotations
@@ -83,62 +41,31 @@ __all__ = ["NMPC", "require_target"]
 
 
 class NMPC:
-    """NMPC of Problem 1 for any equilibrium, horizon and weights.
+    """NMPC of Problem 1 for any equilibrium, horizon and weights; ValueError for an argument outside the ranges below
+    and, without ``terminal``, the errors of :func:`~drift.control.terminal.lqr_terminal` for (22).
 
     Parameters
     ----------
     system : TransformedSystem
-        Prediction model f~ (15), its reference and its sets Delta X, Delta U.
-    Q : ndarray (3, 3)
-        State weight of (19b), symmetric positive definite.
-    R : ndarray (2, 2)
-        Input weight of (19b) (1/N^2 units), symmetric positive definite.
-    horizon : int
-        Prediction horizon N >= 1.
-    terminal : TerminalIngredients, optional
-        Terminal penalty P (19c) and gain K; if given, ``alpha`` is required
-        and the terminal constraint (18f) is imposed.
-    alpha : float, optional
-        Level of the terminal region Omega (24); only with ``terminal``.
-    ipopt : IpoptSettings
-        IPOPT's options (iterations, tolerance, output).
+        Prediction model f~ (15), its reference and the sets Delta X, Delta U.
+    Q, R : ndarray (3, 3), (2, 2)
+        Weights of (19b), symmetric positive definite (R per N^2).
+    horizon : int >= 1
+    terminal, alpha : TerminalIngredients, float, optional
+        Terminal penalty P (19c), gain K and level alpha > 0 of (18f), given together. Default: none.
+    ipopt : IpoptSettings, default IpoptSettings()
     warm_start : bool
-        Start each solve from the previous plan shifted by one step (primal
-        warm start; the last input is K dx(N) with terminal ingredients, else
-        repeated).  After a failed solve the next one starts cold, from the
-        saturated LQR feedback simulated over the horizon.
+        Warm-start from the plan shifted by one step (else, and after a failure, :meth:`initial_guess`). Default: True.
     input_margin : float
-        Relative tightening of U (12a) in the NLP: |F_yf| <= (1 - margin) mu F_zf
-        and |F_xr| <= (1 - margin) mu F_zr.  At the friction limits the inverse
-        tire (5a) and the friction circle (4c) have infinite derivatives, which
-        IPOPT cannot use; 1e-3 (7 N and 6 N) keeps them finite.  Applies to
-        symmetric U centred at 0, as (12a).
+        Relative tightening in [0, 0.1) of U (12a) in the NLP, which keeps the derivatives of (5a) and (4c), infinite
+        at the friction limits, finite. Default: 1e-3.
     smooth_rear_clip : bool
-        If the system's model uses the ``"clip"`` reading of (4c), predict
-        with ``"smooth_clip"`` (corners rounded over 100 N, see
-        :mod:`drift.vehicle.tire`): IPOPT's Newton steps stall on the kink of the
-        exact clip (measured: no convergence in 1000 iterations from the
-        paper's initial state, while the smooth one mostly converges in < 30).  The
-        prediction map is shifted so that f~(0, 0) = 0 exactly (A1); the
-        plant and the reference are unchanged.
+        Predict a ``"clip"`` model of (4c) with ``"smooth_clip"``, f~(0, 0) = 0 kept (the plant is unchanged):
+        IPOPT's Newton steps stall on the kink of the exact clip. Default: True.
     constraints : {"hard", "soft"}
-        :data:`~drift.control.base.ConstraintMode`: the state box (18e) and the terminal constraint (18f)
-        as the paper imposes them (``"hard"``), or relaxed with slacks and the exact l1 ``penalty``
-        (``"soft"``, module docstring and :mod:`drift.control.soft_constraints`).  Default: ``"hard"``.
+        (18e) and (18f) as the paper imposes them, or relaxed with ``penalty``. Default: "hard".
     penalty : SoftPenalty, optional
-        Weights of the slacks; required with ``constraints="soft"`` (calibrate them with
-        :meth:`exact_penalty` on the hard problem), refused with ``"hard"``.
-
-    Raises
-    ------
-    ValueError
-        ``system`` is not a :class:`TransformedSystem`, horizon is not an integer >= 1, Q or R of the
-        wrong shape, with non-finite entries, not symmetric or not positive definite, ``ipopt`` is not
-        :class:`IpoptSettings`, ``terminal`` without ``alpha`` (or the reverse), alpha <= 0 or not
-        finite, ``input_margin`` outside [0, 0.1); ``constraints`` not ``"hard"`` or ``"soft"``,
-        ``"soft"`` without a :class:`~drift.control.base.SoftPenalty` or a penalty with ``"hard"``, soft
-        constraints on a state box without finite bounds; without ``terminal``, also the errors of
-        :func:`~drift.control.terminal.lqr_terminal` for the linearization (22) (e.g. not Schur stable).
+        Weights of the slacks: required with "soft" (calibrate them with :meth:`exact_penalty`), refused with "hard".
     """
 
     def __init__(
@@ -213,25 +140,15 @@ class NMPC:
         return NLP_STATE_SCALE.copy(), NLP_INPUT_SCALE.copy()
 
     def prediction_step(self) -> ca.Function:
-        """CasADi function dx_next = f~(dx, du) of (15) used in the NLP (smoothed clip if requested).
-
-        Deviations in (m/s, rad/s, m/s) and N; f~(0, 0) = 0 (A1).
-
-        Returns
-        -------
-        casadi.Function
-            ``(dx (3,), du (2,)) -> dx_next (3,)``: the system's
-            :attr:`~drift.vehicle.transformed.TransformedSystem.casadi_step` itself, or, with
-            ``smooth_rear_clip`` and a ``"clip"`` model, the RK4 map of the ``"smooth_clip"`` model
-            shifted so that f~(0, 0) = 0 (``"f_tilde_pred"``).
-        """
+        """CasADi map ``(dx, du) -> dx_next`` of (15) that the NLP predicts with: the system's ``casadi_step``, or with
+        ``smooth_rear_clip`` the RK4 map of the ``"smooth_clip"`` model shifted so that f~(0, 0) = 0 (A1)."""
         model = self.system.model
         if not (self.smooth_rear_clip and model.rear_limit == "clip"):
             return self.system.casadi_step
         F = replace(model, rear_limit="smooth_clip").casadi_step(self.system.Ts)
         xr, ur = ca.DM(self.system.x_ref), ca.DM(self.system.u_ref)
         dx, du = ca.SX.sym("dx", 3), ca.SX.sym("du", 2)
-        offset = F(xr, ur)  # = x_ref up to the rounding of the corner (< 1e-6 m/s at the paper's reference)
+        offset = F(xr, ur)  # = x_ref up to the rounding of the corner
         return ca.Function("f_tilde_pred", [dx, du], [F(xr + dx, ur + du) - offset], ["dx", "du"], ["dx_next"])
 
     def _build(self) -> None:
@@ -243,9 +160,7 @@ class NMPC:
         self._off = 3 * (self.N + 1)
 
     def _hot(self, with_target: bool) -> Problem1NLP:
-        """The NLP of this solve, with compiled derivatives from the ``IpoptSettings.compile_after``-th solve of
-        its content in this process on (by any NMPC), or at once if the process holds them already (never with
-        ``compile_after=None``, unless :meth:`compile_derivatives` was called)."""
+        """The NLP of this solve, its derivatives compiled when ``IpoptSettings.compile_after`` says so."""
         if not self._compiled[with_target]:
             key = self._key(with_target)
             n, held = count_solve(key)
@@ -268,8 +183,7 @@ class NMPC:
         self._compiled[with_target] = True
 
     def _with_solver(self, solver: Any) -> NMPC:
-        """A reset shallow copy that solves the paper's NLP with ``solver`` (another CasADi solver on the same
-        bounds: the benchmark's peers); the derivatives are then that solver's own, never compiled here."""
+        """A reset copy that solves the paper's NLP with another CasADi ``solver`` (the bench's peers)."""
         peer = copy.copy(self)
         peer._nlp = self._nlp._replace(solver=solver)
         peer._keys = {}  # its own (the peer never counts its solves: nothing of it is compiled here)
@@ -278,13 +192,8 @@ class NMPC:
         return peer
 
     def compile_derivatives(self) -> None:
-        """Evaluate IPOPT's derivatives as compiled C from now on, whatever ``IpoptSettings.compile_after`` says.
-
-        Compiles them for the NLP of the paper's problem at once, and for the NLP of a nonzero
-        :class:`~drift.control.base.Target` when it is built (or at once, if it is): a caller that times
-        solves (the benchmark) moves the compilation out of the timed steps.  The answers do not change
-        (:func:`~drift.control.nmpc_nlp.compiled_derivatives`).
-        """
+        """Evaluate IPOPT's derivatives as compiled C from now on, whatever ``IpoptSettings.compile_after`` says (the
+        bench moves the compilation out of its timed steps); the answers do not change."""
         self._compile_all = True
         for with_target in (False, True):
             built = self._nlp_target is not None or not with_target
@@ -316,17 +225,11 @@ class NMPC:
         self._target = Target()
 
     def saturate(self, du: np.ndarray) -> np.ndarray:
-        """``du`` (N) clipped to the input box of the NLP.
+        """``du`` clipped elementwise to :attr:`input_box`.
 
         Parameters
         ----------
         du : ndarray (2,)
-            Input deviation [dF_yf, dF_xr] (N).
-
-        Returns
-        -------
-        ndarray (2,)
-            ``du`` clipped elementwise to :attr:`input_box`, Delta U (17a) tightened by ``input_margin`` (N).
         """
         return np.minimum(np.maximum(du, self._U_nlp.lb), self._U_nlp.ub)  # np.clip's result, without its overhead
 
@@ -335,70 +238,34 @@ class NMPC:
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            State deviation (m/s, rad/s, m/s).
-        target : Target, optional
-            Steady-state target (dx_s, dU_s); ``None`` is ``Target()``, for which this is K dx saturated.
-
-        Returns
-        -------
-        ndarray (2,)
-            The input deviation (N), clipped to :attr:`input_box`.
+        dx, target : ndarray (3,), Target or None
         """
         t = require_target(target)
         return self.saturate(self.K @ (dx - t.dx) + t.du)
 
     def initial_guess(self, dx: np.ndarray, target: Target | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Cold-start plan (dx (N+1, 3), dU (N, 2) in N): the saturated LQR feedback simulated from dx.
-
-        The feedback is :meth:`feedback`, the model f~(dx, dU) + d with the target's disturbance d.
-        Where a step of the model fails, is not finite or leaves Delta X (17b), the state is held.
+        """Cold-start plan (dx (N+1, 3), dU (N, 2)) from dx(k) = ``dx``: :meth:`feedback` simulated on f~ + d, the state
+        held where a step fails or leaves Delta X.
 
         Parameters
         ----------
-        dx : array_like (3,)
-            Initial state deviation dx(k) (m/s, rad/s, m/s).
-        target : Target, optional
-            Steady-state target and disturbance; ``None`` is ``Target()`` (the paper's problem).
-
-        Returns
-        -------
-        dx_pred : ndarray (N+1, 3)
-            Simulated states (m/s, rad/s, m/s), starting with ``dx``.
-        du_pred : ndarray (N, 2)
-            Inputs K (dx - dx_s) + dU_s saturated to :attr:`input_box` (N).
+        dx, target : ndarray (3,), Target or None
         """
         return self._unpack(self._rollout_guess(np.asarray(dx, dtype=float), require_target(target)))
 
     def set_plan(self, dx_pred: np.ndarray, du_pred: np.ndarray, age: int = 0, shift: bool = True) -> None:
-        """Adopt a plan (dx (N+1, 3), dU (N, 2) in N) as if this controller had found it.
-
-        It becomes the warm start of the next :meth:`solve` and the plan of the
-        ``"shifted_plan"`` fallback; used by solvers that share this problem
-        (:mod:`drift.control.sqp`).  ``age`` is the number of sampling instants
-        between the plan and the previous one of the next solve (0: the plan
-        was made at the previous instant).  With ``shift=False`` the next solve
-        starts from the plan itself, unshifted (a solve at the same instant,
-        e.g. to check that the plan is a local solution).  With soft
-        constraints the slacks of the warm start are those the plan needs.
+        """Adopt a plan as if this controller had found it (for :mod:`drift.realtime.sqp`): the next warm start, with
+        the slacks it needs when soft, and the ``"shifted_plan"`` fallback.
 
         Parameters
         ----------
-        dx_pred : ndarray (N+1, 3)
-            Planned state deviations dx(k..k+N) (m/s, rad/s, m/s).
-        du_pred : ndarray (N, 2)
-            Planned input deviations dU(k..k+N-1) (N).
+        dx_pred, du_pred : ndarray (N+1, 3), (N, 2)
+            Planned dx(k..k+N), dU(k..k+N-1).
         age : int
-            Sampling instants between the plan and the previous instant of the next solve (0: made at the
-            previous instant).
+            Sampling instants between the plan and the previous instant of the next solve (0: made at that instant).
         shift : bool
-            Whether the next solve starts from the plan shifted by one step (True) or from the plan itself
-            (False).
-
-        Raises
-        ------
-        ValueError
-            ``dx_pred`` or ``du_pred`` does not have the shape (N+1, 3) or (N, 2).
+            Start the next solve from the plan shifted by one step, or (False) from the plan itself: a solve at the
+            same instant, e.g. to check that the plan is a local solution. Default: True.
         """
         dxs, dus = np.asarray(dx_pred, dtype=float), np.asarray(du_pred, dtype=float)
         if dxs.shape != (self.N + 1, 3) or dus.shape != (self.N, 2):
@@ -440,21 +307,12 @@ class NMPC:
         return max(0.0, float(self.terminal.V(dx_N - target.dx)) / self.alpha - 1.0)
 
     def plan_slack(self, dx_pred: np.ndarray, target: Target | None = None) -> float:
-        """The largest slack a plan needs in the soft constraints (relative units, module docstring).
+        """The largest slack a plan needs: max(0, |dx_i - c_i| / h_i - 1) over Delta X at tau = k+1..k+N-1 and
+        max(0, V(dx_N - dx_s) / alpha - 1); 0.0 with hard constraints.
 
         Parameters
         ----------
-        dx_pred : ndarray (N+1, 3)
-            Predicted state deviations dx(k..k+N) (m/s, rad/s, m/s).
-        target : Target, optional
-            The target the plan was made for (centre of (18f)); ``None`` is ``Target()``.
-
-        Returns
-        -------
-        float
-            The largest of max(0, |dx_i - c_i| / h_i - 1) over the rows of Delta X (17b) at
-            tau = k+1..k+N-1 and max(0, V(dx_N - dx_s) / alpha - 1) of (18f); 0.0 with hard constraints
-            (:attr:`~drift.control.base.ControlResult.slack`).
+        dx_pred, target : ndarray (N+1, 3), Target or None
         """
         if self.constraints == "hard":
             return 0.0
@@ -478,28 +336,13 @@ class NMPC:
     def fallback_input(
         self, dx: np.ndarray, plan: np.ndarray | None, age: int, target: Target | None = None
     ) -> tuple[np.ndarray, str]:
-        """The documented fallback (module docstring) for dx, given the last plan (N, 2) made ``age`` steps ago.
-
-        Returns the input (N) and its name, ``"shifted_plan"`` or ``"lqr_saturated"``;
-        shared by the solvers of this problem (:mod:`drift.control.sqp`, :mod:`drift.bench.peers`).
+        """The fallback for ``dx``: ``(plan[age], "shifted_plan")`` while ``age < N``, else ``(du, "lqr_saturated")``.
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            Measured state deviation dx(k) (m/s, rad/s, m/s), used by the LQR fallback.
-        plan : ndarray (N, 2) or None
-            Input deviations of the last successful plan (N); None if there is none.
-        age : int
-            Sampling instants since ``plan`` was made; ``plan[age]`` is applied while ``age < N``.
-        target : Target, optional
-            Steady-state target of the LQR fallback; ``None`` is ``Target()``.
-
-        Returns
-        -------
-        du : ndarray (2,)
-            ``plan[age]``, or K (dx - dx_s) + dU_s saturated to :attr:`input_box` (:meth:`feedback`) (N).
-        name : str
-            ``"shifted_plan"`` or ``"lqr_saturated"``.
+        dx, target : ndarray (3,), Target or None
+        plan, age : ndarray (N, 2) or None, int
+            Input deviations of the last successful plan, if any, and the sampling instants since it was made.
         """
         if plan is not None and age < len(plan):
             return plan[age].copy(), "shifted_plan"
@@ -508,25 +351,13 @@ class NMPC:
     def outside_state_set(
         self, dx: np.ndarray, plan: np.ndarray | None, age: int, target: Target | None = None
     ) -> ControlResult | None:
-        """The failure result for a measured dx outside Delta X (with the fallback of ``plan``), else None.
+        """For a ``dx`` outside Delta X with hard constraints, the failure result (status
+        ``"initial_state_outside_state_set"``, input of :meth:`fallback_input`); else None.
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            Measured state deviation dx(k) (m/s, rad/s, m/s).
-        plan : ndarray (N, 2) or None
-            Input deviations of the last successful plan (N), as in :meth:`fallback_input`.
-        age : int
-            Sampling instants since ``plan`` was made.
-        target : Target, optional
-            Steady-state target of the LQR fallback; ``None`` is ``Target()``.
-
-        Returns
-        -------
-        ControlResult or None
-            None if dx lies in Delta X (17b) or the constraints are soft (the state is solved for); else
-            ``success=False``, status ``"initial_state_outside_state_set"``, zero solve time and
-            iterations, and the input of :meth:`fallback_input`.
+        dx, plan, age, target
+            As in :meth:`fallback_input`.
         """
         if self.constraints == "soft" or bool(self._X.contains(dx)):
             return None
@@ -561,32 +392,12 @@ class NMPC:
         return _IpoptRun(sol, z, ok, status, int(stats.get("iter_count", 0)), solve_time, inner)
 
     def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
-        """Solve Problem 1 for the measured deviation dx(k) (m/s, rad/s, m/s).
+        """Solve Problem 1 for the measured deviation dx(k) (18c): dU*(k), the plan, the cost (penalty included) and
+        :meth:`plan_slack`, or the fallback. The target is not checked for being a steady state of f~ + d.
 
         Parameters
         ----------
-        dx : array_like (3,)
-            Measured state deviation dx(k) = x(k) - x_ref (m/s, rad/s, m/s), the initial condition (18c).
-        target : Target, optional
-            Steady-state target (dx_s, dU_s) and model disturbance d (module docstring); ``None`` is
-            ``Target()``, the paper's problem.  Not checked for being a steady state of f~ + d (the
-            caller's job, e.g. an offset-free estimator).
-
-        Returns
-        -------
-        ControlResult
-            The first optimal input dU*(k) (N) with the predicted trajectories,
-            IPOPT status, iteration count, wall-clock solve time (s) and cost
-            (with soft constraints, the penalty included); ``slack`` is
-            :meth:`plan_slack` of the plan.  On failure ``success=False`` and
-            the fallback input of the module docstring.  A status
-            :data:`IPOPT_ACCEPTABLE` is a success unless
-            :attr:`IpoptSettings.accept_acceptable` is False.
-
-        Raises
-        ------
-        ValueError
-            dx is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
+        dx, target : ndarray (3,), Target or None
         """
         dx = deviation_vector(dx)
         target = require_target(target)
@@ -628,45 +439,19 @@ class NMPC:
     def exact_penalty(
         self, states: np.ndarray, factor: float = 2.0, floor: float = 1.0, target: Target | None = None
     ) -> SoftPenalty:
-        """Weights of an exact l1 penalty for the soft version of this (hard) problem, from its multipliers.
-
-        The hard problem is solved cold (from :meth:`initial_guess`; the warm start and plan of this
-        controller are left alone) at each state; of every feasible solve, IPOPT's multipliers of the
-        state-box bounds at tau = k+1..k+N-1 (``lam_x``, per unit of the scaled variable dx / s, s =
-        :attr:`variable_scaling`) become |lam| h / s per unit half-width h
-        (:func:`~drift.control.soft_constraints.relative_box_multipliers`) and that of (18f), scaled as
-        V / alpha <= 1 in the NLP (``lam_g``), is already per unit of s_f.  The largest of each are
-        passed to :meth:`SoftPenalty.from_multipliers <drift.control.base.SoftPenalty.from_multipliers>`.
-
-        Exactness (the exact-penalty theorem for an l1 penalty: a weight above the dual norm, here the
-        largest absolute multiplier, of the constraint it prices): at every state whose hard problem has a
-        KKT point with multipliers below the weights, that point is a KKT point of the soft problem with
-        zero slacks, so the soft NMPC returns the hard solution.  The weights are only as good as the
-        sample: states whose hard multipliers exceed them (near the border of the feasible set the
-        multipliers grow without bound) may get a nonzero slack though the hard problem is feasible.
+        """Weights of an exact l1 penalty for the soft version of this hard problem, from its multipliers: the hard
+        problem is solved cold at each state (warm start and plan left alone), and the largest multipliers of the state
+        box at tau = k+1..k+N-1 in relative units and of (18f) go to
+        :meth:`~drift.control.base.SoftPenalty.from_multipliers`. Near the border of the feasible set the multipliers
+        grow without bound: the weights are only as good as the sample. ValueError also for a soft NMPC or a hard
+        problem feasible at none of the states.
 
         Parameters
         ----------
         states : array_like (M, 3)
-            State deviations to sample (m/s, rad/s, m/s); states outside Delta X (17b) are skipped.
-        factor : float
-            Safety factor > 1 on the largest multipliers.  Default: 2.
-        floor : float
-            Smallest multiplier assumed (cost units), > 0.  Default: 1.
-        target : Target, optional
-            The target of the solves; ``None`` is ``Target()``.
-
-        Returns
-        -------
-        SoftPenalty
-            ``factor * max(largest multiplier, floor)`` for the state rows and for (18f) (the terminal
-            weight is ``factor * floor`` without terminal ingredients).
-
-        Raises
-        ------
-        ValueError
-            This NMPC has soft constraints; ``states`` is not a finite (M, 3) array with M >= 1; ``factor``
-            or ``floor`` out of range; the hard problem was feasible at none of the states.
+            State deviations, M >= 1; those outside Delta X are skipped.
+        factor, floor, target : float, float, Target or None
+            As in :meth:`~drift.control.base.SoftPenalty.from_multipliers` (defaults 2 and 1); the target of the solves.
         """
         if self.constraints != "hard":
             raise ValueError(
@@ -719,23 +504,11 @@ _ZERO_TARGET = Target.zero()
 
 
 def require_target(target: Target | None) -> Target:
-    """The target of a solve: ``None`` is ``Target()`` (the paper's problem).
+    """``target``, or for None the shared read-only ``Target.zero()``; ValueError for anything else.
 
     Parameters
     ----------
     target : Target or None
-        Steady-state target and disturbance (:class:`~drift.control.base.Target`).
-
-    Returns
-    -------
-    Target
-        ``target``, or for None the read-only :meth:`Target.zero() <drift.control.base.Target.zero>`
-        (one instance: a solve asks for it every step).
-
-    Raises
-    ------
-    ValueError
-        ``target`` is neither None nor a :class:`~drift.control.base.Target`.
     """
     if target is None:
         return _ZERO_TARGET

@@ -1,18 +1,10 @@
 """The nonlinear program of Problem 1, eqs. (18)-(19), as IPOPT sees it (for :class:`drift.control.nmpc.NMPC`).
 
-Decision vector z = [dx(0..N) / :data:`NLP_STATE_SCALE`; dU(0..N-1) / :data:`NLP_INPUT_SCALE`; slacks] (multiple
-shooting; the slacks only with soft constraints); the constraint vector g = [(18c); (18b) per stage;
-(18f) scaled as V / alpha <= 1 if there are terminal ingredients; the soft rows of (18e)]:
-
-* hard constraints (the paper's): Delta X (17b) on dx(0..N-1) and Delta U (17a) as simple bounds of z;
-* soft constraints (:mod:`drift.control.soft_constraints`): no bounds on the states; for each stage
-  tau = k+1..k+N-1 the rows (dx - c) / h - s <= 1 and (dx - c) / h + s >= -1 with one slack s >= 0 per
-  row, the terminal row V / alpha - s_f <= 1, and the penalty w_x sum(s) + w_f s_f in the cost.
-
-The parameter is dx(k) (3,) for the paper's problem, or [dx(k); dx_s; dU_s; d] (11,) for a steady-state
-target (:class:`~drift.control.base.Target`): the model f~ + d, the costs and (18f) centred on the
-target.  The two are separate NLPs, not one with a zero target, so that the paper's NLP keeps its
-expression graph and hence its iterates to the last bit.
+z = [dx(0..N) / :data:`NLP_STATE_SCALE`; dU(0..N-1) / :data:`NLP_INPUT_SCALE`; slacks] (multiple shooting, O(1)
+numbers for IPOPT); g = [(18c); (18b) per stage; (18f) as V / alpha <= 1; the soft rows of (18e)]. Hard constraints
+bound dx(0..N-1) and dU in z; soft ones (:mod:`drift.control.soft_constraints`) are the rows |dx - c| / h <= 1 + s at
+tau = k+1..k+N-1 and V / alpha <= 1 + s_f, priced in the cost. The parameter is dx(k) (3,), or [dx(k); dx_s; dU_s;
+d] (11,) for a steady-state target in a separate NLP, so that the paper's NLP keeps its graph and iterates to the bit.
 """
 
 from __future__ import annotations
@@ -44,31 +36,18 @@ __all__ = [
 ]
 
 NLP_STATE_SCALE = np.array([1.0, 0.1, 1.0])
-"""State deviations per unit of the NLP's state variables (m/s, rad/s, m/s): IPOPT sees O(1) numbers."""
+"""State deviations per unit of the NLP's state variables (m/s, rad/s, m/s)."""
 
 NLP_INPUT_SCALE = np.array([INPUT_UNIT, INPUT_UNIT])
 """Input deviations per unit of the NLP's input variables (N)."""
 
 DERIVATIVE_FLAGS = ("-O1", "-fPIC", "-shared")
-"""Compiler flags of IPOPT's derivative functions (:func:`compiled_derivatives`).  Measured on the paper's
-N = 15: the Hessian of the Lagrangian (about 59 000 instructions) compiles in 4.6 s with -O1 and 8.1 s with
--O2, and runs in 39 and 41 us; the constraint Jacobian in 3.7 and 5.4 s, 23 us either way."""
+"""Compiler flags of IPOPT's derivative functions (:func:`compiled_derivatives`)."""
 
 
 class Problem1NLP(NamedTuple):
-    """IPOPT on the NLP of Problem 1 and the bounds of its variables and constraints.
-
-    Attributes
-    ----------
-    solver : casadi.Function
-        CasADi's ``nlpsol`` with the plugin ``"ipopt"``.
-    lbx, ubx : ndarray (n_z,)
-        Bounds of z (scaled units; slacks >= 0).
-    lbg, ubg : ndarray (n_g,)
-        Bounds of g.
-    terminal_row : int
-        Index of (18f) in g (-1 without terminal ingredients).
-    """
+    """IPOPT on the NLP of Problem 1 (``solver``, CasADi's ``nlpsol``), the bounds of z (scaled) and of g, and
+    ``terminal_row``, the index of (18f) in g (-1 without terminal ingredients)."""
 
     solver: ca.Function
     lbx: np.ndarray
@@ -96,31 +75,15 @@ def problem1_nlp(
     Parameters
     ----------
     f : casadi.Function
-        Prediction map ``(dx (3,), du (2,)) -> dx_next (3,)`` of (15) (m/s, rad/s, m/s; N).
-    Q : ndarray (3, 3)
-        State weight of (19b).
-    R : ndarray (2, 2)
-        Input weight of (19b) (1/N^2).
-    horizon : int
-        N >= 1.
-    state_box : Box
-        Delta X (17b) (m/s, rad/s, m/s).
-    input_box : Box
-        Delta U (17a) of the NLP (N).
+        Prediction map ``(dx (3,), du (2,)) -> dx_next (3,)`` of (15).
+    Q, R, horizon, state_box, input_box : ndarray, ndarray, int, Box, Box
+        Weights of (19b), N >= 1, Delta X (17b) and Delta U (17a) of the NLP.
     options : dict
         CasADi ``nlpsol`` options (:meth:`~drift.control.ipopt_settings.IpoptSettings.casadi_options`).
-    terminal : TerminalIngredients, optional
-        Terminal penalty P (19c); with ``alpha``, the terminal constraint (18f).
-    alpha : float, optional
-        Level of (18f); with ``terminal``.
-    penalty : SoftPenalty, optional
-        Soft state and terminal constraints with these weights; None: hard constraints.
+    terminal, alpha, penalty : TerminalIngredients, float, SoftPenalty, optional
+        Terminal penalty (19c), with alpha the terminal constraint (18f); the weights of soft constraints (None: hard).
     with_target : bool
-        The parameter includes a target [dx_s; dU_s; d] (11 entries) instead of dx(k) alone (3).
-
-    Returns
-    -------
-    Problem1NLP
+        The parameter is [dx(k); dx_s; dU_s; d] (11,) instead of dx(k) (3,).
     """
     N, soft, has_term = int(horizon), penalty is not None, terminal is not None
     xs, us = ca.DM(NLP_STATE_SCALE), ca.DM(NLP_INPUT_SCALE)
@@ -173,53 +136,34 @@ def problem1_nlp(
     return Problem1NLP(solver, lbx, ubx, np.array(lbg), np.array(ubg), off if has_term else -1)
 
 
+# IPOPT's options for its derivative functions and CasADi's names of the functions it generates for them.
 _DERIVATIVES = (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))
-"""IPOPT's options for its derivative functions, and CasADi's names of the functions it generates for them."""
 
-
+# Content key (nlp_key) -> the compiled derivative functions of that NLP, and -> its IPOPT solves by every NMPC
+# (IpoptSettings.compile_after), in this process.
 _COMPILED: dict[str, dict[str, ca.Function]] = {}
-"""Content key (:func:`nlp_key`) -> the compiled derivative functions of that NLP, in this process."""
-
 _SOLVES: Counter[str] = Counter()
-"""Content key -> IPOPT solves of that NLP in this process, by every NMPC (``IpoptSettings.compile_after``)."""
 
 
 def nlp_key(nlp: Problem1NLP, options: dict[str, Any]) -> str:
-    """A key of the NLP's content: two NLPs with the same key have the same derivative functions.
-
-    The SHA-256 of CasADi's serialization of the NLP's expression graph (``nlp.solver.oracle()``: cost and
-    constraints with every constant in them), of the ``nlpsol`` options, of the CasADi version and of
-    :data:`DERIVATIVE_FLAGS`.  About 5 ms for the paper's N = 15.
+    """A key of the NLP's content (64 hex digits): the SHA-256 of the serialized expression graph, the ``nlpsol``
+    options, the CasADi version and :data:`DERIVATIVE_FLAGS`; equal keys, equal derivative functions.
 
     Parameters
     ----------
-    nlp : Problem1NLP
-        The NLP and its solver.
-    options : dict
-        The CasADi ``nlpsol`` options ``nlp`` was built with.
-
-    Returns
-    -------
-    str
-        64 hexadecimal digits.
+    nlp, options
+        The NLP and the ``nlpsol`` options it was built with.
     """
     parts = [ca.__version__, *DERIVATIVE_FLAGS, repr(sorted(options.items())), nlp.solver.oracle().serialize()]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
 def count_solve(key: str) -> tuple[int, bool]:
-    """Count one IPOPT solve of the NLP ``key`` (:func:`nlp_key`) in this process (``IpoptSettings.compile_after``).
+    """Count a solve of the NLP ``key`` in this process: (solves counted before, by any NMPC; compiled code held).
 
     Parameters
     ----------
-    key : str
-        The NLP's content key.
-
-    Returns
-    -------
-    (int, bool)
-        How many solves of that NLP this process counted before this one (by any NMPC), and whether the process
-        holds its compiled derivatives (:func:`compiled_derivatives`).
+    key : str (:func:`nlp_key`)
     """
     n = _SOLVES[key]
     _SOLVES[key] = n + 1
@@ -227,30 +171,16 @@ def count_solve(key: str) -> tuple[int, bool]:
 
 
 def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any], key: str | None = None) -> Problem1NLP:
-    """``nlp`` with an IPOPT whose derivatives run compiled C (:func:`~drift.control.codegen.compile_function`).
-
-    The Hessian of the Lagrangian, the constraint Jacobian and the gradient of the cost are the functions
-    CasADi generates for ``nlp.solver`` (its ``nlp_hess_l``, ``nlp_jac_g``, ``nlp_grad_f``), compiled with
-    :data:`DERIVATIVE_FLAGS` and handed to a new ``nlpsol`` on the same NLP (``hess_lag``, ``jac_g``,
-    ``grad_f``).  The C code evaluates the expression graph that the interpreter evaluates: in the
-    notebooks (whose outputs did not change) and in the tests, IPOPT's iterates and iteration counts were the
-    same to the last bit.  Without a working compiler the functions stay interpreted (with the warning of
-    :func:`~drift.control.codegen.compile_function`).
+    """``nlp`` with an IPOPT whose Hessian of the Lagrangian, constraint Jacobian and cost gradient run compiled C:
+    CasADi's own functions for ``nlp.solver`` compiled with :data:`DERIVATIVE_FLAGS` (interpreted, with a warning,
+    without a compiler), the same expression graph, the same iterates.
 
     Parameters
     ----------
-    nlp : Problem1NLP
-        The NLP and its IPOPT (:func:`problem1_nlp`).
-    options : dict
-        The CasADi ``nlpsol`` options ``nlp`` was built with.
+    nlp, options
+        The NLP (:func:`problem1_nlp`) and the ``nlpsol`` options it was built with.
     key : str, optional
-        ``nlp_key(nlp, options)``, if the caller has it.  The compiled functions are kept in this process
-        under it: another NLP with the same content gets them without generating their code again.
-
-    Returns
-    -------
-    Problem1NLP
-        The same bounds, the new solver.
+        ``nlp_key(nlp, options)``; the compiled functions are kept under it for every NLP of the same content.
     """
     solver = nlp.solver
     key = nlp_key(nlp, options) if key is None else key
@@ -266,18 +196,8 @@ def compiled_derivatives(nlp: Problem1NLP, options: dict[str, Any], key: str | N
 
 
 class StageOrder(NamedTuple):
-    """The NLP of Problem 1 reordered stage by stage (:func:`stage_order`).
-
-    Attributes
-    ----------
-    variables : ndarray of int (n_z,)
-        Position in z of each entry of the reordered vector w: w = z[variables].
-    constraints : ndarray of int (n_g,)
-        Position in g of each reordered constraint row.
-    signs : ndarray (n_g,)
-        +1 or -1 per reordered row: the dynamics rows (18b) change sign, to the form
-        dx(tau+1) - f~(dx(tau), dU(tau)) = 0 of a gap-closing constraint.
-    """
+    """The NLP of Problem 1 reordered stage by stage (:func:`stage_order`): w = z[variables], rows g[constraints]
+    times ``signs`` (-1 on the dynamics rows (18b), to the form dx(tau+1) - f~(dx(tau), dU(tau)) = 0)."""
 
     variables: np.ndarray
     constraints: np.ndarray
@@ -285,32 +205,15 @@ class StageOrder(NamedTuple):
 
 
 def stage_order(horizon: int, soft: bool, terminal: bool) -> StageOrder:
-    """The permutation that gives the NLP of :func:`problem1_nlp` the stage-wise layout of an optimal-control problem.
-
-    Structure-exploiting solvers (fatrop's structure detection, HPIPM) need the variables stage by stage,
-    w = [dx(0), dU(0), dx(1), dU(1), s(1), ..., dx(N-1), dU(N-1), s(N-1), dx(N), s_f], and the constraints
-    of each stage after its gap-closing rows: for tau = 0..N-1 the dynamics (18b) of tau, then (18c)
-    (tau = 0) or the soft rows of (18e) of that stage (tau >= 1); last (18f).  The slacks s(tau) of a
-    soft stage are its controls beside dU(tau), and s_f is a control of stage N.  The program is the same:
-    only the order of variables and rows changes (and the sign of the dynamics rows).
+    """The permutation that gives the NLP of :func:`problem1_nlp` the stage-wise layout of an optimal-control problem
+    that structure-exploiting solvers (fatrop, HPIPM) need: w = [dx(0), dU(0), dx(1), dU(1), s(1), ..., dx(N), s_f],
+    and for tau = 0..N-1 the dynamics (18b), then (18c) (tau = 0) or the soft rows of (18e) (tau >= 1); last (18f).
 
     Parameters
     ----------
-    horizon : int
-        N >= 1.
-    soft : bool
-        The NLP has the slacks of soft constraints.
-    terminal : bool
-        The NLP has the terminal row (18f).
-
-    Returns
-    -------
-    StageOrder
-
-    Raises
-    ------
-    ValueError
-        ``horizon`` < 1.
+    horizon : int >= 1
+    soft, terminal : bool
+        The NLP has the slacks of soft constraints; the terminal row (18f).
     """
     N = int(horizon)
     if N < 1 or N != horizon:

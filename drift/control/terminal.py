@@ -1,14 +1,10 @@
-"""Terminal ingredients of the quasi-infinite-horizon NMPC, Section 3.1, eqs. (21)-(23), (38).
+"""Terminal ingredients of the quasi-infinite-horizon NMPC, Section 3.1, eqs. (21)-(24), (38).
 
-* :func:`lqr_terminal` computes the LQR terminal controller dU = K dx of the
-  linearization (21)-(22) (paper sign convention, gain (40)), the matrix
-  Q* = Q + K'RK and the terminal penalty P of the Lyapunov equation (23).
-* :func:`alpha_state_set` and :func:`alpha_input_set` give, in closed form, the
-  largest levels alpha of Omega = {dx : dx'P dx <= alpha} (24) with Omega inside
-  the symmetric state set (38b) and K Omega inside the symmetric input set (38a).
-
-The third condition on alpha, the decrease of V along the nonlinear map, is
-in :mod:`drift.control.terminal_region`.
+:func:`lqr_terminal` gives the LQR gain dU = K dx of the linearization (21)-(22) (the paper's sign, (40)), Q* = Q +
+K'RK and the penalty P of the Lyapunov equation (23); :func:`alpha_state_set` and :func:`alpha_input_set` the largest
+levels alpha of Omega = {dx'P dx <= alpha} (24) inside the symmetric state set (38b) and with K Omega inside the
+symmetric input set (38a), in closed form (LinAlgError for a singular P). The decrease condition on alpha is in
+:mod:`drift.proof`. States in m/s, rad/s, m/s; inputs in N.
 """
 
 from __future__ import annotations
@@ -34,24 +30,16 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Controllability:
-    """The rank test of the controllability matrix [B, AB, ..., A^(n-1)B] of (21), by its singular values.
-
-    Attributes
-    ----------
-    singular_values : ndarray (n,)
-        Singular values of the controllability matrix, descending (units of B).
-    tolerance : float
-        The rank tolerance: max(n, n m) eps sigma_max (numpy's ``matrix_rank`` rule).
-    rank : int
-        Number of singular values above ``tolerance``.
-    controllable : bool
-        ``rank == n``: the smallest singular value exceeds the tolerance.
-    """
+    """The rank test of the controllability matrix [B, AB, ..., A^(n-1)B] of (21), by its singular values."""
 
     singular_values: np.ndarray
+    """Singular values (n,), descending (units of B)."""
     tolerance: float
+    """The rank tolerance max(n, n m) eps sigma_max, numpy's ``matrix_rank`` rule."""
     rank: int
+    """Number of singular values above ``tolerance``."""
     controllable: bool
+    """``rank == n``."""
 
     @property
     def sigma_min(self) -> float:
@@ -60,7 +48,7 @@ class Controllability:
 
     @property
     def text(self) -> str:
-        """The test in words, e.g. for a report row."""
+        """The test in words, for a report row."""
         relation = ">" if self.controllable else "<="
         return (
             f"sigma_min = {self.sigma_min:.3e} {relation} tolerance {self.tolerance:.1e} "
@@ -79,24 +67,13 @@ class Controllability:
 
 
 def controllability(A: np.ndarray, B: np.ndarray) -> Controllability:
-    """Rank test of [B, AB, ..., A^(n-1)B], the condition of Section 3.1 under (22) and of Section 3.2 for (26).
+    """Rank test of [B, AB, ..., A^(n-1)B], the condition of Section 3.1 under (22) and of Section 3.2 for (26); a
+    false verdict is returned, not raised (ValueError for bad shapes or a non-finite entry).
 
     Parameters
     ----------
-    A : ndarray (n, n)
-        State matrix (e.g. A^ of (22), or A_D of (26)).
-    B : ndarray (n, m)
-        Input matrix (e.g. B^, per N).
-
-    Returns
-    -------
-    Controllability
-        The singular values, the tolerance and the verdict; the verdict can come out false.
-
-    Raises
-    ------
-    ValueError
-        A is not square, B has another number of rows, or an entry is not finite.
+    A, B : ndarray (n, n), (n, m)
+        State and input matrices, e.g. A^, B^ of (22) or A_D, B_D of (26).
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
@@ -117,74 +94,51 @@ def controllability(A: np.ndarray, B: np.ndarray) -> Controllability:
 
 @dataclass(frozen=True)
 class TerminalIngredients:
-    """Terminal controller, penalty and checks of Section 3.1.
-
-    Attributes
-    ----------
-    K : ndarray (2, 3)
-        Terminal LQR gain in the paper's sign, dU = K dx, eq. (40) (N s/m, N s/rad).
-    P : ndarray (3, 3)
-        Terminal penalty matrix, solution of (23), eq. (41).
-    Q, R : ndarray (3, 3), (2, 2)
-        Weights of (19b), eq. (39).
-    Q_star : ndarray (3, 3)
-        Q* = Q + K'RK.
-    kappa : float
-        Constant kappa > 1 of (23).
-    A_k : ndarray (3, 3)
-        Closed-loop matrix A^ + B^ K.
-    A_hat, B_hat : ndarray (3, 3), (3, 2)
-        Linearization (22).
-    controllable : bool
-        rank [B^, A^B^, A^2 B^] = 3.
-    A_hat_unstable : bool
-        A^ has an eigenvalue outside the unit circle.
-    riccati_residual, lyapunov_residual : float
-        Relative residuals (Frobenius norm) of the DARE and of (23).
-    """
+    """Terminal controller, penalty and checks of Section 3.1."""
 
     K: np.ndarray
+    """Terminal LQR gain (2, 3) in the paper's sign, dU = K dx, eq. (40) (N s/m, N s/rad, N s/m)."""
     P: np.ndarray
+    """Terminal penalty (3, 3), the solution of (23), eq. (41)."""
     Q: np.ndarray
+    """State weight (3, 3) of (19b), eq. (39)."""
     R: np.ndarray
+    """Input weight (2, 2) of (19b), eq. (39)."""
     Q_star: np.ndarray
+    """Q* = Q + K'RK."""
     kappa: float
+    """Constant kappa > 1 of (23)."""
     A_k: np.ndarray
+    """Closed-loop matrix A^ + B^ K."""
     A_hat: np.ndarray
+    """State matrix A^ (3, 3) of the linearization (22)."""
     B_hat: np.ndarray
+    """Input matrix B^ (3, 2) of the linearization (22)."""
     controllable: bool
+    """rank [B^, A^B^, A^2 B^] = 3."""
     A_hat_unstable: bool
+    """A^ has an eigenvalue outside the unit circle."""
     riccati_residual: float
+    """Relative residual (Frobenius norm) of the DARE."""
     lyapunov_residual: float
+    """Relative residual (Frobenius norm) of (23)."""
 
     def V(self, dx: np.ndarray) -> np.ndarray:
-        """Terminal penalty V(dx) = dx' P dx of (19c), vectorized over leading axes.
+        """Terminal penalty V(dx) = dx'P dx of (19c), vectorized over leading axes.
 
         Parameters
         ----------
         dx : array_like (..., 3)
-            State deviations (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ndarray (...)
-            dx' P dx of each point.
         """
         dx = np.asarray(dx, dtype=float)
         return np.einsum("...i,ij,...j->...", dx, self.P, dx)
 
     def feedback(self, dx: np.ndarray) -> np.ndarray:
-        """Terminal control dU = K dx (N), vectorized over leading axes.
+        """Terminal control dU = K dx (..., 2), not saturated, vectorized over leading axes.
 
         Parameters
         ----------
         dx : array_like (..., 3)
-            State deviations (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ndarray (..., 2)
-            Input deviations [dF_yf, dF_xr] = K dx (N), not saturated.
         """
         return np.asarray(dx, dtype=float) @ self.K.T
 
@@ -192,29 +146,17 @@ class TerminalIngredients:
 def lqr_terminal(
     A_hat: np.ndarray, B_hat: np.ndarray, Q: np.ndarray, R: np.ndarray, kappa: float = 1.02
 ) -> TerminalIngredients:
-    """LQR terminal gain and terminal penalty, eqs. (21)-(23).
+    """LQR terminal gain and penalty, eqs. (21)-(23); K in the paper's sign (python-control's ``dlqr`` gives -K).
+    ValueError for bad arguments, an uncontrollable pair, an A^ + B^K not Schur stable or a P not positive definite.
 
     Parameters
     ----------
-    A_hat : ndarray (3, 3)
-        State Jacobian of (15) at the origin, eq. (22).
-    B_hat : ndarray (3, 2)
-        Input Jacobian of (15) at the origin, eq. (22) ((m/s)/N per step).
+    A_hat, B_hat : ndarray (3, 3), (3, 2)
+        Jacobians of (15) at the origin, eq. (22).
     Q, R : ndarray (3, 3), (2, 2)
         Symmetric positive-definite weights of (19b), e.g. (39).
-    kappa : float
-        Constant of (23); must be > 1.  Default: 1.02.
-
-    Returns
-    -------
-    TerminalIngredients
-        K in the paper's sign (python-control's ``dlqr`` returns -K).
-
-    Raises
-    ------
-    ValueError
-        Bad shapes, non-PD weights, kappa <= 1, an uncontrollable pair, a
-        closed loop A^ + B^K that is not Schur stable, or a solution P of (23) that is not positive definite.
+    kappa : float > 1
+        Constant of (23). Default: 1.02.
     """
     A = np.asarray(A_hat, dtype=float)
     B = np.asarray(B_hat, dtype=float)
@@ -228,7 +170,7 @@ def lqr_terminal(
     controllable = test.controllable
     if not controllable:
         raise ValueError(f"(A_hat, B_hat) is not controllable: {test.text}")
-    import control  # here, not at module level: importing python-control takes ~1 s
+    import control  # here, not at module level: python-control is slow to import
 
     K_ctrl, S, _ = control.dlqr(A, B, Q, R)
     K = -np.asarray(K_ctrl, dtype=float)
@@ -267,30 +209,14 @@ def lqr_terminal(
 
 # ----------------------------------------------------------- closed-form levels
 def alpha_state_set(P: np.ndarray, box: Box) -> float:
-    """Largest alpha with {dx'P dx <= alpha} inside the symmetric box (38b).
-
-    max over the ellipsoid of |e_i' dx| is sqrt(alpha e_i' P^-1 e_i), so
-    alpha_X = min_i b_i^2 / (P^-1)_ii.
+    """Largest alpha with {dx'P dx <= alpha} inside the symmetric box (38b): alpha_X = min_i b_i^2 / (P^-1)_ii.
 
     Parameters
     ----------
     P : ndarray (n, n)
-        Symmetric positive-definite terminal penalty matrix of (23), e.g. (41) (n = 3).
+        Symmetric positive-definite terminal penalty of (23), e.g. (41).
     box : Box
-        Origin-symmetric state set {|dx_i| <= b_i}, e.g. ``system.state_set.symmetric()`` (38b)
-        (m/s, rad/s, m/s).
-
-    Returns
-    -------
-    float
-        alpha_X, the largest level of Omega (24) inside ``box``.
-
-    Raises
-    ------
-    ValueError
-        ``box`` is not origin-symmetric or has a half-width <= 0 (:func:`half_widths`).
-    numpy.linalg.LinAlgError
-        ``P`` is singular.
+        Origin-symmetric state set {|dx_i| <= b_i}, e.g. ``system.state_set.symmetric()`` (38b).
     """
     b = half_widths(box)
     Pinv = np.linalg.inv(np.asarray(P, dtype=float))
@@ -298,30 +224,14 @@ def alpha_state_set(P: np.ndarray, box: Box) -> float:
 
 
 def alpha_input_set(P: np.ndarray, K: np.ndarray, box: Box) -> float:
-    """Largest alpha with K {dx'P dx <= alpha} inside the symmetric box (38a).
-
-    alpha_U = min_j b_j^2 / (K_j P^-1 K_j').
+    """Largest alpha with K {dx'P dx <= alpha} inside the symmetric box (38a): alpha_U = min_j b_j^2 / (K_j P^-1 K_j').
 
     Parameters
     ----------
-    P : ndarray (n, n)
-        Symmetric positive-definite terminal penalty matrix of (23), e.g. (41) (n = 3).
-    K : ndarray (m, n)
-        Terminal gain, dU = K dx, e.g. (40) (m = 2; N s/m, N s/rad).
+    P, K : ndarray (n, n), (m, n)
+        Terminal penalty of (23) and terminal gain dU = K dx, e.g. (41) and (40).
     box : Box
-        Origin-symmetric input set {|dU_j| <= b_j}, e.g. ``system.input_set.symmetric()`` (38a) (N).
-
-    Returns
-    -------
-    float
-        alpha_U, the largest level of Omega (24) whose image K Omega lies inside ``box``.
-
-    Raises
-    ------
-    ValueError
-        ``box`` is not origin-symmetric or has a half-width <= 0 (:func:`half_widths`).
-    numpy.linalg.LinAlgError
-        ``P`` is singular.
+        Origin-symmetric input set {|dU_j| <= b_j}, e.g. ``system.input_set.symmetric()`` (38a).
     """
     b = half_widths(box)
     K = np.asarray(K, dtype=float)
@@ -330,21 +240,11 @@ def alpha_input_set(P: np.ndarray, K: np.ndarray, box: Box) -> float:
 
 
 def half_widths(box: Box) -> np.ndarray:
-    """Half-widths b (n,) of an origin-symmetric box {|z_i| <= b_i}.
+    """Half-widths b (n,) > 0 of an origin-symmetric box {|z_i| <= b_i} (``Box.symmetric()``, (38)); else ValueError.
 
     Parameters
     ----------
     box : Box
-        Origin-symmetric box with positive half-widths, e.g. ``Box.symmetric()`` (38).
-
-    Returns
-    -------
-    ndarray (n,)
-
-    Raises
-    ------
-    ValueError
-        The box is not origin-symmetric or a half-width is not > 0.
     """
     if not np.allclose(-box.lb, box.ub):
         raise ValueError(f"box must be origin-symmetric (use Box.symmetric(), eq. (38)), got {box}")

@@ -1,8 +1,4 @@
-"""Argument checks shared by the controllers: matrices, weights, horizons, state deviations.
-
-Each check returns the value as a float array (or int) and raises
-:class:`ValueError` naming the argument and the bad value.
-"""
+"""Argument checks shared by the controllers: each returns the checked value and raises ValueError naming it."""
 
 from __future__ import annotations
 
@@ -14,25 +10,11 @@ __all__ = ["require_matrix", "require_spd", "require_horizon", "deviation_vector
 
 
 def require_matrix(name: str, M: Any, shape: tuple[int, int]) -> np.ndarray:
-    """``M`` as a finite float array of ``shape``.
+    """``M`` as a finite float array of ``shape``; ``name`` names it in the message.
 
     Parameters
     ----------
-    name : str
-        Name used in the error message.
-    M : array_like
-        The matrix.
-    shape : (int, int)
-        Required shape.
-
-    Returns
-    -------
-    ndarray
-
-    Raises
-    ------
-    ValueError
-        Wrong shape or non-finite entries.
+    name, M, shape : str, array_like, (int, int)
     """
     M = np.asarray(M, dtype=float)
     if M.shape != tuple(shape):
@@ -43,26 +25,11 @@ def require_matrix(name: str, M: Any, shape: tuple[int, int]) -> np.ndarray:
 
 
 def require_spd(name: str, M: Any, n: int) -> np.ndarray:
-    """``M`` as a symmetric positive-definite n x n float array.
+    """``M`` as a symmetric (relative 1e-10) positive-definite n x n float array; ``name`` names it in the message.
 
     Parameters
     ----------
-    name : str
-        Name used in the error message.
-    M : array_like
-        The matrix.
-    n : int
-        Required size.
-
-    Returns
-    -------
-    ndarray (n, n)
-
-    Raises
-    ------
-    ValueError
-        Wrong shape, non-finite entries, not symmetric (relative 1e-10), or an
-        eigenvalue <= 0.
+    name, M, n : str, array_like, int
     """
     M = require_matrix(name, M, (n, n))
     if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())):
@@ -74,21 +41,11 @@ def require_spd(name: str, M: Any, n: int) -> np.ndarray:
 
 
 def require_horizon(horizon: Any) -> int:
-    """The prediction horizon N as an int >= 1.
+    """The prediction horizon N (samples) as an int >= 1 (a bool or a float refused).
 
     Parameters
     ----------
     horizon : int
-        Horizon N (samples).
-
-    Returns
-    -------
-    int
-
-    Raises
-    ------
-    ValueError
-        Not an integer (a bool or a float with a fractional part included) or < 1.
     """
     if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
         raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
@@ -96,21 +53,11 @@ def require_horizon(horizon: Any) -> int:
 
 
 def deviation_vector(dx: Any) -> np.ndarray:
-    """dx as a float 3-vector (m/s, rad/s, m/s).
+    """``dx`` as a finite float 3-vector.
 
     Parameters
     ----------
     dx : array_like (3,)
-        State deviation x - x_ref.
-
-    Returns
-    -------
-    ndarray (3,)
-
-    Raises
-    ------
-    ValueError
-        ``dx`` is not a finite 3-vector.
     """
     dx = np.asarray(dx, dtype=float)
     if dx.shape != (3,) or not np.isfinite(dx).all():
@@ -119,25 +66,11 @@ def deviation_vector(dx: Any) -> np.ndarray:
 
 
 def finite_tuple(values: Any, n: int, what: str) -> tuple[float, ...]:
-    """``values`` as a tuple of n finite floats (hashable, for frozen descriptions of runs).
+    """``values`` as a tuple of n finite floats (hashable, for frozen descriptions of runs); ``what`` names them.
 
     Parameters
     ----------
-    values : array_like
-        n numbers.
-    n : int
-        Required length.
-    what : str
-        What the values are, used in the error message.
-
-    Returns
-    -------
-    tuple of float
-
-    Raises
-    ------
-    ValueError
-        Not n numbers, or a non-finite one.
+    values, n, what : array_like, int, str
     """
     arr = np.asarray(values, dtype=float).reshape(-1)
     if arr.shape != (n,) or not np.isfinite(arr).all():

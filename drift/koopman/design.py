@@ -1,16 +1,9 @@
-"""The Koopman-MPC of Section 4.2 from data to controller: DMDc (27)-(32) -> K_D, P_bar (23) -> X_f (C3)-(C5).
+"""The Koopman-MPC of Section 4.2 from data: DMDc (27)-(32), K_D and P_bar (45)-(46) by (23), X_f by (C3)-(C5).
 
-:func:`design_koopman_mpc` fits the DMDc model (26) to snapshot data, computes
-the LQR terminal ingredients of the fitted model (45)-(46) and the maximal
-admissible terminal set X_f, and returns a :class:`KoopmanDesign`, from which
-:meth:`KoopmanDesign.controller` builds the MPC with any of the solvers of
-:data:`~drift.koopman.mpc.KOOPMAN_SOLVERS`.  The paper's settings (data
-recipe, weights, horizon) are applied by :func:`drift.scenarios.paper_koopman_design`.
-
-For steady-state targets (offset-free MPC, :class:`~drift.control.base.Target`),
-:func:`tightened_terminal_set` builds X_f on the boxes shrunk by target margins, so that
-dx_s + X_f stays inside Delta X_D and K_D X_f + du_s inside Delta U_D for every target in the
-margins (``KoopmanDesign.controller(target_margin=...)``).
+:func:`design_koopman_mpc` returns a :class:`KoopmanDesign`, whose :meth:`~KoopmanDesign.controller` builds the MPC
+with any solver of :data:`~drift.koopman.mpc.KOOPMAN_SOLVERS`; the paper's data recipe, weights and horizon are
+applied by :func:`drift.scenarios.paper_koopman_design`.  For steady-state targets (offset-free MPC),
+:func:`tightened_terminal_set` builds X_f on the boxes shrunk by target margins.
 """
 
 from __future__ import annotations
@@ -36,43 +29,33 @@ __all__ = ["KoopmanDesign", "design_koopman_mpc", "shrunk_box", "tightened_termi
 
 @dataclass(frozen=True)
 class KoopmanDesign:
-    """Everything the Koopman-MPC of Section 4.2 is built from.
-
-    Attributes
-    ----------
-    system : TransformedSystem
-        Reference system (15) at (43); also the nominal plant (11).
-    data : SnapshotData
-        The DMDc training data (27), with its seed.
-    dmdc : DMDcModel
-        A_D, B_D of (26).
-    terminal : TerminalIngredients
-        K_D (45) by LQR on (A_D, B_D) and P_bar (46) from (23).
-    state_set, input_set : Box
-        Delta X_D (44b), Delta U_D (44a) used by the MPC and for X_f.
-    terminal_set : Polytope
-        X_f, the maximal admissible set of A_D + B_D K_D.
-    Q, R : ndarray
-        Weights (39).
-    horizon : int
-        Prediction horizon N.
-    """
+    """Everything the Koopman-MPC of Section 4.2 is built from."""
 
     system: TransformedSystem
+    """Reference system (15) at (43); also the nominal plant (11)."""
     data: SnapshotData
+    """The DMDc training data (27)."""
     dmdc: DMDcModel
+    """A_D, B_D of (26)."""
     terminal: TerminalIngredients
+    """K_D (45) by LQR on (A_D, B_D) and P_bar (46) from (23)."""
     state_set: Box
+    """Delta X_D (44b) (m/s, rad/s, m/s)."""
     input_set: Box
+    """Delta U_D (44a) (N)."""
     terminal_set: Polytope
+    """X_f, the maximal admissible set of A_D + B_D K_D."""
     Q: np.ndarray
+    """Stage state weight (39)."""
     R: np.ndarray
+    """Stage input weight (39) (per N^2)."""
     horizon: int
+    """Prediction horizon N."""
 
     def controller(
         self,
         terminal: bool = True,
-        solver: KoopmanSolver = "cvxpy",
+        solver: KoopmanSolver = "daqp",
         clarabel: Mapping[str, Any] | None = None,
         warm_start: bool = True,
         daqp_settings: Mapping[str, Any] | None = None,
@@ -81,52 +64,27 @@ class KoopmanDesign:
         target_margin: tuple[Sequence[float], Sequence[float]] | None = None,
         certify_infeasibility: bool = True,
     ) -> KoopmanMPC | DaqpKoopmanMPC:
-        """A fresh Koopman-MPC (``terminal=True``) or the MPC without (33f) and (34c).
+        """A fresh Koopman-MPC, with X_f (33f) and P_bar (34c) or without (the MPC of Figs. 12-15); ValueError for an
+        unknown ``solver``, a bad constraint mode or penalty, or a ``target_margin`` without ``terminal`` or that
+        leaves no box.
 
         Parameters
         ----------
         terminal : bool
-            With the terminal set X_f (33f) and the terminal weight P_bar (34c).
+            With the terminal set and weight.  Default: True.
         solver : {"cvxpy", "clarabel", "daqp"}
-            Problem 2 in cvxpy + Clarabel, Problem 3 with Clarabel, or Problem 3
-            with DAQP (:class:`~drift.koopman.daqp_mpc.DaqpKoopmanMPC`, whose
-            reference is the ``"clarabel"`` controller).
-        clarabel : mapping, optional
-            Clarabel settings of the ``"cvxpy"`` and ``"clarabel"`` solvers (for
-            ``"daqp"``: of its reference).
-        warm_start : bool
-            ``"daqp"`` only: warm-start DAQP from the last active set.
-        daqp_settings : mapping, optional
-            ``"daqp"`` only: DAQP's settings.
-        constraints : {"hard", "soft"}
-            The paper's hard state and terminal constraints, or soft ones (:mod:`drift.koopman.soft`).
-        penalty : SoftPenalty, optional
-            Weights of the soft constraints (required for ``"soft"``), e.g. from
-            ``design.controller().exact_penalty(states)``.
+            Problem 2 in cvxpy, Problem 3 with Clarabel, or with DAQP (a :class:`~drift.koopman.daqp_mpc.DaqpKoopmanMPC`
+            around the ``"clarabel"`` controller, its reference and fallback).  Default: "daqp".
+        clarabel, constraints, penalty
+            As :class:`~drift.koopman.mpc.KoopmanMPC` (for ``"daqp"``, of its reference).
+        warm_start, daqp_settings, certify_infeasibility : bool, mapping, bool
+            ``"daqp"`` only, as :class:`~drift.koopman.daqp_mpc.DaqpKoopmanMPC`.  Default: True, None, True.
         target_margin : (array_like (3,), array_like (2,)), optional
-            (margin_x, margin_u) in (m/s, rad/s, m/s) and N (an object with attributes ``x`` and ``u``
-            is accepted too): X_f is then :func:`tightened_terminal_set`, built for targets with
-            |dx_s| <= margin_x and |du_s| <= margin_u.  None: the paper's X_f.  Guaranteed, by the
-            shifted-coordinates argument (e = dx - dx_s, v = du - du_s obey e+ = A_D e + B_D v; the
-            boxes seen by e and v contain the shrunk ones X_f was built in): recursive feasibility
-            of Problem 2 and asymptotic stability of dx_s for the nominal linear model
-            dx+ = A_D dx + B_D du + d, for any constant target (dx_s, du_s, d) inside the margins that
-            is a steady state of that model, with hard constraints.  Nothing is claimed about the
-            nonlinear plant (11), a model error or a moving target.
-        certify_infeasibility : bool
-            ``"daqp"`` only: settle DAQP's verdict "infeasible" by a checked certificate, without
-            the reference (default True; :class:`~drift.koopman.daqp_mpc.DaqpKoopmanMPC`).
-
-        Returns
-        -------
-        KoopmanMPC or DaqpKoopmanMPC
-
-        Raises
-        ------
-        ValueError
-            ``solver`` is not one of :data:`~drift.koopman.mpc.KOOPMAN_SOLVERS`; a bad constraint mode or
-            penalty; ``target_margin`` without ``terminal`` or with margins that leave no box (from
-            :func:`shrunk_box`).
+            (margin_x, margin_u), or an object with attributes ``x`` and ``u``: X_f is then
+            :func:`tightened_terminal_set`, for targets with |dx_s| <= margin_x, |du_s| <= margin_u, so that with hard
+            constraints recursive feasibility and stability of dx_s hold for the nominal model, dx+ = A_D dx + B_D du +
+            d, at any constant steady state inside the margins (not for the plant (11) or a moving target).  Default:
+            None (the paper's X_f).
         """
         if solver not in KOOPMAN_SOLVERS:
             raise ValueError(f"solver must be one of {KOOPMAN_SOLVERS}, got {solver!r}")
@@ -166,12 +124,7 @@ class KoopmanDesign:
         return mpc
 
     def lqr(self) -> LinearFeedback:
-        """Unconstrained LQR dU = K_D dx of Fig. 18.
-
-        Returns
-        -------
-        LinearFeedback
-        """
+        """The unconstrained LQR du = K_D dx of Fig. 18."""
         return LinearFeedback(self.terminal.K)
 
 
@@ -185,37 +138,21 @@ def design_koopman_mpc(
     rank: int | None = None,
     symmetric_sets: bool = False,
 ) -> KoopmanDesign:
-    """DMDc (27)-(32) -> K_D, P_bar (23) -> X_f (C3)-(C5): the Koopman-MPC of ``data`` around ``system``.
+    """Fit DMDc to ``data``, compute K_D, P_bar and X_f: the Koopman-MPC of ``data`` around ``system``; ValueError
+    from :func:`~drift.koopman.dmdc.fit_dmdc`, :func:`~drift.control.terminal.lqr_terminal` or
+    :func:`~drift.koopman.terminal_set.maximal_admissible_set`, or for a bad horizon.
 
     Parameters
     ----------
-    system : TransformedSystem
-        The transformed system (15) the data were sampled from; its Delta X
-        and Delta U (17) are the sets (44) of the MPC.
-    data : SnapshotData
-        Snapshot matrices (27), e.g. from :func:`drift.koopman.dmdc.generate_snapshots`.
-    Q, R : ndarray (3, 3), (2, 2)
-        Weights Q_bar, R_bar of (34b), symmetric positive definite.
-    kappa : float
-        kappa > 1 of the Lyapunov equation (23) for P_bar.
-    horizon : int
-        Prediction horizon N >= 1.
+    system, data : TransformedSystem, SnapshotData
+        The system (15), whose Delta X and Delta U (17) are the sets (44), and the snapshots (27) drawn from it.
+    Q, R, kappa, horizon : ndarray (3, 3), ndarray (2, 2), float, int
+        Weights Q_bar, R_bar of (34b) (positive definite), kappa > 1 of (23) for P_bar, and N >= 1.
     rank : int, optional
-        DMDc truncation p~; default no truncation (notebook 06 says why).
+        DMDc truncation p.  Default: None (none); the reason is scored in notebook 06, cell 'Two readings of
+        "p~ = 3"'.
     symmetric_sets : bool
-        Use the symmetric boxes of Remark 4 for Delta X_D, Delta U_D instead
-        of (44).  Default False: the maximal admissible set needs no symmetry.
-
-    Returns
-    -------
-    KoopmanDesign
-
-    Raises
-    ------
-    ValueError
-        From :func:`~drift.koopman.dmdc.fit_dmdc`, :func:`~drift.control.terminal.lqr_terminal`
-        or :func:`~drift.koopman.terminal_set.maximal_admissible_set` (bad rank, weights,
-        an uncontrollable or unstabilizable model), or a bad horizon.
+        The symmetric boxes of Remark 4 instead of (44).  Default: False (a maximal admissible set needs no symmetry).
     """
     horizon = require_horizon(horizon)
     dmdc = fit_dmdc(data.X, data.Xp, data.U, rank=rank)
@@ -228,27 +165,12 @@ def design_koopman_mpc(
 
 
 def shrunk_box(box: Box, margin: Sequence[float], what: str = "box") -> Box:
-    """``box`` shrunk by ``margin`` on both sides, [lower + margin, upper - margin], around an interior origin.
+    """The box [lower + margin, upper - margin], same names; ValueError unless the origin stays strictly inside.
 
     Parameters
     ----------
-    box : Box
-        The box, n variables (e.g. Delta X_D (44b) or Delta U_D (44a)).
-    margin : array_like (n,)
-        Margins >= 0, in the units of the box's variables.
-    what : str
-        Name of the margin in error messages (e.g. ``"margin_x"``).
-
-    Returns
-    -------
-    Box
-        The shrunk box, same names.
-
-    Raises
-    ------
-    ValueError
-        ``margin`` is not n finite numbers >= 0, or it leaves a component without the origin strictly
-        inside (lower + margin < 0 < upper - margin fails).
+    box, margin, what : Box, array_like (n,), str
+        The box, finite margins >= 0 in its units, and the margins' name in error messages (default "box").
     """
     m = np.asarray(margin, dtype=float)
     if m.shape != (box.dim,) or not np.all(np.isfinite(m)) or np.any(m < 0):
@@ -271,38 +193,17 @@ def tightened_terminal_set(
     margin_x: Sequence[float],
     margin_u: Sequence[float],
 ) -> Polytope:
-    """X_f for moving targets: the maximal admissible set (C3)-(C5) on the boxes shrunk by the target margins.
-
-    For every target with |dx_s| <= margin_x and |du_s| <= margin_u (componentwise), dx_s + X_f lies
-    inside ``state_set`` and K X_f + du_s inside ``input_set``, and X_f is invariant under A_K: the
-    conditions (C3)-(C5) hold for the boxes Delta X_D - dx_s and Delta U_D - du_s that the shifted
-    coordinates dx - dx_s, du - du_s see.
+    """X_f for moving targets: the maximal admissible set (C3)-(C5) on the boxes shrunk by the target margins, so that
+    for every target with |dx_s| <= margin_x and |du_s| <= margin_u, dx_s + X_f lies in ``state_set``, K X_f + du_s
+    in ``input_set``, and A_K X_f in X_f.  ValueError as :func:`shrunk_box` and
+    :func:`~drift.koopman.terminal_set.maximal_admissible_set`.
 
     Parameters
     ----------
-    A_K : ndarray (3, 3)
-        Closed-loop matrix A_D + B_D K_D; Schur stable.
-    K : ndarray (2, 3)
-        K_D (45) (paper sign, du = K dx).
-    state_set : Box
-        Delta X_D (44b) (m/s, rad/s, m/s).
-    input_set : Box
-        Delta U_D (44a) (N).
-    margin_x : array_like (3,)
-        Target state margin (m/s, rad/s, m/s), >= 0.
-    margin_u : array_like (2,)
-        Target input margin (N), >= 0.
-
-    Returns
-    -------
-    Polytope
-        From :func:`~drift.koopman.terminal_set.maximal_admissible_set` on the shrunk boxes.
-
-    Raises
-    ------
-    ValueError
-        Bad margins (:func:`shrunk_box`), or from
-        :func:`~drift.koopman.terminal_set.maximal_admissible_set`.
+    A_K, K, state_set, input_set
+        As :func:`~drift.koopman.terminal_set.maximal_admissible_set`.
+    margin_x, margin_u : array_like (3,), array_like (2,)
+        Target margins >= 0 (m/s, rad/s, m/s and N).
     """
     xs = shrunk_box(state_set, margin_x, "margin_x")
     us = shrunk_box(input_set, margin_u, "margin_u")

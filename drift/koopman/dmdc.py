@@ -1,26 +1,10 @@
-"""Dynamic mode decomposition with control (DMDc), eqs. (26)-(32), and its validation (42).
+"""DMDc, eqs. (26)-(32): the linear model dx(k+1) = A_D dx(k) + B_D du(k) fitted to snapshots of (15); its check (42).
 
-The transformed system (15) is sampled near its reference equilibrium
-(Section 4.2): random initial deviations and random input deviations give
-snapshot matrices X_D, X'_D, U_D (27).  DMDc fits the linear model (26)
-
-    dx_D(k+1) = A_D dx_D(k) + B_D du_D(k)
-
-by a (possibly truncated) SVD of Psi_D = [X_D; U_D] (29)-(32).  The model is
-checked against (15) by the relative RMSE of eq. (42).
-
-Two truncations
----------------
-Proctor, Brunton & Kutz's DMDc (SIAM J. Appl. Dyn. Syst. 15(1), 2016) truncates
-two spaces separately: the input space Psi_D = [X_D; U_D] ~ U~ S~ V~' to rank p
-(``rank``; the paper's (29)-(32) with p~ = p), and the output space X'_D ~ U^ S^ V^'
-to rank r (``output_rank``).  With the output basis U^_r (n x r), the
-reduced-order model is
-
-    A~ = U^_r' X'_D V~ S~^-1 U~_1' U^_r,    B~ = U^_r' X'_D V~ S~^-1 U~_2',
-
-and the full-state model returned is A_D = U^_r A~ U^_r', B_D = U^_r B~ (for
-r = n, U^_r is orthogonal and this is the fit without output truncation, (31)-(32)).
+States are deviations (dv_y, dgamma, dv_x) in (m/s, rad/s, m/s), inputs (dF_yf, dF_xr) in N, one sample per column
+of X, X' (n, M) and U (m, M).  :func:`fit_dmdc` truncates the SVD of Psi_D = [X; U] (29) to rank p (the paper's p~)
+and, optionally, that of X' to rank r (Proctor, Brunton & Kutz, SIAM J. Appl. Dyn. Syst. 15(1), 2016): with the
+leading left singular vectors U^_r (n, r) of X' and [G_1 G_2] = X' V~ S~^-1 U~' the fit (30)-(32),
+A_D = U^_r U^_r' G_1 U^_r U^_r' and B_D = U^_r U^_r' G_2.
 """
 
 from __future__ import annotations
@@ -49,7 +33,7 @@ __all__ = [
 ]
 
 InputMode = Literal["per_step", "per_trajectory"]
-"""How the random inputs of the data are drawn: a fresh one each step, or one held per trajectory."""
+"""How the data's random inputs are drawn: afresh at each step, or one held over each trajectory."""
 
 INPUT_MODES: tuple[str, ...] = ("per_step", "per_trajectory")
 """The values of :data:`InputMode`."""
@@ -57,91 +41,57 @@ INPUT_MODES: tuple[str, ...] = ("per_step", "per_trajectory")
 
 @dataclass(frozen=True)
 class SnapshotData:
-    """Snapshot matrices of eq. (27), all trajectories side by side.
-
-    Attributes
-    ----------
-    X, Xp : ndarray (3, n_trajectories * n_snapshots)
-        States dx_D and their successors (m/s, rad/s, m/s), eqs. (27a), (27b).
-    U : ndarray (2, n_trajectories * n_snapshots)
-        Input deviations du_D (N), eq. (27c).
-    seed : int
-        Seed of ``numpy.random.default_rng`` that drew the data.
-    n_trajectories, n_snapshots : int
-        Number of trajectories and snapshot pairs M per trajectory.
-    input_mode : str
-        ``"per_step"`` (a fresh random input at each step) or
-        ``"per_trajectory"`` (one random input held over a trajectory).
-    """
+    """Snapshot matrices (27), trajectory by trajectory (time within a trajectory), and their recipe."""
 
     X: np.ndarray
+    """States X_D (3, M), (27a); M = n_trajectories * n_snapshots."""
     Xp: np.ndarray
+    """Successors X'_D (3, M), (27b)."""
     U: np.ndarray
+    """Inputs U_D (2, M), (27c)."""
     seed: int
+    """Seed of ``numpy.random.default_rng`` that drew the data."""
     n_trajectories: int
+    """Number of trajectories."""
     n_snapshots: int
+    """Snapshot pairs per trajectory."""
     input_mode: str
+    """One of :data:`INPUT_MODES`."""
 
 
 @dataclass(frozen=True)
 class DMDcModel:
-    """Linear model (26) fitted by DMDc.
-
-    Attributes
-    ----------
-    A_D : ndarray (3, 3)
-        State matrix, eq. (31).
-    B_D : ndarray (3, 2)
-        Input matrix (m/s per N, ...), eq. (32).
-    rank : int
-        SVD truncation rank p~ used in (29) (input space).
-    singular_values : ndarray
-        All singular values of Psi_D (descending).
-    output_rank : int or None
-        Truncation r of the output space X'_D, or None (not truncated; the paper's (30)-(32)).
-    output_basis : ndarray (3, r) or None
-        U^_r, the first r left singular vectors of X'_D (of the row-scaled X'_D with ``normalize``);
-        the reduced-order model is A~ = U^_r' A_D U^_r, B~ = U^_r' B_D.  None without output truncation.
-    """
+    """Linear model (26) fitted by :func:`fit_dmdc`."""
 
     A_D: np.ndarray
+    """State matrix (n, n), (31)."""
     B_D: np.ndarray
+    """Input matrix (n, m), (32)."""
     rank: int
+    """Truncation p of Psi_D (29)."""
     singular_values: np.ndarray
+    """All singular values of Psi_D (row-scaled with ``normalize``), descending."""
     output_rank: int | None = None
+    """Truncation r of X', or None (none: the paper's (30)-(32))."""
     output_basis: np.ndarray | None = None
+    """U^_r (n, r) or None; the reduced-order model is A~ = U^_r' A_D U^_r, B~ = U^_r' B_D."""
 
     def step(self, dx: np.ndarray, du: np.ndarray) -> np.ndarray:
-        """dx_D(k+1) = A_D dx_D(k) + B_D du_D(k), eq. (26) (vectorized over leading axes).
+        """dx(k+1) = A_D dx(k) + B_D du(k), eq. (26), vectorized over leading axes.
 
         Parameters
         ----------
-        dx : array_like (..., 3)
-            State deviations dx_D(k) (m/s, rad/s, m/s).
-        du : array_like (..., 2)
-            Input deviations du_D(k) (N).
-
-        Returns
-        -------
-        ndarray (..., 3)
-            Predicted successors dx_D(k+1) (m/s, rad/s, m/s).
+        dx, du : array_like (..., n), (..., m)
         """
         return np.asarray(dx, float) @ self.A_D.T + np.asarray(du, float) @ self.B_D.T
 
     def predict(self, dx0: Sequence[float], du: np.ndarray) -> np.ndarray:
-        """States (N+1, 3) of (26) from dx0 under the inputs du (N, 2).
+        """States dx(0..N) of (26), shape (N+1, n), from dx0 under the inputs du.
 
         Parameters
         ----------
-        dx0 : sequence of 3 floats
-            Initial deviation dx_D(0) (m/s, rad/s, m/s).
-        du : array_like (N, 2)
-            Input deviations du_D(0..N-1) (N), one row per step (reshaped to rows of 2).
-
-        Returns
-        -------
-        ndarray (N+1, 3)
-            dx_D(0..N) (m/s, rad/s, m/s), starting with ``dx0``.
+        dx0, du : array_like (n,), (N, m)
+            Initial deviation and the inputs du(0..N-1), one row per step.
         """
         du = np.asarray(du, float).reshape(-1, self.B_D.shape[1])
         xs = [np.asarray(dx0, float).reshape(self.A_D.shape[0])]
@@ -155,7 +105,7 @@ class DMDcModel:
         return np.linalg.eigvals(self.A_D)
 
     def controllability_rank(self) -> int:
-        """Rank of [B_D, A_D B_D, A_D^2 B_D] (3 means controllable)."""
+        """Rank of [B_D, A_D B_D, ..., A_D^(n-1) B_D] (n: controllable)."""
         n = self.A_D.shape[0]
         blocks = [self.B_D]
         for _ in range(n - 1):
@@ -165,19 +115,14 @@ class DMDcModel:
 
 @dataclass(frozen=True)
 class ValidationResult:
-    """Open-loop comparison of (26) with (15), Fig. 11 and eq. (42).
-
-    Attributes
-    ----------
-    x_true, x_dmdc : ndarray (N+1, 3)
-        Deviation states of (15) and of (26) from the same dx(0).
-    rmse_percent : float
-        Relative RMSE of eq. (42) over k = 1..N (%).
-    """
+    """Open-loop comparison of (26) with (15), Fig. 11."""
 
     x_true: np.ndarray
+    """States (N+1, 3) of (15)."""
     x_dmdc: np.ndarray
+    """States (N+1, 3) of (26) from the same dx(0)."""
     rmse_percent: float
+    """Relative RMSE (42) over k = 1..N (%)."""
 
 
 def _box(box: Sequence[Sequence[float]], n: int, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -196,38 +141,19 @@ def generate_snapshots(
     seed: int = 0,
     input_mode: InputMode = "per_step",
 ) -> SnapshotData:
-    """Sample trajectories of (15) and stack them into the matrices (27).
-
-    All trajectories are integrated together (vectorized).
+    """Trajectories of (15) from random initial states under random inputs, stacked into (27); ValueError for a
+    count below 1, a bad box or ``input_mode``, drift.errors.DomainError if a trajectory leaves the model's domain.
 
     Parameters
     ----------
     system : TransformedSystem
-        The transformed system (15) (reference v_x = 30 m/s in Section 4.2).
-    n_trajectories : int
-        Number of trajectories (200 in the paper).
-    n_snapshots : int
-        Snapshot pairs M per trajectory (80 in the paper).
-    seed : int
-        Seed of ``numpy.random.default_rng``.
+        The system (15) (reference v_x = 30 m/s in Section 4.2).
+    n_trajectories, n_snapshots : int
+        Trajectories and snapshot pairs M per trajectory, >= 1 (200 and 80 in the paper).
     state_box, input_box : (lower, upper)
-        Uniform sampling boxes of dx(0) (m/s, rad/s, m/s) and du (N).
-    input_mode : {"per_step", "per_trajectory"}
-        Draw a new input at each step (persistent excitation, the default),
-        or hold one input over each trajectory.
-
-    Returns
-    -------
-    SnapshotData
-        X_D, X'_D, U_D of (27), trajectory by trajectory (time within a trajectory), with the settings.
-
-    Raises
-    ------
-    ValueError
-        ``n_trajectories`` or ``n_snapshots`` < 1, a box with a lower bound above its upper bound or of
-        the wrong size, or an unknown ``input_mode``.
-    drift.errors.DomainError
-        A trajectory leaves the model's domain (v_x <= 0 or a non-finite state).
+        Uniform sampling boxes of dx(0) and du.
+    seed, input_mode : int, InputMode
+        Seed of ``numpy.random.default_rng`` (default 0) and the input recipe (default "per_step").
     """
     if n_trajectories < 1 or n_snapshots < 1:
         raise ValueError(f"need n_trajectories >= 1 and n_snapshots >= 1, got {n_trajectories}, {n_snapshots}")
@@ -269,41 +195,22 @@ def fit_dmdc(
     normalize: bool = False,
     output_rank: int | None = None,
 ) -> DMDcModel:
-    """Fit A_D, B_D of (26) by DMDc, eqs. (28)-(32).
+    """A_D, B_D of (26) by DMDc, eqs. (28)-(32), truncated as the module docstring says; ValueError for mismatched
+    shapes, non-finite data, a bad rank, or data of numerical rank below ``rank`` or ``output_rank`` (or, with
+    ``normalize``, a zero row of Psi_D).
 
     Parameters
     ----------
-    X, Xp : ndarray (n, M)
-        Snapshots and successors, eqs. (27a)-(27b).
-    U : ndarray (m, M)
-        Inputs, eq. (27c).
-    rank : int, optional
-        SVD truncation p~ of (29) (input space Psi_D); default n + m (no truncation).  The paper
-        states p~ = 3.
+    X, Xp, U : ndarray (n, M), (n, M), (m, M)
+        Snapshots, successors and inputs (27).
+    rank, output_rank : int, optional
+        Truncations p of Psi_D, in 1..min(n + m, M) (the paper states p~ = 3), and r of X', in 1..n.  Default:
+        None (none: p = n + m; r = n gives the same model up to round-off).
     rtol : float
-        Singular values below ``rtol * sigma_max`` count as zero.
+        Singular values below ``rtol * sigma_max`` count as zero.  Default: 1e-10.
     normalize : bool
-        Scale each row of Psi_D (and X'_D) by its RMS before the SVD and undo
-        the scaling in A_D, B_D.  Not in the paper; it makes a truncation
-        treat states and inputs (N) alike.  ``singular_values`` are then
-        those of the scaled Psi_D.
-    output_rank : int, optional
-        Truncation r of the output space X'_D (module docstring), in 1..n; default None (no output
-        truncation, the paper's (30)-(32)).  r = n gives the model without output truncation up to
-        round-off.
-
-    Returns
-    -------
-    DMDcModel
-        A_D (n, n) of (31), B_D (n, m) of (32), the ranks used and the singular values of Psi_D.
-
-    Raises
-    ------
-    ValueError
-        Mismatched shapes, non-finite data, ``rank`` outside 1..min(n+m, M) or ``output_rank``
-        outside 1..n (or either not an integer, e.g. 3.5 or True), or data whose numerical rank is
-        below ``rank`` (rank-deficient Psi_D) or below ``output_rank`` (rank-deficient X'_D; with
-        ``normalize``, also a zero row of Psi_D).
+        Scale each row of Psi_D and X' by its RMS before the SVDs (undone in A_D, B_D), so that a truncation
+        treats states and inputs (N) alike; not in the paper.  Default: False.
     """
     return fit_dmdc_ranks(X, Xp, U, (rank,), rtol, normalize, output_rank)[rank]
 
@@ -317,39 +224,14 @@ def fit_dmdc_ranks(
     normalize: bool = False,
     output_rank: int | None = None,
 ) -> dict[int | None, DMDcModel]:
-    """:func:`fit_dmdc` for several truncations p~ of the same data, from one SVD (29).
-
-    Returns ``{rank: DMDcModel}`` for each entry of ``ranks`` (None: no
-    truncation); each model equals ``fit_dmdc(X, Xp, U, rank, rtol, normalize, output_rank)``.
-    Raises :class:`ValueError` as :func:`fit_dmdc`.
+    """:func:`fit_dmdc` for several truncations p of the same data, from one SVD: ``{rank: DMDcModel}``.
 
     Parameters
     ----------
-    X, Xp : ndarray (n, M)
-        Snapshots and successors, eqs. (27a)-(27b) (m/s, rad/s, m/s).
-    U : ndarray (m, M)
-        Inputs, eq. (27c) (N).
+    X, Xp, U, rtol, normalize, output_rank
+        As :func:`fit_dmdc` (also the errors), shared by all models.
     ranks : sequence of int or None
-        SVD truncations p~ of (29), each an integer in 1..min(n+m, M); None means n + m (no truncation).
-    rtol : float
-        Singular values below ``rtol * sigma_max`` count as zero.  Default: 1e-10.
-    normalize : bool
-        Scale the rows of Psi_D by their RMS before the SVD, as in :func:`fit_dmdc`.  Default: False.
-    output_rank : int, optional
-        Truncation r of the output space X'_D, an integer in 1..n, shared by all models; default None
-        (no output truncation).
-
-    Returns
-    -------
-    dict of (int or None) to DMDcModel
-        One model per entry of ``ranks``, keyed by that entry.
-
-    Raises
-    ------
-    ValueError
-        Mismatched shapes, non-finite data, a rank outside 1..min(n+m, M) or an ``output_rank``
-        outside 1..n (or a non-integer one), data whose numerical rank is below a requested rank,
-        or (with ``normalize``) a zero row of Psi_D.
+        The truncations, each as ``rank`` of :func:`fit_dmdc`.
     """
     X, Xp, U = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (X, Xp, U))
     n, M = X.shape
@@ -405,24 +287,12 @@ def fit_dmdc_ranks(
 
 
 def rmse_percent(x_pred: np.ndarray, x_true: np.ndarray) -> float:
-    """Relative RMSE of eq. (42) in %, over the given samples (rows k = 1..N).
+    """Relative RMSE (42) in %, 100 ||x_pred - x_true|| / ||x_true|| over all entries of the rows k = 1..N given.
 
     Parameters
     ----------
-    x_pred : array_like (N, 3)
-        States predicted by (26), x_DMDc(1..N) (m/s, rad/s, m/s).
-    x_true : array_like (N, 3)
-        States of (15), x_true(1..N), same shape and units.
-
-    Returns
-    -------
-    float
-        100 sqrt(sum |x_pred - x_true|^2) / sqrt(sum |x_true|^2) (%).
-
-    Raises
-    ------
-    ValueError
-        The shapes differ, or ``x_true`` is identically zero.
+    x_pred, x_true : array_like (N, 3)
+        States predicted by (26) and of (15); ValueError if the shapes differ or ``x_true`` is zero.
     """
     x_pred, x_true = np.asarray(x_pred, float), np.asarray(x_true, float)
     if x_pred.shape != x_true.shape:
@@ -440,58 +310,26 @@ def validate(
     n_steps: int,
     du: Sequence[float] = (0.0, 0.0),
 ) -> ValidationResult:
-    """Compare (26) with (15) from ``dx0`` under a constant input, Fig. 11 and eq. (42).
+    """Compare (26) with (15) from ``dx0`` under a constant input: Fig. 11 and eq. (42).  ValueError for
+    ``n_steps < 1`` or a true trajectory that is zero, drift.errors.DomainError if it leaves the model's domain.
 
     Parameters
     ----------
-    system : TransformedSystem
-        The transformed system (15), the truth.
-    model : DMDcModel
-        The fitted model (26).
-    dx0 : sequence of 3 floats
-        Initial deviation (m/s, rad/s, m/s); [1, 0.1, -1] in the paper.
-    n_steps : int
-        Horizon N (15 in the paper), >= 1.
-    du : sequence of 2 floats
-        Constant input deviation (N); zero in the paper.
-
-    Returns
-    -------
-    ValidationResult
-        Both trajectories (N+1, 3) and the relative RMSE (42) over k = 1..N (%).
-
-    Raises
-    ------
-    ValueError
-        ``n_steps`` < 1, or a true trajectory identically zero over k = 1..N (eq. (42) undefined).
-    drift.errors.DomainError
-        The trajectory of (15) leaves the model's domain.
+    system, model : TransformedSystem, DMDcModel
+        The truth (15) and the fitted model (26).
+    dx0, n_steps, du : sequence of 3 floats, int, sequence of 2 floats
+        Initial deviation ([1, 0.1, -1] in the paper), horizon N >= 1 (15) and the constant input (default zero).
     """
     return validate_trajectory(true_trajectory(system, dx0, n_steps, du), model, du)
 
 
 def true_trajectory(system: TransformedSystem, dx0: Sequence[float], n_steps: int, du: Sequence[float]) -> np.ndarray:
-    """States of (15) from dx0 under a constant input, the truth of Fig. 11.
+    """States (n_steps + 1, 3) of (15) from dx0 under the constant input du, the truth of Fig. 11.
 
     Parameters
     ----------
-    system : TransformedSystem
-        The transformed system (15).
-    dx0 : sequence of 3 floats
-        Initial deviation (m/s, rad/s, m/s).
-    n_steps : int
-        Number of steps, >= 1.
-    du : sequence of 2 floats
-        Constant input deviation (N).
-
-    Returns
-    -------
-    ndarray (n_steps + 1, 3)
-
-    Raises
-    ------
-    ValueError
-        ``n_steps`` < 1.
+    system, dx0, n_steps, du
+        As :func:`validate`; ValueError if ``n_steps`` < 1.
     """
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
@@ -503,20 +341,12 @@ def true_trajectory(system: TransformedSystem, dx0: Sequence[float], n_steps: in
 
 
 def validate_trajectory(x_true: np.ndarray, model: DMDcModel, du: Sequence[float]) -> ValidationResult:
-    """Compare (26) with a given true trajectory of (15) under the same constant input, eq. (42).
+    """:func:`validate` against a given true trajectory ``x_true`` (N+1, 3) of (15) under the constant input ``du``.
 
     Parameters
     ----------
-    x_true : ndarray (N+1, 3)
-        True deviation states, e.g. from :func:`true_trajectory`.
-    model : DMDcModel
-        The fitted model (26).
-    du : sequence of 2 floats
-        The constant input deviation of ``x_true`` (N).
-
-    Returns
-    -------
-    ValidationResult
+    x_true, model, du
+        The truth (e.g. from :func:`true_trajectory`), and as :func:`validate`.
     """
     du = np.asarray(du, float).reshape(2)
     n_steps = len(x_true) - 1

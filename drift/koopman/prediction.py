@@ -1,13 +1,8 @@
-"""The stacked prediction of the DMDc model (26) over the horizon, with an additive disturbance.
+"""The stacked prediction X = S_x dx(k) + S_u U + S_d d of the DMDc model (26) over the horizon.
 
-With dx(k+1) = A_D dx(k) + B_D du(k) + d (d = 0 in the paper), the predicted states
-X = [dx(k+1); ...; dx(k+N)] are affine in the stacked inputs U = [du(k); ...; du(k+N-1)]:
-
-    X = S_x dx(k) + S_u U + S_d d,
-
-with block rows S_x[i] = A_D^i, S_u[i, j] = A_D^(i-1-j) B_D (j < i) and S_d[i] = I + A_D + ... + A_D^(i-1)
-(i = 1..N).  :func:`stacked_prediction` builds the three matrices once; the condensed QP (35)
-(:func:`drift.koopman.qp.condensed_qp`) and the DAQP path's cheap prediction use them.
+For dx(k+1) = A_D dx(k) + B_D du(k) + d (d = 0 in the paper), X = [dx(k+1); ...; dx(k+N)] and
+U = [du(k); ...; du(k+N-1)] have the block rows S_x[i] = A_D^i, S_u[i, j] = A_D^(i-1-j) B_D (j < i) and
+S_d[i] = I + A_D + ... + A_D^(i-1), i = 1..N.
 """
 
 from __future__ import annotations
@@ -21,40 +16,24 @@ __all__ = ["StackedPrediction", "stacked_prediction"]
 
 @dataclass(frozen=True)
 class StackedPrediction:
-    """X = S_x dx + S_u U + S_d d: the N predicted states of (26) as an affine map.
-
-    With n states, m inputs and horizon N.
-
-    Attributes
-    ----------
-    S_x : ndarray (N n, n)
-        Free response [A_D; A_D^2; ...; A_D^N].
-    S_u : ndarray (N n, N m)
-        Forced response, block lower triangular with blocks A_D^(i-1-j) B_D (per N).
-    S_d : ndarray (N n, n)
-        Response to a constant disturbance d per step: blocks I + A_D + ... + A_D^(i-1).
-    """
+    """The affine map X = S_x dx + S_u U + S_d d of the module docstring (n states, m inputs)."""
 
     S_x: np.ndarray
+    """Free response [A_D; ...; A_D^N] (N n, n)."""
     S_u: np.ndarray
+    """Forced response (N n, N m), block lower triangular."""
     S_d: np.ndarray
+    """Response (N n, n) to a constant disturbance d per step."""
 
 
 def stacked_prediction(A: np.ndarray, B: np.ndarray, horizon: int) -> StackedPrediction:
-    """S_x, S_u, S_d of the prediction X = S_x dx + S_u U + S_d d of (26) over ``horizon`` steps.
+    """S_x, S_u and S_d of (26) over ``horizon`` steps.
 
     Parameters
     ----------
-    A : ndarray (n, n)
-        State matrix A_D of (26).
-    B : ndarray (n, m)
-        Input matrix B_D of (26) (per N).
-    horizon : int
-        N >= 1 (checked by the caller).
-
-    Returns
-    -------
-    StackedPrediction
+    A, B : ndarray (n, n), (n, m)
+        A_D and B_D of (26).
+    horizon : int >= 1 (not checked)
     """
     n, m, N = A.shape[0], B.shape[1], int(horizon)
     powers = [np.eye(n)]

@@ -1,17 +1,8 @@
-"""Problem 2 (33)-(34) in cvxpy: written once with the measured state as a Parameter (DPP), solved by Clarabel.
+"""Problem 2 (33)-(34) in cvxpy, written once with the measured state as a Parameter (DPP) and solved by Clarabel.
 
-:class:`Problem2` is the modelling-layer route to the Koopman-MPC, the one the figures use.
-Besides the paper's problem it writes the two extensions of :class:`~drift.koopman.mpc.KoopmanMPC`
-with the same variables:
-
-* soft constraints (``penalty`` given): slack variables on the state bound pairs at
-  tau = k+1..k+N-1 and on the rows of X_f, in the relative units and with the cost of
-  :mod:`drift.koopman.soft` (the state constraint at tau = k is then dropped: dx is measured);
-* a target (``targeted=True``): Parameters dx_s, du_s, d; the model (26) gets + d, the stage
-  cost is on dx - dx_s and du - du_s, (34c) and (33f) are centred on dx_s.  All enter
-  affinely, so the problem stays DPP and is compiled once.
-
-The decision variables are the input deviations in kN (:data:`~drift.control.base.INPUT_UNIT`).
+With the same variables it also writes the soft state and terminal constraints of :mod:`drift.koopman.soft` (the
+constraint at tau = k then dropped: dx is measured) and a target, whose Parameters dx_s, du_s and d enter affinely
+(model + d, cost on dx - dx_s and du - du_s, (34c) and (33f) centred on dx_s).  The inputs are in kN.
 """
 
 from __future__ import annotations
@@ -31,35 +22,18 @@ __all__ = ["Problem2"]
 
 
 class Problem2:
-    """Problem 2 (33)-(34) in cvxpy (DPP), hard or soft, with or without a target.
+    """Problem 2 (33)-(34) in cvxpy (DPP), hard or soft, with or without a target; RuntimeError if it is not DPP.
 
     Parameters
     ----------
-    A_D : ndarray (3, 3)
-        State matrix of (26).
-    B_D : ndarray (3, 2)
-        Input matrix of (26) (per N).
-    Q, R : ndarray (3, 3), (2, 2)
-        Weights of (34b) (R per N^2), symmetric positive definite (checked by the caller).
-    horizon : int
-        N >= 1.
-    state_set, input_set : Box
-        Delta X_D (44b), Delta U_D (44a).
-    terminal_set : Polytope, optional
-        X_f of (33f).
-    P : ndarray (3, 3), optional
-        Terminal weight of (34c).
+    A_D, B_D, Q, R, horizon, state_set, input_set, terminal_set, P
+        As :class:`~drift.koopman.mpc.KoopmanMPC`, which checks them.
     penalty : SoftPenalty, optional
-        Soft state and terminal constraints with these weights; None: hard, as in the paper.
+        Weights of soft state and terminal constraints.  Default: None (hard, the paper's).
     targeted : bool
-        Write the target Parameters (dx_s, du_s, d); False: the paper's problem, without them.
+        Write the target Parameters.  Default: False (the paper's problem).
     clarabel : mapping, optional
         Clarabel settings (:func:`~drift.koopman.problem3.clarabel_settings`).
-
-    Raises
-    ------
-    RuntimeError
-        The problem is not DPP (a modelling error).
     """
 
     def __init__(
@@ -77,7 +51,7 @@ class Problem2:
         targeted: bool = False,
         clarabel: Mapping[str, Any] | None = None,
     ) -> None:
-        import cvxpy as cp  # here, not at module level: the other solvers do not need it (import ~1 s)
+        import cvxpy as cp  # here, not at module level: only this solver needs cvxpy, which is slow to import
 
         self.clarabel, self.targeted, self.penalty = clarabel_settings(clarabel), bool(targeted), penalty
         N, s = horizon, INPUT_UNIT
@@ -131,19 +105,8 @@ class Problem2:
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            Measured deviation (m/s, rad/s, m/s).
-        target : Target, optional
-            Steady-state target and disturbance; only for a ``targeted`` problem (None: zero).
-
-        Returns
-        -------
-        QPSolve
-
-        Raises
-        ------
-        ValueError
-            A non-zero target for a problem written without target Parameters.
+        dx, target : ndarray (3,), Target or None
+            Measured deviation; target and disturbance, for a ``targeted`` problem only (else ValueError if non-zero).
         """
         import cvxpy as cp
 

@@ -1,13 +1,9 @@
-"""Problem 3 (35) solved by Clarabel, hard or soft; the outcome of one solve of Problem 2 or 3.
+"""Problem 3 (35) solved by Clarabel, hard or soft; :class:`QPSolve`, the outcome of one solve of Problem 2 or 3.
 
-:class:`ClarabelProblem3` holds the data of a :class:`~drift.koopman.condensed.CondensedQP`
-in Clarabel's form, built once: the scaled variable V = D^-1 z (inputs in kN,
-:data:`~drift.control.base.INPUT_UNIT`, slacks unscaled), the rows C z >= b(theta)
-normalized to unit length in their inputs (input rows ~1e3 and state rows ~1e-3 alike) and
-written as -C V + slack = -b, slack in the nonnegative cone.  Each solve sets the vectors
-that depend on the measured deviation and the target.  Clarabel's dual z of a row becomes the
-multiplier of C_i z >= b_i per unit of the row by dividing out that normalization, which is
-what :meth:`drift.koopman.mpc.KoopmanMPC.exact_penalty` needs.
+:class:`ClarabelProblem3` writes a :class:`~drift.koopman.condensed.CondensedQP` once in Clarabel's form: the variable
+V = D^-1 z (inputs in kN, slacks unscaled) and the rows C z >= b scaled to unit length in their inputs, as
+-C V + s = -b with s in the nonnegative cone; Clarabel's duals with that scaling divided out are the multipliers per
+unit of each row that :meth:`drift.koopman.mpc.KoopmanMPC.exact_penalty` needs.
 """
 
 from __future__ import annotations
@@ -28,21 +24,12 @@ __all__ = ["QPSolve", "clarabel_settings", "ClarabelProblem3"]
 
 
 def clarabel_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Clarabel settings as a dict, each name checked against ``clarabel.DefaultSettings``.
+    """Clarabel settings as a dict, each name checked against ``clarabel.DefaultSettings`` (ValueError if unknown).
 
     Parameters
     ----------
     settings : mapping name -> value, optional
-        E.g. ``{"tol_gap_rel": 1e-10}``; None means Clarabel's defaults.
-
-    Returns
-    -------
-    dict
-
-    Raises
-    ------
-    ValueError
-        A name that Clarabel does not know.
+        E.g. ``{"tol_gap_rel": 1e-10}``; None: Clarabel's defaults.
     """
     out = dict(settings or {})
     known = {k for k in dir(clarabel.DefaultSettings()) if not k.startswith("_")}
@@ -54,38 +41,24 @@ def clarabel_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class QPSolve:
-    """Outcome of one solve of Problem 2 or 3.
-
-    Attributes
-    ----------
-    success : bool
-        The solver reported an optimal solution.
-    status : str
-        The solver's status.
-    iterations : int
-        Solver iterations.
-    plan : ndarray (N, 2) or None
-        Optimal input deviations du(k..k+N-1) (N); None on failure.
-    cost : float
-        Cost (34a) of the plan, plus the penalty of soft constraints (``inf`` on failure).
-    solver_time : float or None
-        Time (s) the solver reported for itself (without cvxpy's layer); None if none.
-    slack : float
-        Largest slack of the plan (relative units of :class:`~drift.control.base.SoftPenalty`);
-        0 for hard constraints or on failure.
-    multipliers : ndarray (p,) or None
-        Multipliers of the rows C_i z >= b_i of the condensed QP, per unit of each row (Problem 3
-        by Clarabel only; None otherwise or on failure).
-    """
+    """Outcome of one solve of Problem 2 or 3."""
 
     success: bool
+    """The solver reported an optimal solution."""
     status: str
+    """The solver's status."""
     iterations: int
+    """Solver iterations."""
     plan: np.ndarray | None
+    """Optimal input deviations du(k..k+N-1) (N, 2) in N; None on failure."""
     cost: float
+    """Cost (34a) of the plan plus the penalty of soft constraints (``inf`` on failure)."""
     solver_time: float | None
+    """Time (s) the solver reported for itself (without cvxpy's layer), or None."""
     slack: float = 0.0
+    """Largest slack of the plan (units of :class:`~drift.control.base.SoftPenalty`); 0 when hard."""
     multipliers: np.ndarray | None = None
+    """Multipliers (p,) of the rows C_i z >= b_i per unit of each row (Clarabel's Problem 3), or None."""
 
 
 class ClarabelProblem3:
@@ -97,11 +70,6 @@ class ClarabelProblem3:
         The problem (:func:`~drift.koopman.qp.condensed_qp`, or :func:`~drift.koopman.soft.soften`).
     settings : mapping, optional
         Clarabel settings, checked by :func:`clarabel_settings`.
-
-    Raises
-    ------
-    ValueError
-        An unknown Clarabel setting.
     """
 
     def __init__(self, qp: CondensedQP, settings: Mapping[str, Any] | None = None) -> None:
@@ -116,19 +84,12 @@ class ClarabelProblem3:
         self._cones = [clarabel.NonnegativeConeT(self._A.shape[0])]
 
     def solve(self, dx: np.ndarray, target: Target | None = None) -> QPSolve:
-        """Solve the QP for the measured deviation ``dx`` and ``target``.
+        """Solve for the measured deviation and the target: plan, cost, largest slack and row multipliers on success.
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            Measured deviation (m/s, rad/s, m/s), finite (not checked here).
-        target : Target, optional
-            Steady-state target and disturbance; None for the paper's problem.
-
-        Returns
-        -------
-        QPSolve
-            With the plan, cost ``qp.cost``, largest slack and the row multipliers on success.
+        dx, target : ndarray (3,), Target or None
+            Measured deviation (finite, not checked) and the target (None: the paper's problem).
         """
         qp = self.qp
         settings = clarabel.DefaultSettings()

@@ -1,22 +1,11 @@
 """Problem 3 of the Koopman-MPC: the condensed QP (35) of Problem 2 (33)-(34), and its DAQP form.
 
-:func:`condensed_qp` eliminates the predicted states of Problem 2 with the
-linear model (26) and returns the matrices H_QP, G_QP, C_QP, b_QP of (35) as a
-:class:`CondensedQP`.  For offset-free MPC the same matrices serve a steady-state
-target (:class:`~drift.control.base.Target`): the linear term and the right-hand
-sides are affine in theta = [dx; dx_s; du_s; d] (11,), G(theta) = G_x dx + G_t t and
-b(theta) = b_0 + b_x dx + b_t t with t = ``target.vector``; for ``Target()`` (the paper)
-only the dx terms remain.  :func:`drift.koopman.soft.soften` adds slack variables to the
-state and terminal rows.  :func:`daqp_form` rewrites a QP once for the dense
-active-set solver DAQP (:class:`DaqpQP`):
-
-* the decision variable is V = U / :data:`~drift.control.base.INPUT_UNIT` (kN),
-  so that the Hessian 2 s^2 H_QP and the linear term f = -s G are well scaled
-  (slack variables, already dimensionless, are not scaled);
-* the input box (33d) (and slack >= 0) becomes DAQP's simple bounds lb <= V <= ub (constant);
-* the other rows of C_QP U >= b_QP (state box (33e) at k+1..k+N-1 and the
-  terminal set X_f (33f)) are normalized to unit length in U, and opposite rows
-  a'V >= l, -a'V >= l' are merged into one two-sided row l <= a'V <= -l'.
+:func:`condensed_qp` eliminates the predicted states of Problem 2 with the linear model (26) and returns H_QP, G_QP,
+C_QP, b_QP of (35) as a :class:`~drift.koopman.condensed.CondensedQP`, affine in dx and in a steady-state target.
+:func:`daqp_form` rewrites a QP once for DAQP (:class:`DaqpQP`): the variable V = U / ``INPUT_UNIT`` (kN; slacks
+unscaled) so that the Hessian is well scaled, the input box (33d) (and slack >= 0) as simple bounds, and the other
+rows of C_QP U >= b_QP ((33e) at k+1..k+N-1, (33f)) normalized to unit length in U, opposite rows merged into one
+two-sided row.
 """
 
 from __future__ import annotations
@@ -26,14 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.base import INPUT_UNIT
-from ..control.daqp_solver import DAQP_INF
 from ..control.validation import require_horizon, require_matrix
+from ..realtime.dense_qp import DAQP_INF
 from ..vehicle.constraints import Box
 from .condensed import CondensedQP
 from .prediction import stacked_prediction
 from .terminal_set import Polytope, box_polytope
 
-__all__ = ["CondensedQP", "condensed_qp", "DaqpQP", "daqp_form"]
+__all__ = ["condensed_qp", "DaqpQP", "daqp_form"]
 
 
 def condensed_qp(
@@ -47,41 +36,22 @@ def condensed_qp(
     terminal_set: Polytope | None = None,
     P: np.ndarray | None = None,
 ) -> CondensedQP:
-    """Matrices H_QP, G_QP, C_QP, b_QP of Problem 3 (35), derived from Problem 2 (33)-(34).
+    """Matrices H_QP, G_QP, C_QP, b_QP of the hard Problem 3 (35), derived from Problem 2 (33)-(34), with the
+    target terms ``G_t``, ``b_t``, ``cost_theta`` (for n = 3, m = 2); ValueError for bad arguments.
 
     Parameters
     ----------
-    A_D : ndarray (n, n)
-        State matrix of the DMDc model (26).
-    B_D : ndarray (n, m)
-        Input matrix of (26) (per N).
-    Q : ndarray (n, n)
-        Stage state weight Q_bar of (34b).
-    R : ndarray (m, m)
-        Stage input weight R_bar of (34b) (per N^2).
-    horizon : int
-        Prediction horizon N >= 1.
-    state_set : Box
-        Delta X_D of (44b), imposed at tau = k+1..k+N-1 (33e).
-    input_set : Box
-        Delta U_D of (44a), imposed on every input (33d) (N).
+    A_D, B_D : ndarray (n, n), (n, m)
+        State and input (per N) matrices of the DMDc model (26).
+    Q, R : ndarray (n, n), (m, m)
+        Stage weights Q_bar and R_bar (per N^2) of (34b).
+    horizon : int >= 1
+    state_set, input_set : Box
+        Delta X_D (44b) at tau = k+1..k+N-1 (33e) and Delta U_D (44a) on every input (33d) (N).
     terminal_set : Polytope, optional
-        X_f of (33f); None drops (33f).  Its right-hand sides must be > 0 (the origin in its
-        interior), since they are the relative units of the rows.
+        X_f of (33f), with the origin in its interior (its right-hand sides are the rows' units); None drops (33f).
     P : ndarray (n, n), optional
         Terminal weight P_bar of (34c); None drops (34c).
-
-    Returns
-    -------
-    CondensedQP
-        The hard problem, with the target terms ``G_t``, ``b_t``, ``cost_theta`` (n = 3, m = 2 for
-        them: ``Target`` is the vehicle's).
-
-    Raises
-    ------
-    ValueError
-        A matrix of the wrong shape or not finite, a horizon < 1, or a terminal
-        set of the wrong dimension or without the origin in its interior.
     """
     n, m = np.asarray(A_D).shape[0], np.asarray(B_D).shape[1]
     A = require_matrix("A_D", A_D, (n, n))
@@ -172,79 +142,58 @@ def _half_widths(box: Box) -> np.ndarray:
 class DaqpQP:
     """Problem 3 (35) in DAQP's form, in the scaled variable V = D^-1 z (U in kN, slacks unscaled).
 
-    minimize 0.5 V'H V + f(theta)'V subject to lb <= V <= ub ((33d), slack >= 0) and
-    lower(theta) <= A V <= upper(theta) ((33e) at k+1..k+N-1, (33f)), with
-    f = f_0 + f_x dx + f_t t, lower = lower_0 + lower_x dx + lower_t t, upper likewise
-    (t = ``Target.vector``, zero for the paper).  Its cost equals that of (35) in N:
-    0.5 V'HV + f'V = z'H_QP z - G_QP'z.
-
-    Attributes
-    ----------
-    H : ndarray (n, n)
-        2 D H_QP D (per kN^2 on the inputs), D = diag(s, ..., s, 1, ..., 1).
-    f_x : ndarray (n, 3)
-        -D G_x.
-    lb, ub : ndarray (n,)
-        Simple bounds on V (kN) from (33d) (and 0 <= slack); +-``DAQP_INF`` where there is none.
-    A : ndarray (m, n)
-        General rows, unit norm in their input entries.
-    lower_0, upper_0 : ndarray (m,)
-        Constant parts of the row bounds (+-``DAQP_INF`` for a one-sided row).
-    lower_x, upper_x : ndarray (m, 3)
-        Their dependence on dx.
-    scale : float
-        s, newtons per unit of V's inputs.
-    f_0 : ndarray (n,)
-        Constant part of f: the penalty weights on the slacks of a soft QP, else zero.
-    f_t : ndarray (n, 8)
-        Dependence of f on the target vector t.
-    lower_t, upper_t : ndarray (m, 8)
-        Dependence of the row bounds on t.
-    row_source : ndarray (m, 2) of int
-        The rows of C_QP behind the lower and the upper bound of each row (-1: none).
-    row_norm : ndarray (m,)
-        The norm of each row of s C_QP (in its input entries) that was divided out.
-    n_rows : int
-        Rows p of C_QP.
-    n_slack : int
-        Slack variables, the last entries of V (0 for the hard problem).
+    minimize 0.5 V'H V + f(theta)'V subject to lb <= V <= ub ((33d), slack >= 0) and lower(theta) <= A V <= upper(theta)
+    ((33e) at k+1..k+N-1, (33f)), with f = f_0 + f_x dx + f_t t, lower = lower_0 + lower_x dx + lower_t t, upper
+    likewise (t = ``Target.vector``, zero for the paper).  Its cost equals that of (35) in N: 0.5 V'HV + f'V =
+    z'H_QP z - G_QP'z.  Below, n variables and m general rows.
     """
 
     H: np.ndarray
+    """2 D H_QP D (n, n) (per kN^2 on the inputs), D = diag(s, ..., s, 1, ..., 1)."""
     f_x: np.ndarray
+    """-D G_x (n, 3)."""
     lb: np.ndarray
+    """Simple lower bounds (n,) on V (kN) from (33d) (and 0 <= slack); -``DAQP_INF`` where there is none."""
     ub: np.ndarray
+    """Simple upper bounds (n,), likewise."""
     A: np.ndarray
+    """General rows (m, n), unit norm in their input entries."""
     lower_0: np.ndarray
+    """Constant part (m,) of the rows' lower bounds (-``DAQP_INF`` where there is none)."""
     lower_x: np.ndarray
+    """Dependence (m, 3) of the lower bounds on dx."""
     upper_0: np.ndarray
+    """Constant part (m,) of the upper bounds (``DAQP_INF`` for a one-sided row)."""
     upper_x: np.ndarray
+    """Dependence (m, 3) of the upper bounds on dx."""
     scale: float
+    """s, newtons per unit of V's inputs."""
     f_0: np.ndarray
+    """Constant part (n,) of f: the slacks' penalty weights of a soft QP, else zero."""
     f_t: np.ndarray
+    """Dependence (n, 8) of f on t."""
     lower_t: np.ndarray
+    """Dependence (m, 8) of the lower bounds on t."""
     upper_t: np.ndarray
+    """Dependence (m, 8) of the upper bounds on t."""
     row_source: np.ndarray
+    """The rows (m, 2) of C_QP behind the lower and the upper bound of each row (-1: none)."""
     row_norm: np.ndarray
+    """The norm (m,) of each row of s C_QP (in its input entries) that was divided out."""
     n_rows: int
+    """Rows p of C_QP."""
     n_slack: int
+    """Slack variables, the last entries of V (0 for the hard problem)."""
 
     def row_multipliers(self, lam: np.ndarray) -> np.ndarray:
-        """Multipliers of the rows C_i z >= b_i of the condensed QP from DAQP's ``lam``.
-
-        DAQP's multiplier of a general row is negative when its lower bound is active and positive
-        when its upper bound is; both become the (nonnegative) multiplier of the row of C_QP they
-        came from, per unit of C_i z (cost per unit of the row: e.g. per m/s for a state bound).
+        """Multipliers of the rows C_i z >= b_i of the condensed QP from DAQP's ``lam``: DAQP's multiplier of a general
+        row, negative at its lower bound and positive at its upper bound, becomes the nonnegative multiplier of its row
+        of C_QP per unit of C_i z (e.g. cost per m/s); the rows that became simple bounds get zero.
 
         Parameters
         ----------
         lam : ndarray (n + m,)
-            DAQP's multipliers (``info["lam"]``): simple bounds first, then the general rows.
-
-        Returns
-        -------
-        ndarray (p,)
-            Zero for the rows that became simple bounds ((33d), slack >= 0).
+            DAQP's multipliers: simple bounds first, then the general rows.
         """
         rows = np.asarray(lam, float)[len(self.lb) :] / self.row_norm
         out = np.zeros(self.n_rows)
@@ -269,29 +218,17 @@ def _simple_bounds(C: np.ndarray, b_0: np.ndarray, simple: np.ndarray) -> tuple[
 
 
 def daqp_form(qp: CondensedQP, scale: float = INPUT_UNIT) -> DaqpQP:
-    """Problem 3 (35) of ``qp`` in DAQP's form: scaled, simple bounds split off, rows normalized and paired.
+    """Problem 3 (35) of ``qp`` in DAQP's form (module docstring), in V = D^-1 z: the simple bounds are the rows with a
+    single non-zero entry and no dependence on dx or the target (the input box (33d), slack >= 0); rows with slacks
+    are never opposite.  ValueError for a ``scale`` not positive and finite or a row of C_QP without input entries.
 
     Parameters
     ----------
     qp : CondensedQP
-        From :func:`condensed_qp`, or soft from :func:`drift.koopman.soft.soften` (whose slack block of
-        the Hessian makes it positive definite, as DAQP requires).
+        From :func:`condensed_qp`, or soft from :func:`drift.koopman.soft.soften` (positive definite, as DAQP
+        requires).
     scale : float
-        s (N per unit of V), default :data:`~drift.control.base.INPUT_UNIT` (kN).
-
-    Returns
-    -------
-    DaqpQP
-        The same problem in V = D^-1 z: Hessian 2 D H_QP D, simple bounds from the rows with a single
-        non-zero entry and no dependence on dx or the target (the input box (33d), slack >= 0), the
-        other rows normalized to unit length in their inputs and opposite ones paired (rows with
-        slacks are never opposite: their slack entries do not cancel).
-
-    Raises
-    ------
-    ValueError
-        ``scale`` is not positive and finite, or a row of C_QP has no input entries (a constraint
-        without inputs).
+        s (N per unit of V).  Default: :data:`~drift.control.base.INPUT_UNIT` (kN).
     """
     if not (np.isfinite(scale) and scale > 0):
         raise ValueError(f"scale must be positive and finite, got {scale}")

@@ -1,31 +1,11 @@
 """Soft state and terminal constraints of the Koopman-MPC: slack variables with an exact l1 penalty.
 
-:func:`soften` turns the hard condensed QP (35) into the soft one: each bound pair
-lb_j <= dx_j(tau) <= ub_j of the state box (33e) at tau = k+1..k+N-1 and each row of X_f
-(33f) gets a slack s >= 0, in the relative units of :class:`~drift.control.base.SoftPenalty`:
-
-* a state bound pair: lb_j - h_j s <= dx_j(tau) <= ub_j + h_j s, h_j = (ub_j - lb_j) / 2 its
-  half-width (one slack per pair: at most one side of a pair can be violated, so this is the
-  l1 penalty of one slack per row);
-* a row of X_f: h_i'(dx(k+N) - dx_s) <= b_i (1 + s_i), b_i > 0 since X_f has the origin in its
-  interior.
-
-The input box (33d) stays hard.  The cost becomes (34a) + ``penalty.state`` * sum(s_x) +
-``penalty.terminal`` * sum(s_f) + (rho / 2) sum(c_j s_j^2), with c_j the weight of slack j and
-rho = :data:`SLACK_REGULARIZATION`.
-
-Exactness.  Let the hard QP be feasible with solution U* and multipliers lambda >= 0 of its rows
-(per unit of each row), and let every weight exceed the relative multiplier of its slack,
-c_j > sum of h_i lambda_i over the rows i of slack j (one term is nonzero for a bound pair).
-Then (U*, s = 0) with the same lambda satisfies the KKT conditions of the soft QP: the
-multiplier of s_j >= 0 is c_j + rho c_j s_j - sum h_i lambda_i = c_j - sum h_i lambda_i >= 0 at
-s = 0.  In words: the directional derivative of the penalty at s = 0 is the weight c_j (the
-quadratic term has zero slope there), larger than what relaxing the row can save, so the optimal
-slack stays 0.  The soft QP is strictly convex, so this is its only solution: whenever the hard
-QP is feasible the soft one returns the same plan, for any rho >= 0.  The quadratic term is there
-because DAQP needs a positive definite Hessian; it also makes the slacks of an infeasible hard
-problem unique, so that the three solvers agree there too.  :func:`largest_multipliers` measures
-the multipliers in these units (:meth:`drift.koopman.mpc.KoopmanMPC.exact_penalty`).
+:func:`soften` relaxes each bound pair of the state box (33e) at tau = k+1..k+N-1 by one slack s >= 0 in units of
+its half-width h_j, lb_j - h_j s <= dx_j(tau) <= ub_j + h_j s, and each row of X_f (33f) in units of b_i > 0,
+h_i'(dx(k+N) - dx_s) <= b_i (1 + s_i); the input box (33d) stays hard.  The cost becomes (34a) +
+``penalty.state`` sum(s_x) + ``penalty.terminal`` sum(s_f) + (rho / 2) sum(c_j s_j^2), c_j the weight of slack j,
+rho = :data:`SLACK_REGULARIZATION`.  The penalty is exact for any rho >= 0: with every c_j above the multipliers of its
+rows (:func:`largest_multipliers`), the soft QP returns the hard plan wherever the hard QP is feasible.
 """
 
 from __future__ import annotations
@@ -49,27 +29,15 @@ __all__ = [
 ]
 
 SLACK_REGULARIZATION = 1e-6
-"""rho (dimensionless): the quadratic slack term (rho / 2) c_j s_j^2 is rho s_j / 2 times the linear one c_j s_j."""
+"""rho, the weight of the quadratic slack term relative to the linear one (dimensionless)."""
 
 
 def check_constraints(constraints: Any, penalty: Any) -> SoftPenalty | None:
-    """Validate a constraint mode and its penalty: the penalty of ``"soft"``, None for ``"hard"``.
+    """The penalty of ``"soft"``, None for ``"hard"``; ValueError for an unknown mode or a missing or surplus penalty.
 
     Parameters
     ----------
-    constraints : {"hard", "soft"}
-        :data:`~drift.control.base.ConstraintMode`.
-    penalty : SoftPenalty or None
-        Required for ``"soft"``, not allowed for ``"hard"``.
-
-    Returns
-    -------
-    SoftPenalty or None
-
-    Raises
-    ------
-    ValueError
-        An unknown mode, ``"soft"`` without a SoftPenalty, or ``"hard"`` with a penalty (it would be ignored).
+    constraints, penalty : ConstraintMode, SoftPenalty or None
     """
     if constraints not in CONSTRAINT_MODES:
         raise ValueError(f"constraints must be one of {CONSTRAINT_MODES}, got {constraints!r}")
@@ -85,30 +53,17 @@ def check_constraints(constraints: Any, penalty: Any) -> SoftPenalty | None:
 
 
 def soften(qp: CondensedQP, penalty: SoftPenalty, regularization: float = SLACK_REGULARIZATION) -> CondensedQP:
-    """The soft QP of the hard condensed QP ``qp``: z = [U; s_x; s_f], cost plus the exact l1 penalty.
+    """The soft QP of the hard condensed QP ``qp``: z = [U; s_x; s_f] and the exact l1 penalty (module docstring); the
+    n (N-1) state slacks (stage by stage) and one slack per row of X_f follow U, the rows of ``qp`` are relaxed by
+    ``row_unit`` times their slack and the rows s >= 0 appended.  ValueError if ``qp`` is soft already, for a bad
+    ``penalty`` or ``regularization``, or a state box of zero width.
 
     Parameters
     ----------
-    qp : CondensedQP
-        Hard, from :func:`drift.koopman.qp.condensed_qp`.
-    penalty : SoftPenalty
-        Weights per unit slack of the state bound pairs and of the rows of X_f (cost units).
+    qp, penalty : CondensedQP, SoftPenalty
+        Hard, from :func:`drift.koopman.qp.condensed_qp`, and the weights per unit slack.
     regularization : float
-        rho >= 0 of the quadratic slack term (see the module docstring).  Default:
-        :data:`SLACK_REGULARIZATION`.
-
-    Returns
-    -------
-    CondensedQP
-        With ``n_slack`` = n (N-1) + rows of X_f slacks after U (state pairs stage by stage, then
-        X_f), the rows C z >= b of ``qp`` relaxed by ``row_unit`` times their slack, and the rows
-        s >= 0 appended.
-
-    Raises
-    ------
-    ValueError
-        ``qp`` is already soft, ``penalty`` is not a SoftPenalty, ``regularization`` is not a finite
-        number >= 0, or a state box of zero width (no relative unit).
+        rho >= 0.  Default: :data:`SLACK_REGULARIZATION`.
     """
     if qp.n_slack:
         raise ValueError(f"soften takes a hard QP, got one with {qp.n_slack} slacks")
@@ -152,25 +107,12 @@ def soften(qp: CondensedQP, penalty: SoftPenalty, regularization: float = SLACK_
 
 
 def largest_multipliers(qp: CondensedQP, multipliers: np.ndarray) -> tuple[float, float]:
-    """The largest multiplier of a state row and of a row of X_f, in the relative units of the slacks.
+    """The largest multiplier of a state row and of a row of X_f, in the slacks' units: what relaxing a row would save.
 
     Parameters
     ----------
-    qp : CondensedQP
-        The hard QP the multipliers belong to.
-    multipliers : ndarray (p,)
-        Multiplier lambda_i >= 0 of each row C_i U >= b_i, per unit of C_i U (cost per m/s, ...).
-
-    Returns
-    -------
-    (float, float)
-        max |lambda_i| * ``row_unit[i]`` over the rows of (33e) at k+1..k+N-1 and over the rows of
-        (33f) (0 where there are none): the weight per unit slack that relaxing the row would save.
-
-    Raises
-    ------
-    ValueError
-        ``multipliers`` does not have one entry per row of ``qp``, or is not finite.
+    qp, multipliers : CondensedQP, ndarray (p,)
+        The hard QP, and the multipliers lambda_i >= 0 of its rows per unit of C_i U (finite, else ValueError).
     """
     lam = np.asarray(multipliers, float)
     if lam.shape != (len(qp.b_0),) or not np.all(np.isfinite(lam)):
@@ -188,30 +130,16 @@ def calibrate_penalty(
     factor: float = 2.0,
     floor: float = 1.0,
 ) -> SoftPenalty:
-    """Exact-penalty weights from the largest multipliers of the hard QP ``qp`` over ``states``.
+    """Exact-penalty weights from the largest multipliers of the hard QP ``qp`` over the feasible ``states``;
+    ValueError as :meth:`drift.koopman.mpc.KoopmanMPC.exact_penalty`.
 
     Parameters
     ----------
-    qp : CondensedQP
-        The hard QP.
+    qp : CondensedQP (hard)
     multipliers_at : callable dx -> ndarray (p,) or None
         Row multipliers of ``qp`` solved at dx (per unit of each row), None where it is infeasible.
-    states : ndarray (M, 3)
-        Measured deviations to calibrate on (m/s, rad/s, m/s).
-    factor : float
-        Safety factor > 1 of :meth:`~drift.control.base.SoftPenalty.from_multipliers`.  Default: 2.
-    floor : float
-        Smallest multiplier assumed (cost units), > 0.  Default: 1.
-
-    Returns
-    -------
-    SoftPenalty
-
-    Raises
-    ------
-    ValueError
-        ``states`` not a finite (M, 3) array, no state at which the hard QP is feasible, or bad
-        ``factor``, ``floor``.
+    states, factor, floor
+        As :meth:`drift.koopman.mpc.KoopmanMPC.exact_penalty`.
     """
     X = np.asarray(states, dtype=float)
     if X.ndim != 2 or X.shape[1] != 3 or len(X) == 0 or not np.all(np.isfinite(X)):
@@ -228,19 +156,12 @@ def calibrate_penalty(
 
 
 def largest_slack(qp: CondensedQP, z: np.ndarray) -> float:
-    """Largest slack of the decision vector z of ``qp`` (relative units), 0 for a hard QP.
+    """Largest slack max(s, 0) of the decision vector of ``qp``, 0 for a hard QP.
 
     Parameters
     ----------
-    qp : CondensedQP
-        The QP solved.
-    z : ndarray (N m + n_slack,)
-        Its solution [U; s].
-
-    Returns
-    -------
-    float
-        max(s) >= 0 (a slack solved to -1e-12 counts as 0).
+    qp, z : CondensedQP, ndarray (N m + n_slack,)
+        The QP solved and its solution [U; s].
     """
     if not qp.n_slack:
         return 0.0

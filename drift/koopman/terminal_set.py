@@ -1,18 +1,9 @@
-"""Polytopic terminal set X_f of the Koopman-MPC: the maximal admissible set (C3)-(C5).
+"""Polytopes and the terminal set X_f of the Koopman-MPC: the maximal admissible set, (C3)-(C5).
 
-For the closed loop dx(k+1) = A_K dx(k), A_K = A_D + B_D K_D, with state
-constraints dx in Delta X_D and input constraints K_D dx in Delta U_D (44),
-the maximal (output) admissible set is
-
-    O_inf = {dx : H_Y A_K^t dx <= b_Y  for all t >= 0},
-
-where {dx : H_Y dx <= b_Y} stacks both constraint sets.  Gilbert & Tan's
-Algorithm 3.2 adds the rows of step t+1 until each of them is redundant for
-the set built so far (checked on the vertices of that set, which is bounded;
-the final removal of redundant rows uses linear programs, HiGHS through
-:func:`scipy.optimize.linprog`); for an asymptotically stable A_K and a
-bounded constraint set with the origin in its interior it stops after finitely
-many steps t*, and O_inf = O_{t*}.
+For dx(k+1) = A_K dx(k), A_K = A_D + B_D K_D, under dx in Delta X_D and K_D dx in Delta U_D (44), stacked as
+H_Y dx <= b_Y, the maximal admissible set is O_inf = {dx : H_Y A_K^t dx <= b_Y for all t >= 0}.  Gilbert & Tan
+(IEEE TAC 36(9), 1991), Algorithm 3.2, adds the rows of step t+1 until all of them are redundant; for a Schur stable
+A_K and a bounded constraint set with the origin inside it stops after finitely many steps.
 """
 
 from __future__ import annotations
@@ -30,23 +21,12 @@ __all__ = ["Polytope", "box_polytope", "maximal_admissible_set", "TerminalSetChe
 
 @dataclass(frozen=True)
 class Polytope:
-    """The polytope {z in R^n : H z <= b}.
-
-    Attributes
-    ----------
-    H : ndarray (q, n)
-        Row normals.
-    b : ndarray (q,)
-        Offsets, in the units of H z.
-
-    Raises
-    ------
-    ValueError
-        H (made at least 2-D) and b (flattened) differ in their number of rows, or have non-finite entries.
-    """
+    """The polytope {z in R^n : H z <= b}; ValueError if H (2-D) and b (1-D) differ in rows or are not finite."""
 
     H: np.ndarray
+    """Row normals (q, n)."""
     b: np.ndarray
+    """Offsets (q,)."""
 
     def __post_init__(self) -> None:
         H = np.atleast_2d(np.asarray(self.H, dtype=float))
@@ -64,55 +44,22 @@ class Polytope:
         return self.H.shape[1]
 
     def contains(self, z: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-        """Boolean mask: which points z (..., n) satisfy H z <= b + tol.
+        """Boolean mask (...): which points z (..., n) satisfy H z <= b + tol.
 
         Parameters
         ----------
-        z : array_like (..., n)
-            Points, in the units of the variable (e.g. m/s, rad/s, m/s for states).
-        tol : float
-            Slack added to every offset, in the units of H z.  Default: 1e-9.
-
-        Returns
-        -------
-        ndarray (...) of bool
+        z, tol : array_like (..., n), float
+            Points, and the slack added to every offset (default 1e-9).
         """
         z = np.asarray(z, dtype=float)
         return np.all(z @ self.H.T <= self.b + tol, axis=-1)
 
-    def violation(self, z: np.ndarray) -> np.ndarray:
-        """Largest violation max(H z - b, 0) of each point z (..., n).
-
-        Parameters
-        ----------
-        z : array_like (..., n)
-            Points, in the units of the variable.
-
-        Returns
-        -------
-        ndarray (...)
-            max_i (H z - b)_i, or 0 inside the polytope, in the units of H z.
-        """
-        z = np.asarray(z, dtype=float)
-        return np.maximum(np.max(z @ self.H.T - self.b, axis=-1), 0.0)
-
     def support(self, c: np.ndarray) -> float:
-        """max c^T z over the polytope (LP, HiGHS); raises if empty or unbounded.
+        """The support function max {c'z : H z <= b} (LP); ValueError if the LP fails (empty or unbounded).
 
         Parameters
         ----------
         c : array_like (n,)
-            Direction.
-
-        Returns
-        -------
-        float
-            The support function h(c) = max {c'z : H z <= b}.
-
-        Raises
-        ------
-        ValueError
-            The LP does not end optimal (e.g. the polytope is empty or unbounded in direction c).
         """
         res = linprog(-np.asarray(c, float), A_ub=self.H, b_ub=self.b, bounds=[(None, None)] * self.dim, method="highs")
         if res.status != 0:
@@ -120,29 +67,15 @@ class Polytope:
         return float(-res.fun)
 
     def remove_redundant(self, tol: float = 1e-9, candidates: np.ndarray | None = None) -> Polytope:
-        """Equivalent polytope without redundant rows (one LP per row).
-
-        ``candidates`` (bool per row, optional) marks the rows to test; the
-        others must be known to be strictly redundant (they are dropped
-        without an LP, which leaves the decisions on the other rows unchanged).
+        """The same set without redundant rows (one LP per row), rows of unit length; ValueError on a zero row.
 
         Parameters
         ----------
         tol : float
-            A row i is kept if, without it, max H_i z over the others exceeds b_i + tol, or if its LP
-            fails; rows normalized to unit length.  Default: 1e-9.
+            Row i is kept if, without it, max H_i z over the others exceeds b_i + tol or its LP fails.  Default: 1e-9.
         candidates : ndarray (q,) of bool, optional
-            Rows to test; default all.  The other rows are dropped unchecked.
-
-        Returns
-        -------
-        Polytope
-            The kept rows, normalized to unit length.
-
-        Raises
-        ------
-        ValueError
-            A row of H is zero.
+            Rows to test; the others must be known to be strictly redundant and are dropped without an LP, which
+            leaves the decisions on the tested rows unchanged.  Default: all rows.
         """
         H, b = _normalize(self.H, self.b)
         keep = np.ones(len(b), dtype=bool) if candidates is None else np.array(candidates, dtype=bool)
@@ -161,20 +94,7 @@ class Polytope:
         return Polytope(H[keep], b[keep])
 
     def chebyshev_center(self) -> tuple[np.ndarray, float]:
-        """Centre and radius of the largest ball inside the polytope (LP).
-
-        Returns
-        -------
-        center : ndarray (n,)
-            Chebyshev centre.
-        radius : float
-            Radius of the ball, >= 0, in the units of z.
-
-        Raises
-        ------
-        ValueError
-            The LP does not end optimal (e.g. an empty or unbounded polytope).
-        """
+        """Centre (n,) and radius of the largest ball inside (LP); ValueError if the LP fails."""
         norms = np.linalg.norm(self.H, axis=1)
         c = np.zeros(self.dim + 1)
         c[-1] = -1.0
@@ -190,19 +110,7 @@ class Polytope:
         return res.x[:-1], float(res.x[-1])
 
     def vertices(self) -> np.ndarray:
-        """Vertices (v, n) of a bounded, full-dimensional polytope.
-
-        Returns
-        -------
-        ndarray (v, n)
-            Vertices, by Qhull's halfspace intersection from the Chebyshev centre.
-
-        Raises
-        ------
-        ValueError
-            The Chebyshev-centre LP fails, the interior is empty (radius <= 1e-12), or the polytope
-            is unbounded.
-        """
+        """Vertices (v, n) of a bounded polytope with an interior (Qhull), else ValueError."""
         center, radius = self.chebyshev_center()
         if radius <= 1e-12:
             raise ValueError("the polytope has an empty interior; its vertices are not enumerated")
@@ -214,24 +122,12 @@ class Polytope:
         return pts[hull.vertices]
 
     def vertices_2d(self, dims: tuple[int, int] = (0, 1)) -> np.ndarray:
-        """Vertices (v, 2) of the projection onto the coordinates ``dims``, in counter-clockwise order.
-
-        The projection of a polytope is the convex hull of the projected vertices.
+        """Counter-clockwise vertices (v, 2) of the projection onto ``dims``; ValueError as :meth:`vertices`.
 
         Parameters
         ----------
         dims : (int, int)
-            Indices of the two coordinates kept, e.g. (0, 1) for (dv_y, dgamma).  Default: (0, 1).
-
-        Returns
-        -------
-        ndarray (v, 2)
-            Vertices of the projection, counter-clockwise.
-
-        Raises
-        ------
-        ValueError
-            As :meth:`vertices`.
+            The two coordinates kept.  Default: (0, 1), (dv_y, dgamma) for the vehicle.
         """
         pts = self.vertices()[:, list(dims)]
         hull = ConvexHull(pts)
@@ -246,17 +142,11 @@ def _normalize(H: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def box_polytope(box: Box) -> Polytope:
-    """The box {lower <= z <= upper} as a polytope [I; -I] z <= [upper; -lower].
+    """The box as the polytope [I; -I] z <= [upper; -lower] (upper rows first).
 
     Parameters
     ----------
     box : Box
-        The box, n variables (e.g. Delta X_D (44b) or Delta U_D (44a)).
-
-    Returns
-    -------
-    Polytope
-        H (2n, n), b (2n,): the upper bounds first, then the lower ones.
     """
     n = box.dim
     return Polytope(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([box.ub, -box.lb]))
@@ -270,40 +160,22 @@ def maximal_admissible_set(
     max_steps: int = 500,
     tol: float = 1e-9,
 ) -> Polytope:
-    """Maximal admissible set of dx+ = A_K dx under dx in ``state_set``, K dx in ``input_set``.
-
-    Gilbert & Tan (1991), Algorithm 3.2: redundancy of each new step on the vertices of the set so
-    far (Qhull), then the irredundant rows by LPs (HiGHS).
+    """X_f: the maximal admissible set of dx+ = A_K dx under dx in ``state_set``, K dx in ``input_set`` (irredundant),
+    by Algorithm 3.2 of Gilbert & Tan (module docstring).  ValueError for bad arguments (K must be 2-D, one row per
+    input; A_K Schur stable; boxes with the origin inside), RuntimeError without termination in ``max_steps`` steps or
+    for an unbounded constraint set.
 
     Parameters
     ----------
-    A_K : ndarray (n, n)
-        Closed-loop matrix A_D + B_D K_D; must be Schur stable.
-    K : ndarray (m, n)
-        Feedback gain (paper sign, du = K dx).
+    A_K, K : ndarray (n, n), (m, n)
+        Closed-loop matrix A_D + B_D K_D and the gain K_D (paper sign, du = K dx).
     state_set, input_set : Box
-        Delta X_D and Delta U_D of eq. (44); both must contain the origin in their interior.
+        Delta X_D and Delta U_D of (44).
     max_steps : int
-        Largest t tried before giving up (raises :class:`RuntimeError`).
+        Largest t tried, >= 1.  Default: 500.
     tol : float
-        Tolerance of the redundancy tests: the rows H_Y A_K^(t+1) of a new step count as redundant when
-        their largest value on the vertices is <= b_Y + tol (rows of H_Y normalized to unit length before);
-        also passed to :meth:`Polytope.remove_redundant`.  Default: 1e-9.
-
-    Returns
-    -------
-    Polytope
-        X_f with redundant rows removed.
-
-    Raises
-    ------
-    ValueError
-        A_K not a square 2-D array, K not a 2-D array with n columns (a 1-D K included: pass one input's
-        gain as shape (1, n)), non-finite entries, A_K not Schur stable, boxes of the wrong dimensions, a
-        box without the origin in its interior, a zero constraint row (e.g. a zero row of K), ``max_steps``
-        not an integer >= 1, or ``tol`` not a finite number >= 0.
-    RuntimeError
-        No termination within ``max_steps`` steps, or an unbounded constraint set.
+        A new row is redundant when its largest value on the vertices is <= b + tol (rows of unit length); also the
+        tolerance of :meth:`Polytope.remove_redundant`.  Default: 1e-9.
     """
     A_K, K = _closed_loop_arrays(A_K, K)
     n = A_K.shape[0]
@@ -348,7 +220,7 @@ def maximal_admissible_set(
 
 
 _CLEAR_MARGIN = 1e-6
-"""Relative margin below which a row's largest value on the vertices counts as clearly redundant."""
+"""Relative margin below b by which a row's largest value on the vertices lets it be dropped without an LP."""
 
 
 def _closed_loop_arrays(A_K: np.ndarray, K: np.ndarray, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -380,24 +252,16 @@ def _vertices(H: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TerminalSetCheck:
-    """Numerical verdicts on (C3)-(C5) for a terminal set.
-
-    Attributes
-    ----------
-    C3 : bool
-        X_f inside Delta X_D, closed (a polytope is) and containing the origin.
-    C4 : bool
-        K_D dx in Delta U_D for all dx in X_f.
-    C5 : bool
-        (A_D + B_D K_D) X_f inside X_f.
-    margins : dict
-        The worst slack of each condition (>= -tol means satisfied).
-    """
+    """Numerical verdicts on (C3)-(C5) for a terminal set, from :func:`check_terminal_set`."""
 
     C3: bool
+    """X_f inside Delta X_D with the origin in X_f (a polytope is closed)."""
     C4: bool
+    """K_D X_f inside Delta U_D."""
     C5: bool
+    """(A_D + B_D K_D) X_f inside X_f."""
     margins: dict
+    """Worst slack of each condition (keys "C3", "C4", "C5") and "origin_slack", min(b) of X_f."""
 
     def as_dict(self) -> dict:
         """JSON-ready ``{"C3": bool, "C4": bool, "C5": bool}``."""
@@ -407,37 +271,17 @@ class TerminalSetCheck:
 def check_terminal_set(
     X_f: Polytope, A_K: np.ndarray, K: np.ndarray, state_set: Box, input_set: Box, tol: float = 1e-7
 ) -> TerminalSetCheck:
-    """Verify (C3)-(C5) by support-function LPs over X_f.
-
-    Each condition "S maps X_f into {H z <= b}" holds iff max_{X_f} h_i^T S z <= b_i
-    for every row; the slack b_i - max is reported in ``margins``.
+    """Verify (C3)-(C5) for X_f by support-function LPs: S maps X_f into {H z <= b} iff max_{X_f} h_i' S z <= b_i;
+    ValueError for arrays or boxes of the wrong shape, non-finite entries, or an LP that does not end optimal.
 
     Parameters
     ----------
     X_f : Polytope
-        Terminal set to check, n = ``X_f.dim`` states.
-    A_K : ndarray (n, n)
-        Closed-loop matrix A_D + B_D K_D of (C5).
-    K : ndarray (m, n)
-        Feedback gain K_D (paper sign, du = K dx), e.g. (45) (N s/m, N s/rad).
-    state_set : Box
-        Delta X_D of (44b) (m/s, rad/s, m/s), for (C3).
-    input_set : Box
-        Delta U_D of (44a) (N), for (C4).
+        The terminal set, n = ``X_f.dim``.
+    A_K, K, state_set, input_set
+        As :func:`maximal_admissible_set`.
     tol : float
         A condition holds if its worst slack is >= -tol.  Default: 1e-7.
-
-    Returns
-    -------
-    TerminalSetCheck
-        The verdicts on (C3)-(C5) and the slacks ``margins`` (keys ``"C3"``, ``"C4"``, ``"C5"`` and
-        ``"origin_slack"``, min(b) of X_f); C3 also requires the origin in X_f (without ``tol``).
-
-    Raises
-    ------
-    ValueError
-        A_K is not (n, n) or K not (m, n) with n = ``X_f.dim``, non-finite entries, boxes of the wrong
-        dimensions, or a support LP does not end optimal (e.g. X_f empty or unbounded).
     """
     A_K, K = _closed_loop_arrays(A_K, K, X_f.dim)
     if state_set.dim != X_f.dim or input_set.dim != K.shape[0]:

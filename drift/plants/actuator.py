@@ -1,50 +1,19 @@
-"""The actuator layer: from the controller's forces [F_yf, F_xr] to the STD's [steering velocity, acceleration].
+"""The actuator layer: the steering servo and drive controller that turn the controller's forces u = [F_yf, F_xr] (N)
+of (6) into the STD's [steering velocity, acceleration], from what a car measures.
 
-The controllers of ``drift`` command the forces u = [F_yf, F_xr] (N) of system (6); CommonRoad's STD model
-(:mod:`drift.plants.std`) takes a steering-angle velocity and a longitudinal acceleration.  The layer
-(:class:`ActuatorLayer`) stands for what sits between a controller and the car: a steering servo and a drive
-controller.  It uses only what a car measures (steering angle, speed, sideslip, yaw rate, wheel speed); the
-STD plant is not changed.
+Steering: the angle that gives F_yf by the inverse tire (5) of the controller's model at the measured state, reached
+within the step, rate and angle clipped to the plant's limits. Drive ``"direct"``: a = F_xr / m. Drive ``"traction"``
+(default) realizes F_xr from the measured wheel speed:
 
-Steering
-    The steering angle that gives F_yf is the inverse tire (5) of the controller's own (fitted) 3-DOF model
-    at the measured state; the steering velocity that reaches it at the end of the step,
-    (delta_cmd - delta) / T_s, is clipped to the plant's steering-rate limits, and the steering angle to its
-    angle limits.
+1. the target slip s* at which the STD's tire (:func:`~drift.plants.std.rear_longitudinal_force`) gives F_xr at the
+   measured rear slip angle and load: the first crossing from the extreme force within
+   :attr:`TractionSettings.slip_limit` towards zero slip, by Brent's method (beyond the extreme: the extreme,
+   ``drive_limited``);
+2. the target wheel speed omega* = (1 - s*) u_wr / R_w at the ground speed u_wr = v cos beta;
+3. the torque T = R_w F_x(s*) + I_y_w (omega* - omega_r) / tau, tau = :attr:`TractionSettings.wheel_time_constant`;
+4. a = T / ((1 - T_se) m R_w), T >= 0, driving; a = T / ((1 - T_sb) m R_w), T <= 0, braking;
 
-Drive, ``"direct"``
-    a = F_xr / m: the STD drives the rear wheel with the torque m R_w a (rear-wheel drive), so the rear tire
-    gives F_xr = m a once the wheel speed has settled.  At the spinning rear wheel of a drift the force
-    grows slowly with the slip (about 1.5 kN per unit slip), so the wheel speed settles with a time
-    constant of about 150 ms: the commanded force arrives late, and a command above what the tire can give
-    spins the wheel up without bound.  A negative F_xr brakes; the STD splits brake torque between the axles
-    (``T_sb`` to the front).
-
-Drive, ``"traction"`` (default)
-    A drive controller that realizes the commanded rear force from the measured wheel speed, as a traction
-    controller does:
-
-    1. the target slip s* for which the STD's combined-slip longitudinal tire
-       (:func:`~drift.plants.std.rear_longitudinal_force`) gives F_xr at the measured rear slip angle and the
-       rear load of the acceleration input (load transfer): on a grid of slips from 0 to the slip limit
-       (:attr:`TractionSettings.slip_limit`; negative slips for F_xr >= 0, positive for braking), the
-       extreme force, then the first crossing of F_xr from that extreme towards zero slip (so that the
-       force grows with the slip at s*, the branch on which the wheel speed is stable; at large slip
-       angles the STD's combined-slip force has a dip near zero slip), refined by Brent's method; a command
-       beyond the extreme gets the extreme (``drive_limited``);
-    2. the target wheel speed omega* = (1 - s*) u_wr / R_w at the measured ground speed u_wr = v cos beta;
-    3. the rear-wheel torque T = R_w F_x(s*) + I_y_w (omega* - omega_r) / tau: the torque that balances the
-       target force (feed-forward of the wheel's torque balance) plus wheel-speed feedback with time constant
-       tau (:attr:`TractionSettings.wheel_time_constant`, T_s by default);
-    4. the acceleration input of that torque, a = T / ((1 - T_se) m R_w); while driving (F_xr >= 0) the
-       torque is not allowed below 0 (the layer cuts the engine torque but does not brake, since the STD's
-       brake acts on both axles); while braking a = T / ((1 - T_sb) m R_w), T <= 0.
-
-    The STD computes the axle loads from its acceleration input (its load transfer), so the rear load of
-    step 1 depends on the a of step 4: a is the fixed point of steps 1-4, found by Brent's method within the
-    STD's acceleration limits [-a_max, a_max min(1, v_switch / v)] (a larger a loads the rear tire more,
-    lowers the target slip and the torque, so the fixed point is unique).  The layer uses the
-    plant's tire parameters: a drive controller calibrated for its car.
+a being the fixed point of steps 1-4 (the rear load depends on a), by Brent's method within the acceleration limits.
 """
 
 from __future__ import annotations
@@ -62,34 +31,26 @@ from .std import longitudinal_forces, measured_state, rear_longitudinal_force, s
 __all__ = ["Drive", "DRIVES", "TractionSettings", "ActuatorCommand", "ActuatorLayer"]
 
 Drive = Literal["direct", "traction"]
-"""How the actuator layer turns F_xr into the acceleration input (module docstring)."""
+"""How the layer turns F_xr into the acceleration input (module docstring)."""
 
 DRIVES: tuple[str, ...] = ("direct", "traction")
 """The values of :data:`Drive`."""
 
-_MIN_GROUND_SPEED = 0.1
-"""Floor of the ground speed in the STD's slip definition (m/s), as in ``vehicle_dynamics_std``."""
+_MIN_GROUND_SPEED = 0.1  # m/s: the floor of the ground speed in vehicle_dynamics_std's slip
 
 
 @dataclass(frozen=True)
 class TractionSettings:
-    """Settings of the ``"traction"`` drive (module docstring).
-
-    Raises
-    ------
-    ValueError
-        A setting out of its range.
-    """
+    """Settings of the ``"traction"`` drive (module docstring); ValueError for a setting out of range."""
 
     slip_limit: float = 1.0
-    """Largest |longitudinal slip| the drive controller targets (-), > 0: at most a wheel speed twice the
-    ground speed; beyond it the combined-slip tire keeps little lateral force."""
+    """Largest |longitudinal slip| targeted (-), > 0 (1: a wheel speed twice the ground speed). Default: 1.0."""
 
     wheel_time_constant: float | None = None
-    """Time constant tau of the wheel-speed feedback (s), > 0; ``None``: the sampling interval T_s."""
+    """Time constant tau of the wheel-speed feedback (s), > 0. Default: None, T_s."""
 
     grid: int = 40
-    """Slips on each side of zero searched for the first root and the extreme force, >= 2."""
+    """Slips on each side of zero searched for the extreme force and the first crossing, >= 2. Default: 40."""
 
     def __post_init__(self) -> None:
         if not self.slip_limit > 0:
@@ -102,32 +63,23 @@ class TractionSettings:
 
 @dataclass(frozen=True)
 class ActuatorCommand:
-    """One step of the :class:`ActuatorLayer`.
-
-    Attributes
-    ----------
-    u_std : ndarray (2,)
-        STD input applied: steering velocity (rad/s), acceleration (m/s^2).
-    delta_cmd : float
-        Steering angle (rad) the inverse tire (5) asked for.
-    u_realized : ndarray (2,)
-        The force input [F_yf, F_xr] (N) the layer aims at, in the controller's model for F_yf (the fitted
-        front tire at the steering angle reached at the end of the step) and in the plant's tire for F_xr
-        (``"traction"``: F_x at the target slip; ``"direct"``: m a).
-    slip_target : float
-        Target longitudinal slip of the rear tire (-); nan for ``"direct"``.
-    rate_limited, acceleration_limited, drive_limited : bool
-        Whether the steering-rate (or angle) limit, the acceleration limit, or the tire (the extreme force
-        within the slip limit, ``"traction"`` only) cut the command.
-    """
+    """One step of the :class:`ActuatorLayer`."""
 
     u_std: np.ndarray
+    """STD input applied (2,): steering velocity (rad/s), acceleration (m/s^2)."""
     delta_cmd: float
+    """Steering angle the inverse tire (5) asked for (rad)."""
     u_realized: np.ndarray
+    """Force input [F_yf, F_xr] (N) the layer aims at: F_yf of the controller's front tire at the steering angle at
+    the end of the step; F_xr at the target slip (``"traction"``) or m a (``"direct"``)."""
     slip_target: float
+    """Target rear slip (-); nan for ``"direct"``."""
     rate_limited: bool
+    """Whether the steering-rate (or angle) limit cut the command."""
     acceleration_limited: bool
+    """Whether the acceleration limit cut it."""
     drive_limited: bool
+    """Whether the rear tire's extreme force cut it (``"traction"``)."""
 
 
 @dataclass(frozen=True)
@@ -141,34 +93,19 @@ class _Drive:
 
 @dataclass(frozen=True)
 class ActuatorLayer:
-    """Turns the force input [F_yf, F_xr] of system (6) into the STD's [steering velocity, acceleration].
-
-    The rules are in the module docstring.
-
-    Parameters
-    ----------
-    model : VehicleModel
-        The controller's 3-DOF model (the fitted car); its inverse tire (5) and its mass are used.
-    params : VehicleParameters
-        The plant's CommonRoad parameters (limits, wheel, drive split, tire).
-    Ts : float
-        Sampling interval (s), > 0.
-    drive : {"traction", "direct"}
-        The drive rule (module docstring); ``"traction"`` by default.
-    traction : TractionSettings
-        Settings of the ``"traction"`` drive.
-
-    Raises
-    ------
-    ValueError
-        ``Ts`` not > 0, an unknown drive, or ``"traction"`` on a car without rear drive (T_se = 1).
-    """
+    """The actuator layer (module docstring); ValueError for ``Ts`` not > 0, an unknown drive, or ``"traction"`` on a
+    car without rear drive (T_se = 1)."""
 
     model: VehicleModel
+    """The controller's 3-DOF model (its inverse tire (5) and mass)."""
     params: Any
+    """The plant's CommonRoad parameters (limits, wheel, drive split, tire)."""
     Ts: float = SAMPLE_TIME
+    """Sampling interval (s), > 0."""
     drive: Drive = "traction"
+    """One of ("traction", "direct"). Default: ``"traction"``."""
     traction: TractionSettings = field(default_factory=TractionSettings)
+    """Settings of the ``"traction"`` drive."""
 
     def __post_init__(self) -> None:
         if not self.Ts > 0:
@@ -179,38 +116,23 @@ class ActuatorLayer:
             raise ValueError(f"the traction drive needs rear drive (T_se < 1), got T_se = {self.params.T_se!r}")
 
     def acceleration_limits(self, v: float) -> tuple[float, float]:
-        """The STD's acceleration bounds (m/s^2) at speed v (m/s): [-a_max, a_max min(1, v_switch / v)].
+        """The STD's acceleration bounds (m/s^2) at the speed ``v`` (m/s): [-a_max, a_max min(1, v_switch / v)].
 
         Parameters
         ----------
         v : float
-            Speed at the centre of gravity (m/s).
-
-        Returns
-        -------
-        (float, float)
-            Lower and upper bound (m/s^2).
         """
         lon = self.params.longitudinal
         upper = lon.a_max * lon.v_switch / v if v > lon.v_switch else lon.a_max
         return -lon.a_max, upper
 
     def target_slip(self, force: float, alpha: float, load: float) -> tuple[float, float, bool]:
-        """The rear slip at which the STD's tire gives ``force`` (step 1 of the module docstring).
+        """Step 1 of the module docstring: s* (-), the force at s* (N) and whether the command was cut.
 
         Parameters
         ----------
-        force : float
-            Commanded longitudinal force F_xr (N).
-        alpha : float
-            Rear slip angle (rad).
-        load : float
-            Rear vertical load (N).
-
-        Returns
-        -------
-        (float, float, bool)
-            The slip s* (-), the force at s* (N, ``force`` unless cut) and whether the command was cut.
+        force, alpha, load : float
+            Commanded F_xr (N), rear slip angle (rad), rear vertical load (N).
         """
         p = self.params
 
@@ -255,23 +177,12 @@ class ActuatorLayer:
         return _Drive(a, drive.force, drive.slip, drive.limited, not lo < drive.a < hi)
 
     def command(self, x: Sequence[float], u: Sequence[float]) -> ActuatorCommand:
-        """The STD input for the force input ``u`` at the STD state ``x``.
+        """The STD input for the commanded [F_yf, F_xr] ``u`` (N) at the measured STD state ``x``; ValueError if either
+        is not finite or the measured v_x is not > 0.
 
         Parameters
         ----------
-        x : sequence of 9 floats
-            Current STD state (:data:`~drift.plants.std.STD_STATES`), as measured.
-        u : sequence of 2 floats
-            Commanded [F_yf, F_xr] (N).
-
-        Returns
-        -------
-        ActuatorCommand
-
-        Raises
-        ------
-        ValueError
-            ``x`` or ``u`` is not finite, or the measured v_x is not > 0.
+        x, u : sequence of float
         """
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)

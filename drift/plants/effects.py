@@ -1,8 +1,5 @@
-"""Effects of CommonRoad's STD model that its parameters can switch off, one at a time.
-
-Which of them breaks a controller designed on the 3-DOF model (1) shows when the plant runs with that effect
-switched off (:func:`without_effect`); the STD plant itself is never changed otherwise.
-"""
+"""Effects of CommonRoad's STD model that its parameters can switch off, one at a time (:func:`without_effect`),
+to show which of them breaks a controller designed on the model (1)."""
 
 from __future__ import annotations
 
@@ -18,53 +15,27 @@ __all__ = [
 ]
 
 EFFECTS: tuple[str, ...] = ("load_transfer", "combined_slip", "wheel_spin", "steering_rate_limit", "acceleration_limit")
-"""Effects of the STD that :func:`without_effect` can switch off through its parameters:
-
-``"load_transfer"``
-    h_s = 0: the axle loads stay static whatever the acceleration.
-``"combined_slip"``
-    r_bx1 = r_by1 = r_vy1 = r_vy3 = 0: the combined-slip weights G_x_alpha, G_y_kappa are 1 and the
-    slip-induced lateral shift S_vy_kappa is 0, so each tire force is its pure-slip Magic Formula.
-``"wheel_spin"``
-    The STD keeps the wheel speeds as states; it cannot drop them.  The closest it allows: the wheel inertia
-    I_y_w divided by :data:`WHEEL_INERTIA_FACTOR`, so that the wheel speeds follow the tire forces ten
-    times faster (towards the quasi-static limit); the plant then needs ten times the sub-steps.
-``"steering_rate_limit"``
-    The steering velocity limits become +-:data:`UNLIMITED_RATE`: the steering angle reaches the commanded
-    one within a step.
-``"acceleration_limit"``
-    a_max becomes :data:`UNLIMITED_ACCELERATION`.
-"""
+"""Effects :func:`without_effect` switches off: ``"load_transfer"`` (h_s = 0), ``"combined_slip"`` (pure-slip tire
+forces), ``"wheel_spin"`` (I_y_w divided by :data:`WHEEL_INERTIA_FACTOR`, towards the quasi-static limit, the wheel
+speeds staying states), ``"steering_rate_limit"`` and ``"acceleration_limit"``."""
 
 WHEEL_INERTIA_FACTOR = 10.0
 """Factor by which ``without_effect(p, "wheel_spin")`` divides the wheel inertia I_y_w."""
 
 UNLIMITED_RATE = 1e3
-"""Steering velocity limit (rad/s) standing for "no limit" (10 rad per step of 10 ms)."""
+"""Steering velocity limit standing for "no limit" (rad/s): 10 rad in a 10 ms step."""
 
 UNLIMITED_ACCELERATION = 1e3
 """Acceleration limit (m/s^2) standing for "no limit"."""
 
 
 def without_effect(p: Any, effect: str) -> Any:
-    """A copy of the STD parameters with one of :data:`EFFECTS` switched off.
+    """A copy of the STD parameters ``p`` with one of :data:`EFFECTS` switched off; ValueError for an unknown effect.
 
     Parameters
     ----------
     p : VehicleParameters
-        CommonRoad parameters (:func:`drift.plants.std.std_parameters`).
     effect : str
-        One of :data:`EFFECTS`.
-
-    Returns
-    -------
-    VehicleParameters
-        The modified copy; ``p`` is unchanged.
-
-    Raises
-    ------
-    ValueError
-        An unknown effect.
     """
     if effect == "load_transfer":
         return dataclasses.replace(p, h_s=0.0)

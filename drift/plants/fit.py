@@ -1,23 +1,10 @@
-"""The 3-DOF model (1) of a CommonRoad car, and the steady drifts of its STD model.
+"""The 3-DOF model (1) of a CommonRoad car, and the steady drifts of its STD model; ``p`` is a CommonRoad parameter set.
 
-Fit (:func:`fit_vehicle`)
-    m, I_z, l_f = a, l_r = b are taken directly from the CommonRoad parameters.  The Magic Formula (2),
-    F_y = D sin(C arctan(B alpha)), is fitted by least squares to the pure-slip lateral force of the STD's
-    Pacejka tire (``vehiclemodels.utils.tire_model.formula_lateral``, camber 0) at each axle's static load
-    F_z = m g l_r / (l_f + l_r) (front), m g l_f / (l_f + l_r) (rear), on :data:`FIT_POINTS` slip angles
-    evenly spread over |alpha| <= :data:`FIT_SLIP_RANGE`.  ``drift`` derives D from the friction
-    coefficient, D = -mu F_z (:class:`~drift.vehicle.params.VehicleParams`), so mu of the 3-DOF model is the
-    fitted -D / F_z; at camber 0 the Pacejka curve of CommonRoad scales with F_z (its B_y = p_ky1 / (p_cy1
-    p_dy1) does not depend on the load), so both axles give the same B, C and mu to rounding, and mu is
-    their mean.  The STD has no air resistance: C_x = C_y = 0 (A_air and rho keep Table 1's values, which
-    then do not matter).
-
-Steady drift of the STD (:func:`std_steady_drift`)
-    With the steering held (steering velocity 0) and a constant acceleration input a, a steady state of
-    the STD has zero derivatives of v, psi_dot, beta, omega_f and omega_r.  Given the sideslip beta and the
-    yaw rate psi_dot, the five unknowns (delta, v, omega_f, omega_r, a) solve these five equations
-    (Powell's hybrid method from 15 starting points around a guess; among the roots inside the steering
-    and acceleration limits, with v >= 1 m/s and wheel speeds >= 0, the one nearest the guess).
+:func:`fit_vehicle` takes m, I_z, l_f = a, l_r = b from ``p`` and fits the Magic Formula (2) by least squares to the
+STD's pure-slip lateral force (camber 0) at each axle's static load; mu is the mean of the axles' -D / F_z, and C_x =
+C_y = 0 (the STD has no air resistance). :func:`std_steady_drift` solves for (delta, v, omega_f, omega_r, a) with zero
+derivatives of v, psi_dot, beta, omega_f, omega_r at a given sideslip and yaw rate (Powell's hybrid method from several
+starts), keeping the root nearest the guess inside the STD's limits with v >= 1 m/s and wheel speeds >= 0.
 """
 
 from __future__ import annotations
@@ -44,49 +31,36 @@ __all__ = [
 ]
 
 FIT_SLIP_RANGE = 0.6
-"""Half-width of the slip-angle range of the tire fit (rad, about 34 deg): it contains the rear slip
-angles of the drifts studied (about 25-30 deg) and the front tire's peak (about 9 deg)."""
+"""Half-width of the slip-angle range of the tire fit (rad): it holds the rear slip angles of the drifts studied
+and the front tire's peak."""
 
 FIT_POINTS = 241
-"""Number of slip angles of the tire fit (0.005 rad apart)."""
+"""Slip angles of the tire fit, evenly spread over the range."""
 
-_DRIFT_EQUATIONS = (3, 5, 6, 7, 8)
-"""Indices of the STD state derivatives that vanish in a steady drift: v, psi_dot, beta, omega_f, omega_r."""
-
-_MIN_SPEED = 1.0
-"""Lowest speed (m/s) of a steady drift: below it the STD blends into its kinematic model."""
-
-_WHEEL_SCALE = 100.0
-"""Wheel-speed derivatives (rad/s^2) are divided by this in the drift residual, to weigh them like the others."""
-
+_DRIFT_EQUATIONS = (3, 5, 6, 7, 8)  # the derivatives that vanish in a steady drift: v, psi_dot, beta, omega_f, omega_r
+_MIN_SPEED = 1.0  # m/s: below it the STD blends into its kinematic model
+_WHEEL_SCALE = 100.0  # divides the wheel-speed residuals (rad/s^2) to weigh them like the others
+# starts around the guess: steering offsets (rad), speed factors, rear spin ratios omega_r R_w / (v cos beta)
 _DRIFT_STARTS = tuple(
     (float(np.deg2rad(dd)), fv, spin)
     for dd in (0.0, 5.0, -5.0, 10.0, -10.0)
     for fv in (1.0, 0.8, 1.2)
     for spin in (1.4,)
 )
-"""Starting points of :func:`std_steady_drift` around its guess: steering offsets (rad), speed factors, rear
-wheel spin ratios omega_r R_w / (v cos beta)."""
 
 
 @dataclass(frozen=True)
 class TireFit:
-    """Least-squares fit of the Magic Formula (2) to one axle's pure-slip Pacejka curve.
+    """Least-squares fit of the Magic Formula (2) to one axle's pure-slip Pacejka curve; forces in N.
 
     Attributes
     ----------
-    axle : str
-        ``"front"`` or ``"rear"``.
-    load : float
-        Static vertical load F_z of the axle (N).
-    B, C, D : float
-        Stiffness factor (1/rad), shape factor (-), peak factor (N, negative as in Table 1).
-    mu : float
-        -D / F_z (-).
-    rms_error, max_error : float
-        Root-mean-square and largest |fit - Pacejka| over the fitted slip angles (N).
-    slip_range : float
-        Half-width of the fitted slip-angle range (rad).
+    axle, load
+        ``"front"`` or ``"rear"``; its static vertical load F_z.
+    B, C, D, mu : float
+        Stiffness (1/rad), shape (-) and peak (negative as in Table 1) factors; mu = -D / F_z.
+    rms_error, max_error, slip_range : float
+        Root-mean-square and largest abs(fit - Pacejka) over the fitted slip angles; their half-width (rad).
     """
 
     axle: str
@@ -101,7 +75,7 @@ class TireFit:
 
     @property
     def relative_max_error(self) -> float:
-        """max_error / |D| (-)."""
+        """max_error / abs(D) (-)."""
         return self.max_error / abs(self.D)
 
     def as_dict(self) -> dict:
@@ -126,31 +100,16 @@ def _pacejka_lateral(alpha: np.ndarray, load: float, p: Any) -> np.ndarray:
 def fit_lateral_tire(
     p: Any, load: float, axle: str, slip_range: float = FIT_SLIP_RANGE, n_points: int = FIT_POINTS
 ) -> TireFit:
-    """Fit B, C, D of eq. (2) to the STD's pure-slip lateral tire force at a vertical load.
+    """Fit B, C, D of (2) to the STD's pure-slip lateral force at the vertical load ``load`` (N, > 0) on ``n_points``
+    (>= 3) slip angles within +-``slip_range`` (rad, > 0), ``axle`` naming the result; ValueError for an argument out of
+    its range, RuntimeError if the least-squares solver did not converge.
 
     Parameters
     ----------
     p : VehicleParameters
-        CommonRoad parameters (their ``tire``).
-    load : float
-        Vertical load F_z (N), > 0.
+    load, slip_range : float
     axle : str
-        Name of the axle (``"front"`` or ``"rear"``), kept in the result.
-    slip_range : float
-        Half-width of the slip-angle range (rad), > 0.
     n_points : int
-        Number of slip angles, >= 3.
-
-    Returns
-    -------
-    TireFit
-
-    Raises
-    ------
-    ValueError
-        ``load`` or ``slip_range`` not > 0, ``n_points`` < 3.
-    RuntimeError
-        The least-squares solver did not converge.
     """
     if not load > 0 or not slip_range > 0:
         raise ValueError(f"load and slip_range must be > 0, got {load!r} and {slip_range!r}")
@@ -178,9 +137,8 @@ class FittedCar:
     Attributes
     ----------
     params : VehicleParams
-        m, I_z, l_f, l_r, g from the CommonRoad parameters; B, C, mu from the tire fits; C_x = C_y = 0.
     front, rear : TireFit
-        The two axles' fits at their static loads.
+        The axles' fits at their static loads.
     """
 
     params: VehicleParams
@@ -202,24 +160,13 @@ class FittedCar:
 
 
 def fit_vehicle(p: Any, slip_range: float = FIT_SLIP_RANGE) -> FittedCar:
-    """The 3-DOF model (1) of a CommonRoad car: geometry and inertia directly, the tires fitted (module docstring).
+    """The 3-DOF model (1) of a CommonRoad car (module docstring), its tires fitted over +-``slip_range`` (rad);
+    ValueError if the fit fails :class:`~drift.vehicle.params.VehicleParams` (e.g. C outside (1, 2)).
 
     Parameters
     ----------
     p : VehicleParameters
-        CommonRoad parameters (:func:`drift.plants.std.std_parameters`).
     slip_range : float
-        Half-width of the slip-angle range of the tire fits (rad).
-
-    Returns
-    -------
-    FittedCar
-
-    Raises
-    ------
-    ValueError
-        The fitted parameters fail :class:`~drift.vehicle.params.VehicleParams` (e.g. a shape factor outside
-        (1, 2)).
     """
     wheelbase = p.a + p.b
     front = fit_lateral_tire(p, p.m * GRAVITY * p.b / wheelbase, "front", slip_range)
@@ -244,21 +191,14 @@ def fit_vehicle(p: Any, slip_range: float = FIT_SLIP_RANGE) -> FittedCar:
 
 @dataclass(frozen=True)
 class STDDrift:
-    """A steady drift of the STD model (:func:`std_steady_drift`).
-
-    Attributes
-    ----------
-    x : ndarray (9,)
-        The STD state (:data:`~drift.plants.std.STD_STATES`), at X = Y = psi = 0.
-    acceleration : float
-        The constant acceleration input a (m/s^2); the steering velocity is 0.
-    residual : float
-        Largest |derivative| of v, psi_dot, beta (SI per s) and omega_f, omega_r (rad/s^2) at the solution.
-    """
+    """A steady drift of the STD (:func:`std_steady_drift`)."""
 
     x: np.ndarray
+    """The STD state (9,), at X = Y = psi = 0."""
     acceleration: float
+    """The constant acceleration input a (m/s^2); the steering velocity is 0."""
     residual: float
+    """Largest abs(derivative) of v, psi_dot, beta (SI per s) and omega_f, omega_r (rad/s^2) at the solution."""
 
     @property
     def u(self) -> np.ndarray:
@@ -286,18 +226,12 @@ class STDDrift:
         return measured_state(self.x)
 
     def as_dict(self, mass: float) -> dict:
-        """The drift as recorded in results.json.
+        """The drift as recorded in results.json, the acceleration also as the drive force m a (N).
 
         Parameters
         ----------
         mass : float
-            Vehicle mass (kg), to express the acceleration input as the rear drive force m a (N).
-
-        Returns
-        -------
-        dict
-            ``x_std`` (9 states), ``state`` ([v_y, gamma, v_x]), ``beta``, ``delta`` (rad), ``speed`` (m/s),
-            ``acceleration`` (m/s^2), ``drive_force`` (N), ``residual``.
+            Vehicle mass m (kg).
         """
         return {
             "x_std": self.x,
@@ -320,32 +254,17 @@ def _drift_residual(z: np.ndarray, beta: float, gamma: float, p: Any) -> np.ndar
 def std_steady_drift(
     p: Any, beta: float, gamma: float, delta: float, speed: float, acceleration: float, tol: float = 1e-6
 ) -> STDDrift:
-    """The steady drift of the STD with sideslip ``beta`` and yaw rate ``gamma`` (module docstring).
+    """The steady drift of the STD with sideslip ``beta`` and yaw rate ``gamma`` (module docstring); ValueError for
+    ``speed`` or ``tol`` not > 0, RuntimeError if no start gives a root within ``tol`` inside the limits.
 
     Parameters
     ----------
     p : VehicleParameters
-        CommonRoad parameters.
-    beta : float
-        Sideslip at the centre of gravity (rad).
-    gamma : float
-        Yaw rate (rad/s).
-    delta, speed, acceleration : float
-        Guesses of the steering angle (rad), the speed (m/s, > 0) and the acceleration input (m/s^2); the
-        wheel speeds are guessed as rolling (front) and 40 % spinning (rear).
+    beta, gamma : float (rad, rad/s)
+    delta, speed, acceleration : float (rad, m/s, m/s^2)
+        The guess.
     tol : float
-        Largest accepted residual (SI per s), > 0.
-
-    Returns
-    -------
-    STDDrift
-
-    Raises
-    ------
-    ValueError
-        ``speed`` or ``tol`` not > 0.
-    RuntimeError
-        No root within ``tol`` inside the limits from any starting point (module docstring).
+        Largest residual (SI per s).
     """
     if not speed > 0 or not tol > 0:
         raise ValueError(f"speed and tol must be > 0, got {speed!r} and {tol!r}")

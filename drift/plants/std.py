@@ -1,31 +1,8 @@
-"""CommonRoad's single-track drift model (STD): its state, its fixed-step RK4 integrator, its rear tire.
-
-The plant is ``vehiclemodels.vehicle_dynamics_std`` of the ``commonroad-vehicle-models`` package (BSD,
-version 3.0.2; Althoff & Würsching, "CommonRoad: Vehicle Models", 2020), called as it is.  Unlike the 3-DOF
-model (1) it has a combined-slip Pacejka tire, load transfer from the acceleration input, wheel-spin
-dynamics, rear-wheel drive, and steering-rate and acceleration limits.
-
-State and input
-    The STD state has 9 components (:data:`STD_STATES`): position X, Y (m), front steering angle delta (rad),
-    speed v at the centre of gravity (m/s), yaw angle psi (rad), yaw rate (rad/s), sideslip beta at the
-    centre of gravity (rad), front and rear wheel speeds (rad/s).  Its input (:data:`STD_INPUTS`) is the
-    steering-angle velocity (rad/s) and the longitudinal acceleration (m/s^2).  The controllers of ``drift``
-    measure the 3-DOF state of the paper at the centre of gravity, v_y = v sin(beta), gamma = psi_dot,
-    v_x = v cos(beta) (:func:`measured_state`).
-
-Integrator
-    Fixed-step classical RK4 with the input held over the sampling interval T_s = 10 ms, in ``n_sub`` equal
-    sub-steps (:data:`STD_SUBSTEPS` = 10, h = 1 ms; :func:`std_step`).  The stiffest mode is the wheel
-    speed, with eigenvalue -R_w^2 (dF_x/ds) / (I_y_w u_w): at small slip (dF_x/ds about 1e5 N) about
-    -400 1/s, so h = 1 ms keeps |h lambda| <= 0.4, well inside RK4's stability interval (2.78); at the
-    spinning rear wheel of the drift the slope is about 1.5e3 N and the mode is slow, about -6 1/s.
-    Anyone can replay a recorded input sequence with :func:`std_replay` (or the same loop around the raw
-    function) and get the recorded final state.
-
-Rear tire (:func:`std_rear_tire`)
-    The rear tire's slip angle, longitudinal slip, vertical load and combined-slip forces as
-    ``vehicle_dynamics_std`` computes them, for the actuator layer (:mod:`drift.plants.actuator`) and the
-    diagnostics of the closed loop.
+"""CommonRoad's single-track drift model (STD), ``vehicle_dynamics_std`` of ``commonroad-vehicle-models`` 3.0.2
+(BSD; Althoff & Würsching, "CommonRoad: Vehicle Models", 2020), with a fixed-step RK4 integrator and its rear tire.
+Unlike (1) it has a combined-slip Pacejka tire, load transfer, wheel spin, rear-wheel drive and steering-rate and
+acceleration limits. ``x`` is an STD state (9,) (:data:`STD_STATES`), ``u`` an STD input [steering-angle velocity
+(rad/s), longitudinal acceleration (m/s^2)], ``p`` a CommonRoad ``VehicleParameters`` (SI).
 """
 
 from __future__ import annotations
@@ -46,7 +23,6 @@ from ..vehicle.model import SAMPLE_TIME
 
 __all__ = [
     "STD_STATES",
-    "STD_INPUTS",
     "STD_SUBSTEPS",
     "GRAVITY",
     "VEHICLES",
@@ -63,22 +39,16 @@ __all__ = [
 ]
 
 STD_STATES: tuple[str, ...] = ("X", "Y", "delta", "v", "psi", "psi_dot", "beta", "omega_f", "omega_r")
-"""The 9 states of ``vehicle_dynamics_std`` (commonroad-vehicle-models 3.0.2), in order: position (m, m),
-steering angle (rad), speed at the centre of gravity (m/s), yaw angle (rad), yaw rate (rad/s), sideslip at the
-centre of gravity (rad), front and rear wheel speeds (rad/s)."""
-
-STD_INPUTS: tuple[str, str] = ("steering_velocity", "acceleration")
-"""The 2 inputs of ``vehicle_dynamics_std``: steering-angle velocity (rad/s), longitudinal acceleration (m/s^2)."""
+"""The 9 STD states: position (m, m), steering angle (rad), speed (m/s), yaw angle (rad), yaw rate (rad/s), sideslip
+(rad) (both at the centre of gravity), front and rear wheel speeds (rad/s)."""
 
 STD_SUBSTEPS = 10
-"""RK4 sub-steps per sampling interval T_s (h = T_s / 10 = 1 ms; the module docstring gives the reason)."""
+"""RK4 sub-steps per sampling interval (h = 1 ms at T_s = 10 ms), enough for the stiff wheel-speed mode."""
 
 GRAVITY = 9.81
 """Gravitational acceleration inside ``vehicle_dynamics_std`` (m/s^2)."""
 
-_STD_V_MIN = 0.1
-"""Speed (m/s) below which ``vehicle_dynamics_std`` sets the slip angles to 0 and floors the wheel-slip
-denominators (its ``v_min = v_s / 2``)."""
+_STD_V_MIN = 0.1  # m/s: vehicle_dynamics_std's v_min = v_s / 2 (slip angles 0, slip denominators floored)
 
 VEHICLES = {
     "parameters_vehicle1": parameters_vehicle1,
@@ -89,22 +59,11 @@ VEHICLES = {
 
 
 def std_parameters(vehicle: str = "parameters_vehicle2") -> Any:
-    """The CommonRoad parameters of one of :data:`VEHICLES`.
+    """The CommonRoad parameters of one of :data:`VEHICLES` (BMW 320i by default); ValueError for another name.
 
     Parameters
     ----------
     vehicle : str
-        ``"parameters_vehicle1"``, ``"parameters_vehicle2"`` (BMW 320i) or ``"parameters_vehicle3"``.
-
-    Returns
-    -------
-    vehiclemodels.vehicle_parameters.VehicleParameters
-        A dataclass (SI units: m, kg, kg m^2, rad); variants with :func:`dataclasses.replace`.
-
-    Raises
-    ------
-    ValueError
-        An unknown vehicle name.
     """
     if vehicle not in VEHICLES:
         raise ValueError(f"vehicle must be one of {tuple(VEHICLES)}, got {vehicle!r}")
@@ -112,24 +71,12 @@ def std_parameters(vehicle: str = "parameters_vehicle2") -> Any:
 
 
 def std_rates(x: Sequence[float], u: Sequence[float], p: Any) -> np.ndarray:
-    """Right-hand side of the STD, ``vehicle_dynamics_std(x, u, p)``, on a copy of ``x``.
-
-    The raw function clips the wheel speeds of the list it is given in place; a copy keeps the caller's
-    state untouched.
+    """dx/dt (9,) of the STD, on a copy of ``x`` (the raw function clips its argument's wheel speeds in place).
 
     Parameters
     ----------
-    x : sequence of 9 floats
-        STD state (:data:`STD_STATES`).
-    u : sequence of 2 floats
-        STD input (:data:`STD_INPUTS`): steering velocity (rad/s), acceleration (m/s^2).
-    p : VehicleParameters
-        CommonRoad parameters.
-
-    Returns
-    -------
-    ndarray (9,)
-        dx/dt in the units of :data:`STD_STATES` per second.
+    x, u, p
+        Module docstring.
     """
     return np.array(vehicle_dynamics_std([float(v) for v in x], [float(u[0]), float(u[1])], p), dtype=float)
 
@@ -142,30 +89,15 @@ def _check_steps(Ts: float, n_sub: int) -> None:
 
 
 def std_step(x: Sequence[float], u: Sequence[float], p: Any, Ts: float = SAMPLE_TIME, n_sub: int = STD_SUBSTEPS):
-    """One sampling interval of the STD: ``n_sub`` classical RK4 sub-steps of Ts / n_sub, input held.
+    """The STD state (9,) after ``Ts`` (s, > 0) by ``n_sub`` (>= 1) RK4 sub-steps, the input held; ValueError for an
+    argument out of range or of the wrong size.
 
     Parameters
     ----------
-    x : sequence of 9 floats
-        STD state at the start (:data:`STD_STATES`).
-    u : sequence of 2 floats
-        STD input held over the interval (:data:`STD_INPUTS`).
-    p : VehicleParameters
-        CommonRoad parameters.
+    x, u, p
+        Module docstring.
     Ts : float
-        Sampling interval (s), > 0.
     n_sub : int
-        RK4 sub-steps, >= 1.
-
-    Returns
-    -------
-    ndarray (9,)
-        STD state at the end of the interval.
-
-    Raises
-    ------
-    ValueError
-        ``Ts`` not > 0, ``n_sub`` < 1, or ``x`` / ``u`` of the wrong size.
     """
     _check_steps(Ts, n_sub)
     x = np.asarray(x, dtype=float)
@@ -185,30 +117,12 @@ def std_step(x: Sequence[float], u: Sequence[float], p: Any, Ts: float = SAMPLE_
 def std_replay(
     x0: Sequence[float], u: Sequence[Sequence[float]], p: Any, Ts: float = SAMPLE_TIME, n_sub: int = STD_SUBSTEPS
 ) -> np.ndarray:
-    """The STD trajectory from ``x0`` under an input sequence (:func:`std_step` per row of ``u``).
+    """The STD states (n + 1, 9) from ``x0`` under the inputs ``u`` (n, 2): the replay of a run in ``results.json``.
 
     Parameters
     ----------
-    x0 : sequence of 9 floats
-        Initial STD state.
-    u : array_like (n, 2)
-        STD inputs, one row per sampling interval.
-    p : VehicleParameters
-        CommonRoad parameters.
-    Ts : float
-        Sampling interval (s).
-    n_sub : int
-        RK4 sub-steps per interval.
-
-    Returns
-    -------
-    ndarray (n + 1, 9)
-        The states, from ``x0``.
-
-    Raises
-    ------
-    ValueError
-        ``u`` is not of shape (n, 2), or as :func:`std_step`.
+    x0, u, p, Ts, n_sub
+        As for :func:`std_step`; ValueError if ``u`` is not of shape (n, 2).
     """
     u = np.asarray(u, dtype=float)
     if u.ndim != 2 or u.shape[1] != 2:
@@ -220,17 +134,11 @@ def std_replay(
 
 
 def measured_state(x: Sequence[float]) -> np.ndarray:
-    """The 3-DOF state [v_y, gamma, v_x] of the paper measured on an STD state, at the centre of gravity.
+    """The paper's state [v_y, gamma, v_x] = [v sin(beta), psi_dot, v cos(beta)] (..., 3) of STD states (..., 9).
 
     Parameters
     ----------
     x : array_like (..., 9)
-        STD states (:data:`STD_STATES`).
-
-    Returns
-    -------
-    ndarray (..., 3)
-        v_y = v sin(beta) (m/s), gamma = psi_dot (rad/s), v_x = v cos(beta) (m/s).
     """
     x = np.asarray(x, dtype=float)
     v, r, beta = x[..., 3], x[..., 5], x[..., 6]
@@ -240,28 +148,14 @@ def measured_state(x: Sequence[float]) -> np.ndarray:
 def std_state(
     x3: Sequence[float], delta: float, omega_f: float, omega_r: float, pose: Sequence[float] = (0.0, 0.0, 0.0)
 ) -> np.ndarray:
-    """The STD state of a 3-DOF state [v_y, gamma, v_x], a steering angle and wheel speeds.
+    """The STD state (9,) of a 3-DOF state, a steering angle, wheel speeds and a pose; ValueError for v_x <= 0 or a
+    negative wheel speed.
 
     Parameters
     ----------
-    x3 : sequence of 3 floats
-        [v_y (m/s), gamma (rad/s), v_x (m/s)], v_x > 0.
-    delta : float
-        Front steering angle (rad).
-    omega_f, omega_r : float
-        Front and rear wheel speeds (rad/s), >= 0.
-    pose : 3 floats
-        X (m), Y (m), psi (rad).
-
-    Returns
-    -------
-    ndarray (9,)
-        The STD state (:data:`STD_STATES`).
-
-    Raises
-    ------
-    ValueError
-        v_x <= 0 or a negative wheel speed.
+    x3 : 3 floats (m/s, rad/s, m/s)
+    delta, omega_f, omega_r : float (rad, rad/s, rad/s)
+    pose : 3 floats (m, m, rad)
     """
     vy, r, vx = (float(v) for v in x3)
     if not vx > 0 or omega_f < 0 or omega_r < 0:
@@ -272,28 +166,20 @@ def std_state(
 
 @dataclass(frozen=True)
 class RearTire:
-    """The STD's rear tire at a state and an acceleration input (:func:`std_rear_tire`).
-
-    Attributes
-    ----------
-    alpha : float
-        Slip angle (rad).
-    ground_speed : float
-        Longitudinal speed of the wheel centre u_wr = max(0, v cos beta) (m/s).
-    load : float
-        Vertical load F_zr = m (a h_s + g l_f) / (l_f + l_r) (N).
-    slip : float
-        Longitudinal slip s = 1 - R_w omega_r / max(u_wr, 0.1) (-, negative when the wheel spins).
-    Fx, Fy : float
-        Combined-slip longitudinal and lateral forces (N).
-    """
+    """The STD's rear tire at a state and an acceleration input (:func:`std_rear_tire`)."""
 
     alpha: float
+    """Slip angle (rad)."""
     ground_speed: float
+    """Speed of the wheel centre u_wr = max(0, v cos beta) (m/s)."""
     load: float
+    """Vertical load F_zr = m (a h_s + g l_f) / (l_f + l_r) (N)."""
     slip: float
+    """Longitudinal slip s = 1 - R_w omega_r / max(u_wr, 0.1) (-, negative when the wheel spins)."""
     Fx: float
+    """Combined-slip longitudinal force (N)."""
     Fy: float
+    """Combined-slip lateral force (N)."""
 
 
 def _rear_slip_angle(x: Sequence[float], p: Any) -> float:
@@ -306,48 +192,26 @@ def _rear_load(a: float, p: Any) -> float:
 
 
 def rear_longitudinal_force(slip: float, alpha: float, load: float, p: Any) -> float:
-    """The STD's combined-slip longitudinal force of a tire (N), camber 0.
+    """The STD's combined-slip longitudinal tire force (N) at camber 0 (``formula_longitudinal_comb``).
 
     Parameters
     ----------
-    slip : float
-        Longitudinal slip s (-), CommonRoad's sign: negative when driven.
-    alpha : float
-        Slip angle (rad).
-    load : float
-        Vertical load (N).
+    slip, alpha, load : float (-, rad, N)
+        Longitudinal slip (negative when driven), slip angle, vertical load.
     p : VehicleParameters
-        CommonRoad parameters (their ``tire``).
-
-    Returns
-    -------
-    float
-        ``formula_longitudinal_comb`` of ``formula_longitudinal`` (N).
     """
     f0 = tire_model.formula_longitudinal(slip, 0, load, p.tire)
     return float(tire_model.formula_longitudinal_comb(slip, alpha, f0, p.tire))
 
 
 def longitudinal_forces(slips: np.ndarray, alpha: float, load: float, p: Any) -> np.ndarray:
-    """:func:`rear_longitudinal_force` at many slips at once (N), the same formulas in numpy.
-
-    ``formula_longitudinal`` and ``formula_longitudinal_comb`` of ``vehiclemodels.utils.tire_model`` at
-    camber 0 (pure slip, then the combined-slip weight); the test suite checks them against the package.
+    """:func:`rear_longitudinal_force` (n,) at many slips at once, the same formulas in numpy.
 
     Parameters
     ----------
     slips : array_like (n,)
-        Longitudinal slips (-), CommonRoad's sign.
-    alpha : float
-        Slip angle (rad).
-    load : float
-        Vertical load (N).
-    p : VehicleParameters
-        CommonRoad parameters (their ``tire``).
-
-    Returns
-    -------
-    ndarray (n,)
+    alpha, load, p
+        As for :func:`rear_longitudinal_force`.
     """
     t = p.tire
     kappa = -np.asarray(slips, dtype=float) + t.p_hx1
@@ -363,20 +227,14 @@ def longitudinal_forces(slips: np.ndarray, alpha: float, load: float, p: Any) ->
 
 
 def std_rear_tire(x: Sequence[float], a: float, p: Any) -> RearTire:
-    """The rear tire of ``vehicle_dynamics_std`` at the STD state ``x`` under the acceleration input ``a``.
+    """The STD's rear tire at ``x``.
 
     Parameters
     ----------
-    x : sequence of 9 floats
-        STD state (:data:`STD_STATES`).
+    x, p
+        Module docstring.
     a : float
-        Acceleration input after the STD's own limits (m/s^2): it sets the load transfer.
-    p : VehicleParameters
-        CommonRoad parameters.
-
-    Returns
-    -------
-    RearTire
+        Acceleration input after the STD's limits (m/s^2); it sets the load transfer.
     """
     alpha = _rear_slip_angle(x, p)
     load = _rear_load(a, p)

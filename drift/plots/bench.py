@@ -1,12 +1,8 @@
-"""Figure of the solve-time benchmark (:mod:`drift.bench`): per-step time distributions of every case.
+"""Figure of the solve-time benchmark (:mod:`drift.bench`): the per-step wall time of every case.
 
-One horizontal box per case on a logarithmic time axis: the box spans the
-25th-75th percentiles of the wall time per closed-loop step, the line in it
-is the median, the whiskers reach the 5th and 95th percentiles and the dots
-beyond them are single steps; a cross marks the median of the solver's own
-time.  Vertical lines mark the sampling time T_s = 10 ms, the paper's
-averages (512 ms NMPC, 4.5 ms Koopman-MPC) and the median targets of the
-fast paths (1 ms, 50 us, :data:`drift.bench.timing.TARGETS_MS`).
+One horizontal box per case on a log axis (box 25th-75th percentile, line the median, whiskers 5th and 95th, dots single
+steps), a cross at the median of the solver's own time, and vertical lines at T_s, at the paper's averages and at the
+median targets (:data:`drift.bench.timing.TARGETS_MS`).
 """
 
 from __future__ import annotations
@@ -29,21 +25,10 @@ def plot_solve_times(
 
     Parameters
     ----------
-    result : BenchmarkResult
-        From :func:`drift.bench.timing.run_benchmark` (it holds the per-step times).
-    ax : matplotlib Axes, optional
-        Axes to draw on; a new figure is made if None.
-    labels : dict case name -> str, optional
-        Tick labels; default the case names.
-
-    Returns
-    -------
-    Axes
-
-    Raises
-    ------
-    ValueError
-        ``result`` holds no per-step times of a case.
+    result : BenchmarkResult, from :func:`drift.bench.timing.run_benchmark`
+        With per-step times of every case (else ValueError).
+    ax : Axes, optional
+    labels : dict case name -> str, optional, the tick labels, default the case names
     """
     names = [n for n in CASE_NAMES if n in result.wall_ms]
     if not names or any(np.size(result.wall_ms[n]) == 0 for n in names):
@@ -76,18 +61,27 @@ def plot_solve_times(
     ts = 1e3 * SAMPLE_TIME
     ax.axvline(ts, color=COLORS["constraint"], lw=1.4, label=f"$T_s$ = {ts:.0f} ms")
     lines = (
-        (PAPER_NMPC_MS, "512 ms", "0.35", ":"),
-        (PAPER_KMPC_MS, "4.5 ms", "0.35", ":"),
-        (TARGETS_MS["nmpc"], "1 ms", "tab:green", "--"),
-        (TARGETS_MS["kmpc"], "50 µs", "tab:green", "--"),
+        (PAPER_NMPC_MS, "0.35", ":"),
+        (PAPER_KMPC_MS, "0.35", ":"),
+        (TARGETS_MS["nmpc"], "tab:green", "--"),
+        (TARGETS_MS["kmpc"], "tab:green", "--"),
     )
-    for value, text, color, style in lines:
+    for value, color, style in lines:
         ax.axvline(value, color=color, lw=1.0, linestyle=style)
         ax.text(
-            value, 1.01, text, transform=ax.get_xaxis_transform(), va="bottom", ha="center", fontsize=6.5, color=color
+            value,
+            1.01,
+            _duration(value),
+            transform=ax.get_xaxis_transform(),
+            va="bottom",
+            ha="center",
+            fontsize=6.5,
+            color=color,
         )
-    ax.plot([], [], color="0.35", linestyle=":", label="paper: NMPC 512 ms, Koopman-MPC 4.5 ms")
-    ax.plot([], [], color="tab:green", linestyle="--", label="median targets: nmpc 1 ms, kmpc 50 µs")
+    paper = f"paper: NMPC {_duration(PAPER_NMPC_MS)}, Koopman-MPC {_duration(PAPER_KMPC_MS)}"
+    ax.plot([], [], color="0.35", linestyle=":", label=paper)
+    targets = f"median targets: nmpc {_duration(TARGETS_MS['nmpc'])}, kmpc {_duration(TARGETS_MS['kmpc'])}"
+    ax.plot([], [], color="tab:green", linestyle="--", label=targets)
     ax.axhline(len(names) - len(NMPC_CASES) - 0.5, color="0.8", lw=0.8)
     ax.set_yticks(y, [labels.get(n, n) for n in names], fontsize=7)
     ax.set_xscale("log")
@@ -95,3 +89,8 @@ def plot_solve_times(
     ax.set_xlabel("wall time per closed-loop step (ms)")
     ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
     return ax
+
+
+def _duration(ms: float) -> str:
+    """A time in ms as people read it: ``"512 ms"``, ``"0.5 ms"``, ``"20 µs"``."""
+    return f"{ms:g} ms" if ms >= 0.1 else f"{1e3 * ms:g} µs"

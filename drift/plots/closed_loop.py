@@ -1,15 +1,9 @@
-"""Generic plots of closed-loop runs: states over time, v_y-gamma phase plane, inputs.
+"""Plots of closed-loop runs: states over time, the v_y-gamma plane, inputs (Figs. 4-7, 9, 10, 12-18).
 
-Every function takes a mapping ``label -> ClosedLoopResult`` (the runs to
-compare, in legend order) and draws them in the paper's convention: the
-first run solid black (the proposed controller), the second blue dash-dot
-(the comparison), further runs dotted/dashed; the reference is red dashed
-(:data:`drift.plots.style.COLORS`).  Pass ``styles`` to override, e.g.
-``{"mu-0.05": {"color": "k", "linestyle": "-."}}``.
-
-States are plotted in SI units (m/s, rad/s); the library never converts.
-These functions serve Figs. 4-7 (NMPC), 9-10 and 16-17 (robustness) and
-12-15 and 18 (Koopman MPC, LQR).
+``runs`` maps labels to ClosedLoopResult, in legend order, drawn in the paper's convention: the first solid black
+(the proposed controller), the second blue dash-dot (the comparison), further ones dotted or dashed, the reference
+``x_ref`` (3 floats, m/s, rad/s, m/s) red dashed; ``styles`` overrides it (:func:`run_styles`), e.g.
+``{"mu-0.05": {"color": "k", "linestyle": "-."}}``. ``ax`` or ``axes`` are the targets, a new figure if omitted.
 """
 
 from __future__ import annotations
@@ -45,7 +39,7 @@ DEFAULT_STYLES: tuple[dict, ...] = (
     {"color": "tab:orange", "linestyle": "--"},
     {"color": "tab:purple", "linestyle": (0, (5, 1, 1, 1, 1, 1))},
 )
-"""Line styles given to runs in order when ``styles`` does not name them."""
+"""Line styles given to the runs in order."""
 
 STATE_LABELS = (r"$v_y$ (m/s)", r"$\gamma$ (rad/s)", r"$v_x$ (m/s)")
 """Axis labels of the states [v_y, gamma, v_x]."""
@@ -57,14 +51,14 @@ _REF_STYLE = {"color": COLORS["reference"], "linestyle": "--", "linewidth": 1.2}
 
 
 def run_styles(labels: Sequence[str], styles: Mapping[str, dict] | None = None) -> dict[str, dict]:
-    """Line style of each run: ``styles[label]`` if given, else :data:`DEFAULT_STYLES` in order.
+    """Line style of each run: :data:`DEFAULT_STYLES` in order, with ``styles[label]`` merged over it.
+
+    Raises :class:`ValueError` if ``styles`` names a run that is not plotted.
 
     Parameters
     ----------
     labels : sequence of str
-        Run labels in legend order.
-    styles : mapping label -> dict of ``Axes.plot`` keyword arguments, optional
-        Overrides; a given entry is merged over the default one.
+    styles : mapping label -> dict of ``Axes.plot`` keywords, optional
     """
     styles = {} if styles is None else dict(styles)
     unknown = set(styles) - set(labels)
@@ -95,29 +89,18 @@ def ellipse_projection(
     center: Sequence[float] | None = None,
     n_points: int = 200,
 ) -> np.ndarray:
-    """Boundary of the projection of the ellipsoid {dx : dx' P dx <= level} on two coordinates.
+    """Closed polygon (n_points + 1, 2) of the projection of {dx : dx'P dx <= level} on the coordinates ``dims``.
 
-    The projection of the ellipsoid on coordinates ``dims`` is the ellipse
-    {z : z' M z <= level} with M = ((P^-1)[dims, dims])^-1 (used for the
-    terminal region Omega of eq. (24) in Fig. 7).
+    The projection is {z : z'Mz <= level} with M = ((P^-1)[dims, dims])^-1, e.g. the terminal region (24) in Fig. 7.
+    Raises :class:`ValueError` unless ``P`` is square and positive definite and ``level`` > 0.
 
     Parameters
     ----------
     P : ndarray (n, n)
-        Symmetric positive-definite matrix.
     level : float
-        Level alpha > 0 (same units as dx' P dx).
     dims : pair of int
-        The two coordinates kept.
-    center : sequence of 2 floats, optional
-        Offset added to the boundary points, e.g. x_ref[:2] for absolute states.
+    center : 2 floats, optional, offset of the polygon, e.g. x_ref[:2] for absolute states
     n_points : int
-        Number of boundary points; the polygon is closed (first point repeated).
-
-    Returns
-    -------
-    ndarray (n_points + 1, 2)
-        Polygon vertices.
     """
     P = np.asarray(P, dtype=float)
     if P.ndim != 2 or P.shape[0] != P.shape[1]:
@@ -147,30 +130,16 @@ def plot_state(
     legend: bool = True,
     shade: tuple[float, float] | None = None,
 ) -> plt.Axes:
-    """One state component over time for every run, with the red dashed reference (Figs. 4-6).
+    """One state over time per run, with the reference (Figs. 4-6); a run that stopped early ends in an ``x``.
 
     Parameters
     ----------
-    runs : mapping label -> ClosedLoopResult
-        The runs, in legend order.
-    x_ref : sequence of 3 floats
-        Reference state [v_y, gamma, v_x] (m/s, rad/s, m/s).
-    index : int
-        0 = v_y, 1 = gamma, 2 = v_x.
-    ax : Axes, optional
-        Target axes; a new figure is made if omitted.
-    styles : mapping, optional
-        Per-run style overrides, see :func:`run_styles`.
+    runs, x_ref, styles, ax
+        Module docstring.
+    index : {0, 1, 2}, for v_y, gamma or v_x
     legend : bool
-        Draw a legend.
     shade : (float, float), optional
         Time interval (s) shaded grey, e.g. where the disturbance (47) acts.
-
-    Returns
-    -------
-    Axes
-
-    A run that stopped early (``terminated``) ends with an ``x`` marker.
     """
     _check_runs(runs)
     if index not in (0, 1, 2):
@@ -208,21 +177,11 @@ def plot_state_evolution(
 
     Parameters
     ----------
-    runs : mapping label -> ClosedLoopResult
-        The runs, in legend order.
-    x_ref : sequence of 3 floats
-        Reference state (m/s, rad/s, m/s).
-    styles : mapping, optional
-        Per-run style overrides, see :func:`run_styles`.
+    runs, x_ref, styles
+        Module docstring.
     axes : sequence of 3 Axes, optional
-        Targets (e.g. three separate figures for Figs. 4, 5, 6); if omitted
-        one figure with three stacked axes is made.
-    shade : (float, float), optional
-        Time interval (s) shaded grey on every axis.
-
-    Returns
-    -------
-    sequence of 3 Axes
+        E.g. of three figures (Figs. 4, 5, 6). Default: one figure of three stacked axes.
+    shade : (float, float), optional, as in :func:`plot_state`
     """
     if axes is None:
         _, axes = plt.subplots(3, 1, figsize=(5.5, 6.5), sharex=True)
@@ -254,33 +213,17 @@ def plot_phase_plane(
     styles: Mapping[str, dict] | None = None,
     ax: plt.Axes | None = None,
 ) -> plt.Axes:
-    """Trajectories in the v_y-gamma plane (Figs. 7, 15, 17).
-
-    Start: black cross; end points: pentagrams in the run's colour; the
-    reference equilibrium: blue square.
+    """Trajectories in the v_y-gamma plane (Figs. 7, 15, 17): start black cross, ends pentagrams, reference blue square.
 
     Parameters
     ----------
-    runs : mapping label -> ClosedLoopResult
-        The runs, in legend order.
-    x_ref : sequence of 3 floats
-        Reference state (m/s, rad/s, m/s); only v_y and gamma are drawn.
+    runs, x_ref, styles, ax
+        Module docstring.
     region : ndarray (M, 2) or list of them, optional
-        Polygon(s) in absolute (v_y, gamma) coordinates, e.g. from
-        :func:`ellipse_projection` with ``center=x_ref[:2]`` or the vertices of
-        a projected polyhedron.
+        Polygons in absolute (v_y, gamma), e.g. :func:`ellipse_projection` with ``center=x_ref[:2]``.
     region_label : str
-        Legend text of the region.
     region_filled : bool
-        Grey shaded area (Fig. 7) if True, solid grey outline (Fig. 15) if False.
-    styles : mapping, optional
-        Per-run style overrides, see :func:`run_styles`.
-    ax : Axes, optional
-        Target axes; a new figure is made if omitted.
-
-    Returns
-    -------
-    Axes
+        Grey area (Fig. 7) or grey outline (Fig. 15). Default: True.
     """
     _check_runs(runs)
     x_ref = np.asarray(x_ref, dtype=float).reshape(3)
@@ -319,25 +262,15 @@ def plot_inputs(
     styles: Mapping[str, dict] | None = None,
     axes: Sequence[plt.Axes] | None = None,
 ) -> Sequence[plt.Axes]:
-    """The inputs F_yf and F_xr over time, with the reference input and the limits U (12a).
+    """The inputs F_yf and F_xr over time, with the reference input and the limits of U (12a).
 
     Parameters
     ----------
-    runs : mapping label -> ClosedLoopResult
-        The runs, in legend order.
-    u_ref : sequence of 2 floats
-        Reference input (N), drawn red dashed.
+    runs, styles, axes
+        Module docstring (``axes``: 2 Axes).
+    u_ref : 2 floats (N)
     input_limits : Box, optional
-        Absolute input set U (N), e.g. :func:`drift.vehicle.constraints.input_box`;
-        its bounds are drawn as thin grey lines.
-    styles : mapping, optional
-        Per-run style overrides, see :func:`run_styles`.
-    axes : sequence of 2 Axes, optional
-        Targets; if omitted one figure with two stacked axes is made.
-
-    Returns
-    -------
-    sequence of 2 Axes
+        Absolute input set U (N), e.g. :func:`drift.vehicle.constraints.input_box`.
     """
     _check_runs(runs)
     u_ref = np.asarray(u_ref, dtype=float).reshape(2)
@@ -374,21 +307,12 @@ def plot_terminal_regions(
 
     Parameters
     ----------
-    P : ndarray (3, 3)
-        Terminal penalty (41).
+    P : ndarray (3, 3), the terminal penalty (41)
     levels : mapping label -> alpha
-        The levels drawn, largest first (the first is shaded lighter), e.g.
-        ``{"paper": 13433.0, "certified": ...}``.
-    x_ref : sequence of 3 floats
-        Reference state (m/s, rad/s, m/s), the centre.
-    x0 : sequence of 3 floats, optional
-        Initial state (absolute) marked with a cross.
-    ax : Axes, optional
-        Target axes; a new figure is made if omitted.
-
-    Returns
-    -------
-    Axes
+        Largest first, e.g. ``{"paper": 13433.0, "certified": ...}``.
+    x_ref, ax
+        Module docstring; ``x_ref`` is the centre.
+    x0 : 3 floats, optional, the initial state, marked with a cross
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 4.0))
@@ -411,24 +335,15 @@ def figure_states_and_inputs(
     input_limits: Box | None = None,
     titles: tuple[str, str] = ("A: states", "B: inputs"),
 ) -> plt.Figure:
-    """States (left column) and inputs (right column) of several runs, e.g. Fig. 18 (Koopman-MPC against LQR).
+    """States (left column) and inputs (right column) of several runs, e.g. Fig. 18.
 
     Parameters
     ----------
-    runs : mapping label -> ClosedLoopResult
-        The runs, in legend order.
-    x_ref : sequence of 3 floats
-        Reference state (m/s, rad/s, m/s).
-    u_ref : sequence of 2 floats
-        Reference input (N).
-    input_limits : Box, optional
-        Absolute input set U (12a) (N), drawn as grey lines.
-    titles : (str, str)
-        Titles of the state and input columns.
-
-    Returns
-    -------
-    Figure
+    runs, x_ref
+        Module docstring.
+    u_ref : 2 floats (N)
+    input_limits : Box, optional, the absolute input set U (12a) (N)
+    titles : (str, str), of the two columns
     """
     fig = plt.figure(figsize=(10.0, 6.5))
     gs = fig.add_gridspec(3, 2)
@@ -448,20 +363,13 @@ def figure_disturbance_rejection(
     window: tuple[float, float],
     styles: Mapping[str, dict] | None = None,
 ) -> plt.Figure:
-    """The three states over time, one column per controller, with the disturbance window shaded (eq. (47)).
+    """The three states over time, one column per controller, the disturbance (47) window shaded.
 
     Parameters
     ----------
     panels : mapping column title -> (runs, x_ref)
-        The runs of each column (label -> ClosedLoopResult) and its reference state.
-    window : (float, float)
-        Time interval (s) where the disturbance acts.
+    window : (float, float), the disturbance's time interval (s)
     styles : mapping, optional
-        Per-run style overrides, see :func:`run_styles`.
-
-    Returns
-    -------
-    Figure
     """
     n = len(panels)
     fig, axes = plt.subplots(3, n, figsize=(4.5 * n, 6.5), sharex=True, squeeze=False)

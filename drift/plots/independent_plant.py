@@ -1,7 +1,7 @@
-"""Figures of the controllers on CommonRoad's STD plant: the tire fit, the states, the inputs, the path.
+"""Figures of the controllers on CommonRoad's STD plant: the tire fit, the states, the inputs, the path, the rear force.
 
-Each figure takes :class:`~drift.plants.closed_loop.STDRun` closed loops (by label) and the STD drift they
-are asked to hold.  Angles are drawn in degrees.
+``runs`` maps labels to ClosedLoopResult on the STD plant (``trace`` an :class:`~drift.plants.STDTrace`) in legend
+order, ``drift`` is the :class:`~drift.plants.fit.STDDrift` they hold, ``ax`` the target axes (new if omitted).
 """
 
 from __future__ import annotations
@@ -11,27 +11,21 @@ from collections.abc import Mapping
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..plants.closed_loop import STDRun
 from ..plants.fit import FittedCar, STDDrift
+from ..simulation import ClosedLoopResult
 
 __all__ = ["plot_tire_fit", "figure_std_states", "figure_std_inputs", "plot_std_path", "figure_rear_force"]
 
 
 def plot_tire_fit(car: FittedCar, pacejka: Mapping[str, np.ndarray], *, ax: plt.Axes | None = None) -> plt.Axes:
-    """The fitted Magic Formula (2) of both axles over the STD's pure-slip Pacejka curves.
+    """The fitted Magic Formula (2) of both axles of ``car`` over the STD's pure-slip Pacejka curves ``pacejka``
+    (``"alpha"`` (rad), ``"front"`` and ``"rear"`` (N), at the static loads).
 
     Parameters
     ----------
     car : FittedCar
-        The fit.
     pacejka : mapping
-        ``"alpha"`` (rad), ``"front"`` and ``"rear"`` (N): the Pacejka curves at the static loads.
     ax : Axes, optional
-        Target axes; a new figure is made if omitted.
-
-    Returns
-    -------
-    Axes
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 3.4))
@@ -46,25 +40,19 @@ def plot_tire_fit(car: FittedCar, pacejka: Mapping[str, np.ndarray], *, ax: plt.
     return ax
 
 
-def figure_std_states(runs: Mapping[str, STDRun], drift: STDDrift) -> plt.Figure:
-    """Sideslip, yaw rate and speed of each run on the STD plant, with the STD drift dashed.
+def figure_std_states(runs: Mapping[str, ClosedLoopResult], drift: STDDrift) -> plt.Figure:
+    """Sideslip, yaw rate and speed of each run, the drift's dashed.
 
     Parameters
     ----------
-    runs : mapping label -> STDRun
-        The closed loops, in legend order.
-    drift : STDDrift
-        The drift they are asked to hold.
-
-    Returns
-    -------
-    Figure
+    runs, drift
+        Module docstring.
     """
     fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
     refs = (np.rad2deg(drift.beta), drift.x[5], drift.speed)
     labels = (r"$\beta$ (deg)", r"$\gamma$ (rad/s)", r"$v$ (m/s)")
     for label, run in runs.items():
-        values = (np.rad2deg(run.beta), run.x_std[:, 5], run.x_std[:, 3])
+        values = (np.rad2deg(run.trace.beta), run.trace.x_std[:, 5], run.trace.x_std[:, 3])
         for ax, y in zip(axes, values):
             ax.plot(run.t, y, label=label)
     for ax, ref, lab in zip(axes, refs, labels):
@@ -75,24 +63,18 @@ def figure_std_states(runs: Mapping[str, STDRun], drift: STDDrift) -> plt.Figure
     return fig
 
 
-def figure_std_inputs(runs: Mapping[str, STDRun], drift: STDDrift) -> plt.Figure:
-    """The steering angle and the STD's acceleration input of each run, with the drift's values dashed.
+def figure_std_inputs(runs: Mapping[str, ClosedLoopResult], drift: STDDrift) -> plt.Figure:
+    """The steering angle and the STD's acceleration input of each run, the drift's dashed.
 
     Parameters
     ----------
-    runs : mapping label -> STDRun
-        The closed loops, in legend order.
-    drift : STDDrift
-        The drift they are asked to hold.
-
-    Returns
-    -------
-    Figure
+    runs, drift
+        Module docstring.
     """
     fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
     for label, run in runs.items():
-        axes[0].plot(run.t, np.rad2deg(run.x_std[:, 2]), label=label)
-        axes[1].plot(run.t[:-1], run.u_std[:, 1], label=label)
+        axes[0].plot(run.t, np.rad2deg(run.trace.x_std[:, 2]), label=label)
+        axes[1].plot(run.t[:-1], run.trace.u_std[:, 1], label=label)
     axes[0].axhline(np.rad2deg(drift.delta), color="r", ls="--", lw=1)
     axes[1].axhline(drift.acceleration, color="r", ls="--", lw=1)
     axes[0].set_ylabel(r"$\delta_f$ (deg)")
@@ -102,26 +84,19 @@ def figure_std_inputs(runs: Mapping[str, STDRun], drift: STDDrift) -> plt.Figure
     return fig
 
 
-def plot_std_path(runs: Mapping[str, STDRun], *, ax: plt.Axes | None = None, every: int = 100) -> plt.Axes:
-    """The path of the centre of gravity of each run, with the car's heading every ``every`` samples.
+def plot_std_path(runs: Mapping[str, ClosedLoopResult], *, ax: plt.Axes | None = None, every: int = 100) -> plt.Axes:
+    """The path of the centre of gravity of each run, with the heading every ``every`` (>= 1) samples.
 
     Parameters
     ----------
-    runs : mapping label -> STDRun
-        The closed loops, in legend order.
-    ax : Axes, optional
-        Target axes; a new figure is made if omitted.
+    runs, ax
+        Module docstring.
     every : int
-        Samples between heading arrows, >= 1.
-
-    Returns
-    -------
-    Axes
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 5.0))
     for label, run in runs.items():
-        X, Y, psi = run.x_std[:, 0], run.x_std[:, 1], run.x_std[:, 4]
+        X, Y, psi = run.trace.x_std[:, 0], run.trace.x_std[:, 1], run.trace.x_std[:, 4]
         (line,) = ax.plot(X, Y, label=label)
         k = np.arange(0, len(X), max(1, int(every)))
         ax.quiver(X[k], Y[k], np.cos(psi[k]), np.sin(psi[k]), color=line.get_color(), scale=25, width=0.004)
@@ -132,23 +107,19 @@ def plot_std_path(runs: Mapping[str, STDRun], *, ax: plt.Axes | None = None, eve
     return ax
 
 
-def figure_rear_force(runs: Mapping[str, STDRun]) -> plt.Figure:
-    """The rear force the controller commanded and the one the STD's rear tire gave, and the rear wheel speed.
+def figure_rear_force(runs: Mapping[str, ClosedLoopResult]) -> plt.Figure:
+    """The rear force commanded and the one the STD's rear tire gave, and the rear wheel speed, of each run.
 
     Parameters
     ----------
-    runs : mapping label -> STDRun
-        The closed loops (e.g. the two drive rules of the actuator layer), in legend order.
-
-    Returns
-    -------
-    Figure
+    runs
+        Module docstring (e.g. the two drive rules of the actuator layer).
     """
     fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
     for label, run in runs.items():
-        (line,) = axes[0].plot(run.t[:-1], run.rear_force_command, lw=1, ls="--", label=f"{label}: commanded")
-        axes[0].plot(run.t[:-1], run.rear_force, color=line.get_color(), label=f"{label}: STD rear tire")
-        axes[1].plot(run.t, run.x_std[:, 8], color=line.get_color(), label=label)
+        (line,) = axes[0].plot(run.t[:-1], run.u[:, 1], lw=1, ls="--", label=f"{label}: commanded")
+        axes[0].plot(run.t[:-1], run.trace.rear_force, color=line.get_color(), label=f"{label}: STD rear tire")
+        axes[1].plot(run.t, run.trace.x_std[:, 8], color=line.get_color(), label=label)
     axes[0].set_ylabel(r"$F_{xr}$ (N)")
     axes[1].set_ylabel(r"$\omega_r$ (rad/s)")
     axes[1].set_xlabel("time (s)")

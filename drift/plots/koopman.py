@@ -17,23 +17,12 @@ DEVIATION_LABELS = (r"$\Delta v_y$ (m/s)", r"$\Delta\gamma$ (rad/s)", r"$\Delta 
 
 
 def plot_dmdc_validation(validation: ValidationResult, *, axes: Sequence[plt.Axes] | None = None) -> Sequence[plt.Axes]:
-    """Fig. 11: the states of (15) and of the DMDc model (26) from the same initial deviation, with the RMSE (42).
+    """Fig. 11: the states of (15) and of the DMDc model (26) from one initial deviation, with the RMSE (42).
 
     Parameters
     ----------
-    validation : ValidationResult
-        From :func:`drift.koopman.dmdc.validate`.
-    axes : sequence of 3 Axes, optional
-        Targets; one figure with three stacked axes is made if omitted.
-
-    Returns
-    -------
-    sequence of 3 Axes
-
-    Raises
-    ------
-    ValueError
-        ``axes`` does not hold 3 Axes.
+    validation : ValidationResult, from :func:`drift.koopman.dmdc.validate`
+    axes : sequence of 3 Axes, optional (another length raises ValueError)
     """
     if axes is None:
         _, axes = plt.subplots(3, 1, figsize=(5.5, 6.0), sharex=True)

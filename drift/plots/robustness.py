@@ -1,6 +1,5 @@
-"""Figures of the robustness study (Section 4 and beyond): Figs. 9, 10, 16, 17, sweep rates, regions of attraction.
-
-The numbers come from :mod:`drift.studies.robustness` and :mod:`drift.studies.sweep`.
+"""Figures of the robustness study (Section 4 on): Figs. 9, 10, 16, 17, sweep rates, regions of attraction, from
+:mod:`drift.studies.robustness` and :mod:`~drift.studies.sweep`; ``x_ref``, ``ax`` as in :mod:`drift.plots.closed_loop`.
 """
 
 from __future__ import annotations
@@ -45,24 +44,15 @@ def plot_success_rates(
     xlabel: str = "",
     nominal: float | None = None,
 ) -> plt.Axes:
-    """Rate (-) in each bin of a swept parameter with its 95 % Wilson interval, one series per controller.
+    """Rate in each bin of a swept parameter with its 95 % Wilson interval, one series per controller.
 
     Parameters
     ----------
     bins : mapping controller -> sequence of dict
-        :func:`drift.studies.rates.binned_rates` of each controller (keys ``centre``, ``low_edge``,
-        ``high_edge``, ``rate``, ``low``, ``high``, ``n``); the series are offset slightly along x so that
-        their intervals stay apart.
+        :func:`drift.studies.rates.binned_rates` of each controller; the series are offset slightly along x.
     ax : Axes, optional
-        Target axes; a new figure is made if omitted.
-    xlabel : str
-        Label of the swept parameter.
-    nominal : float, optional
-        Nominal value, marked by a dotted line.
-
-    Returns
-    -------
-    Axes
+    xlabel : str, the swept parameter's label
+    nominal : float, optional, the nominal value, marked by a dotted line
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(4.5, 3.4))
@@ -108,31 +98,20 @@ def plot_roa(
     title: str = "",
     stability: StabilityRegion | None = None,
 ) -> plt.Axes:
-    """Region-of-attraction map in the v_y-gamma plane (absolute m/s, rad/s).
-
-    Filled black dots: success; grey dots: converged to the reference but
-    left Delta U / Delta X or used solver fallbacks; red crosses: failed.
+    """Region-of-attraction map in the v_y-gamma plane: black dots success, grey converged with failures, red x failed.
 
     Parameters
     ----------
     vy, gamma : sequence of float
-        The grid of initial lateral velocities (m/s) and yaw rates (rad/s).
+        Grid of initial lateral velocities (m/s) and yaw rates (rad/s).
     codes : ndarray (len(vy), len(gamma)) of int
-        Outcome codes of :func:`drift.studies.robustness.roa_codes`.
-    x_ref : sequence of float
-        Reference state (m/s, rad/s, ...), marked by a square.
+        From :func:`drift.studies.robustness.roa_codes`.
+    x_ref : sequence of float, marked by a square
     ax : Axes, optional
-        Target axes; a new figure is made if omitted.
     regions : mapping label -> ndarray (M, 2), optional
-        Closed polygons in absolute coordinates (terminal sets).
+        Closed polygons (terminal sets) in absolute coordinates.
     title : str
-        Panel title.
-    stability : StabilityRegion, optional
-        Phase-plane stability region, outlined in green if not empty.
-
-    Returns
-    -------
-    Axes
+    stability : StabilityRegion, optional, outlined in green if not empty
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(4.0, 3.8))
@@ -168,27 +147,14 @@ def plot_roa(
 
 
 def figure_uncertainty_cases(runs: Mapping[str, ClosedLoopResult], x_ref: Sequence[float], which: str) -> plt.Figure:
-    """Figs. 9/16 (``which="mu"``) or 10/17 (``which="C"``): the three states over time.
-
-    Solid = nominal, dash-dot = minus, dotted = plus (the paper's line styles).
+    """Figs. 9/16 (``which="mu"``) or 10/17 (``"C"``): the states over time, nominal solid, minus dash-dot, plus dotted.
 
     Parameters
     ----------
     runs : mapping case label -> ClosedLoopResult
-        The runs of the labels of :data:`drift.scenarios.PAPER_CASE_LABELS`.
+        The runs of the labels of :data:`CASE_TEXT`.
     x_ref : sequence of 3 floats
-        Reference state (m/s, rad/s, m/s).
-    which : {"mu", "C"}
-        Friction cases or air-resistance cases.
-
-    Returns
-    -------
-    Figure
-
-    Raises
-    ------
-    ValueError
-        An unknown ``which``.
+    which : {"mu", "C"}; another value raises ValueError
     """
     if which not in CASE_TEXT:
         raise ValueError(f"which must be one of {tuple(CASE_TEXT)}, got {which!r}")
@@ -218,27 +184,16 @@ def figure_variant_cases(
     x_ref: Sequence[float],
     which: str,
 ) -> plt.Figure:
-    """Figs. 9/16 or 10/17 for several controller variants side by side, one column each, on the same axes.
+    """Figs. 9/16 or 10/17 for several controller variants, one column each, on shared axes.
+
+    Raises :class:`ValueError` for another ``which`` or a variant of ``titles`` without runs.
 
     Parameters
     ----------
     runs : mapping variant -> mapping case label -> ClosedLoopResult
-        The runs of each variant, with the labels of :data:`CASE_TEXT` ``[which]``.
-    titles : mapping variant -> str
-        Column titles, in column order.
+    titles : mapping variant -> str, the column titles, in column order
     x_ref : sequence of 3 floats
-        Reference state (m/s, rad/s, m/s).
     which : {"mu", "C"}
-        Friction cases or air-resistance cases.
-
-    Returns
-    -------
-    Figure
-
-    Raises
-    ------
-    ValueError
-        An unknown ``which``, or a variant of ``titles`` without runs.
     """
     if which not in CASE_TEXT:
         raise ValueError(f"which must be one of {tuple(CASE_TEXT)}, got {which!r}")
@@ -264,18 +219,11 @@ def figure_sweep_rates(
     Parameters
     ----------
     summary : mapping
-        The record of :func:`drift.studies.robustness.sweep_summary` (``<outcome>_by_mu``,
-        ``<outcome>_by_dC``).
+        :func:`drift.studies.robustness.sweep_summary` (``<outcome>_by_mu``, ``<outcome>_by_dC``).
     labels : mapping controller -> str
-        Legend names of the controllers, in legend order (controllers not in it are left out).
+        Legend names, in legend order; other controllers are left out.
     mu_nominal : float
-        Nominal friction coefficient (marked).
     outcome : {"success", "stabilized", "settled"}
-        The outcome drawn.
-
-    Returns
-    -------
-    Figure
     """
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.5, 3.6), sharey=True)
     for ax, by, xlabel, nominal in (
@@ -298,22 +246,15 @@ def figure_regions_of_attraction(
     titles: Mapping[str, str],
     stability: Mapping[str, StabilityRegion | None] | None = None,
 ) -> plt.Figure:
-    """Regions of attraction of several controllers, three panels per row, one legend below.
+    """Regions of attraction of several controllers, three panels a row, one legend below.
 
     Parameters
     ----------
     maps : mapping controller -> (vy, gamma, codes, x_ref)
-        The arguments of :func:`plot_roa` for each panel.
+        The arguments of :func:`plot_roa` of each panel.
     regions : mapping controller -> mapping label -> polygon
-        Terminal sets drawn in each panel.
     titles : mapping controller -> str
-        Panel titles.
     stability : mapping controller -> StabilityRegion, optional
-        Phase-plane stability region outlined in each panel.
-
-    Returns
-    -------
-    Figure
     """
     n = len(maps)
     ncol = min(n, 3)
@@ -343,24 +284,17 @@ def figure_regions_of_attraction(
 
 
 def terminal_outline(controller: object, x_ref: Sequence[float]) -> tuple[str, np.ndarray] | None:
-    """(legend label, closed polygon) of the projection of a controller's terminal set on (v_y, gamma).
+    """(legend label, closed polygon (n, 2)) of a controller's terminal set projected on (v_y, gamma), or None.
 
-    The controller is unwrapped through its ``inner`` (an offset-free wrapper) and ``reference``
-    (a real-time path and the problem it solves) attributes until it has an NMPC's terminal ellipsoid
-    Omega (24) (``terminal.P``, ``alpha``) or a Koopman-MPC's terminal polytope X_f (33f)
-    (``terminal_set``).  Drawn around ``x_ref``: an offset-free variant moves it to its target.
+    The controller is unwrapped through ``inner`` (offset-free) and ``reference`` (a real-time path) until it has an
+    NMPC's terminal ellipsoid (24) (``terminal.P``, ``alpha``) or a Koopman-MPC's terminal polytope X_f (33f)
+    (``terminal_set``); None for one without (the LQR).
 
     Parameters
     ----------
-    controller : object
-        A controller of :mod:`drift.studies.sweep.factories`.
+    controller : object, a controller of :mod:`drift.scenarios.specs`
     x_ref : sequence of 3 floats
-        Reference state [v_y, gamma, v_x] (m/s, rad/s, m/s) the set is centred on.
-
-    Returns
-    -------
-    (str, ndarray (n, 2)) or None
-        Label and absolute (v_y, gamma) vertices; None for a controller without a terminal set (the LQR).
+        State (m/s, rad/s, m/s) the set is centred on; an offset-free variant moves it to its target.
     """
     centre = np.asarray(x_ref, dtype=float)[:2]
     seen = controller

@@ -1,19 +1,8 @@
-"""Figures of Section 2: tire curves, equilibria (Fig. 2) and phase planes (Fig. 3).
+"""Figures of Section 2: tire curves, equilibria (Fig. 2) and phase planes (Fig. 3); degrees on the axes only.
 
-Plotting only; every number comes from :mod:`drift.vehicle.tire`,
-:mod:`drift.vehicle.equilibria` and :mod:`drift.vehicle.phase_plane`.  Degrees appear on the
-axes, the library values are in rad.
-
-Markers.  The paper draws the stable equilibrium as a red circle and the
-unstable ones as blue or black squares.  Its text shows what the two square
-colours mean: Fig. 3A (delta_f = 0) has "a blue square and a black square",
-the two mirror-image unstable equilibria, which are of the same kind; and
-outside [-3, 3] deg the single equilibrium is "a blue square or a black
-square".  The colours therefore distinguish the two unstable *branches*:
-``color_by="branch"`` (default) draws the branch with gamma^eq > 0 in blue
-and the branch with gamma^eq < 0 in black.  ``color_by="kind"`` colours by
-:attr:`drift.vehicle.equilibria.Equilibrium.kind` instead (saddle blue, unstable
-black).
+The paper's colours tell the two unstable branches apart (its text: "a blue square and a black square" at delta_f = 0,
+two mirror-image equilibria of one kind): ``color_by="branch"`` (default) draws the stable equilibrium red, gamma^eq > 0
+blue and gamma^eq < 0 black; ``color_by="kind"`` colours by kind (saddle blue, unstable black).
 """
 
 from __future__ import annotations
@@ -55,32 +44,17 @@ BRANCH_MARKERS = {
     "gamma > 0": dict(marker="s", color=COLORS["saddle"], mfc=COLORS["saddle"], ms=6, ls="none"),
     "gamma < 0": dict(marker="s", color=COLORS["unstable"], mfc=COLORS["unstable"], ms=6, ls="none"),
 }
-"""Markers of the paper's figures (``color_by="branch"``): red circle, blue and black squares."""
+"""Markers of the paper's figures (``color_by="branch"``)."""
 
 
 def marker_group(e: Equilibrium, color_by: str = "branch") -> tuple[str, str]:
-    """Marker key and legend label of an equilibrium for ``color_by`` = "branch" or "kind".
+    """Key of :data:`BRANCH_MARKERS` or :data:`MARKERS`, and legend label, of an equilibrium.
 
     Parameters
     ----------
     e : Equilibrium
-        The equilibrium; its ``kind`` and the sign of its yaw rate gamma^eq = ``e.x[1]`` (rad/s) are used.
     color_by : {"branch", "kind"}
-        Marker colours, see the module docstring.
-
-    Returns
-    -------
-    key : str
-        Key of :data:`BRANCH_MARKERS` (``"stable"``, ``"gamma > 0"`` or
-        ``"gamma < 0"``, the latter for gamma^eq <= 0) or, for ``"kind"``, of
-        :data:`MARKERS` (the equilibrium's kind).
-    label : str
-        Legend label: the kind, followed (``"branch"``, equilibria other than stable) by the sign of gamma^eq.
-
-    Raises
-    ------
-    ValueError
-        ``color_by`` is neither "branch" nor "kind".
+        Module docstring; another value raises ValueError.
     """
     if color_by == "kind":
         return e.kind, e.kind
@@ -100,14 +74,12 @@ _LINESTYLES = {"none": "-", "scale": "--", "clip": ":"}
 
 
 def label_panel(ax: plt.Axes, letter: str) -> None:
-    """Put the panel letter (A, B, C) in the upper left corner, as in the paper.
+    """Put the panel letter in the upper left corner, as in the paper.
 
     Parameters
     ----------
     ax : Axes
-        The panel.
     letter : str
-        Its letter.
     """
     ax.text(-0.12, 1.04, f"({letter})", transform=ax.transAxes, fontweight="bold", va="bottom")
 
@@ -115,21 +87,13 @@ def label_panel(ax: plt.Axes, letter: str) -> None:
 def figure_tire_curves(
     p: VehicleParams, Fxr_values: Sequence[float] = (2000.0, 4000.0, 5500.0), alpha_max: float = np.deg2rad(15.0)
 ) -> plt.Figure:
-    """Tire curves of eq. (2): F_yf(alpha_f) and F_yr(alpha_r) for each reading of (4c).
+    """Tire curves of eq. (2): F_yf(alpha_f) (panel A) and F_yr(alpha_r) for each reading of (4c) (panel B).
 
     Parameters
     ----------
     p : VehicleParams
-        Tire parameters (Table 1).
-    Fxr_values : sequence of float
-        Rear drive forces F_xr (N) for the rear curves.
-    alpha_max : float
-        Largest slip angle plotted (rad).
-
-    Returns
-    -------
-    Figure
-        Panel A the front tire, panel B the rear tire.
+    Fxr_values : sequence of float (N), the rear curves' drive forces F_xr
+    alpha_max : float (rad), the largest slip angle, default 15 deg
     """
     alpha = np.linspace(-alpha_max, alpha_max, 601)
     fig, (ax_f, ax_r) = plt.subplots(1, 2, figsize=(7.2, 2.9), sharey=True)
@@ -169,33 +133,18 @@ def plot_equilibrium_markers(
     suffix: str = "",
     color_by: str = "branch",
 ) -> plt.Axes:
-    """Draw equilibria in the v_y-gamma plane with the Fig. 2 markers.
+    """Draw equilibria at (v_y^eq, gamma^eq) with the Fig. 2 markers; raises as :func:`marker_group`.
 
     Parameters
     ----------
     equilibria : sequence of Equilibrium
-        Drawn at (v_y^eq, gamma^eq) (m/s, rad/s).
     ax : Axes, optional
-        Target axes; a new figure is made if omitted.
     label : bool
-        Give each marker group one legend entry.
+        One legend entry per marker group. Default: True.
     hollow : bool
-        Open markers (used for roots of eq. (1) with the front tire past its
-        peak, which are not equilibria of system (6)).
-    suffix : str
-        Appended to the legend labels.
+        Open markers, for roots of (1) with the front tire past its peak. Default: False.
+    suffix : str, appended to the legend labels
     color_by : {"branch", "kind"}
-        Marker colours, see the module docstring.
-
-    Returns
-    -------
-    Axes
-        The axes drawn on.
-
-    Raises
-    ------
-    ValueError
-        ``color_by`` is neither "branch" nor "kind" (:func:`marker_group`).
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 4.0))
@@ -215,24 +164,13 @@ def plot_equilibrium_markers(
 
 
 def figure_equilibria(equilibria: Sequence[Equilibrium], color_by: str = "branch") -> plt.Figure:
-    """Fig. 2: A, gamma^eq vs delta_f; B, v_y^eq vs delta_f, with the paper's markers.
+    """Fig. 2: gamma^eq (A) and v_y^eq (B) against delta_f^eq, with the paper's markers; raises as :func:`marker_group`.
 
     Parameters
     ----------
     equilibria : sequence of Equilibrium
         E.g. :func:`drift.vehicle.equilibria.equilibrium_sweep` at one v_x.
     color_by : {"branch", "kind"}
-        Marker colours, see the module docstring.
-
-    Returns
-    -------
-    Figure
-        Panel A gamma^eq (rad/s), panel B v_y^eq (m/s), against delta_f^eq (deg).
-
-    Raises
-    ------
-    ValueError
-        ``color_by`` is neither "branch" nor "kind" (:func:`marker_group`).
     """
     fig, axes = plt.subplots(1, 2, figsize=(7.2, 2.9))
     groups: dict[str, tuple[str, list[Equilibrium]]] = {}
@@ -268,39 +206,20 @@ def plot_phase_portrait(
     color_by: str = "branch",
     title: str | None = None,
 ) -> plt.Axes:
-    """One panel of Fig. 3: grey trajectories, black initial dots, equilibria, red stability region.
+    """One panel of Fig. 3: grey trajectories, black initial states, equilibria, the stability region in red.
 
     Parameters
     ----------
     trajectories : PhaseTrajectories
-        From :func:`drift.vehicle.phase_plane.phase_trajectories`.
     equilibria : sequence of Equilibrium
-        Drawn with the Fig. 2 markers.
     ax : Axes, optional
-        Target axes; a new figure is made if omitted.
     region : StabilityRegion, optional
-        Shaded in red where ``mask`` is True.
-    window : (vy_min, vy_max, r_min, r_max), optional
-        Axis limits (m/s, rad/s).
+    window : (vy_min, vy_max, r_min, r_max), optional, axis limits (m/s, rad/s)
     legend : bool
-        Draw a legend.
     past_peak : sequence of Equilibrium
-        Roots of eq. (1) with the front tire past its peak (``front_branch="any"``
-        only), drawn with open markers.
-    color_by : {"branch", "kind"}
-        Marker colours, see the module docstring.
-    title : str, optional
-        Panel title; the steering angle by default.
-
-    Returns
-    -------
-    Axes
-        The axes drawn on.
-
-    Raises
-    ------
-    ValueError
-        ``color_by`` is neither "branch" nor "kind" (:func:`marker_group`).
+        Roots of (1) with the front tire past its peak, open markers.
+    color_by : {"branch", "kind"}, as in :func:`marker_group`
+    title : str, optional, default the steering angle
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(3.6, 3.6))
@@ -354,36 +273,20 @@ def figure_phase_portraits(
     titles: Sequence[str] | None = None,
     share_y: bool = False,
 ) -> plt.Figure:
-    """Fig. 3: phase portraits side by side, panels lettered A, B, C, ...
+    """Fig. 3: phase portraits in one row, panels lettered A, B, C, ...
+
+    Raises :class:`ValueError` if the per-panel sequences differ in length.
 
     Parameters
     ----------
     trajectories : sequence of PhaseTrajectories
-        One per panel.
     equilibria : sequence of sequences of Equilibrium
-        The equilibria drawn in each panel.
     regions : sequence of StabilityRegion or None
-        The stability region of each panel.
     past_peak : sequence of sequences of Equilibrium, optional
-        Roots with the front tire past its peak, per panel (open markers).
-    window : (vy_min, vy_max, r_min, r_max), optional
-        Axis limits of every panel (m/s, rad/s).
-    legend_panels : sequence of int
-        Indices of the panels that carry a legend.
+    window : (vy_min, vy_max, r_min, r_max), optional, axis limits of every panel (m/s, rad/s)
+    legend_panels : sequence of int, panels with a legend, default the first and the last
     titles : sequence of str, optional
-        Panel titles; the steering angles by default.
-    share_y : bool
-        Share the gamma axis (labelled on the first panel only).
-
-    Returns
-    -------
-    Figure
-        One panel per trajectory set, in one row.
-
-    Raises
-    ------
-    ValueError
-        The per-panel sequences differ in length.
+    share_y : bool, share the gamma axis, default False
     """
     n = len(trajectories)
     if not (len(equilibria) == len(regions) == n) or (past_peak is not None and len(past_peak) != n):

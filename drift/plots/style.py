@@ -1,9 +1,4 @@
-"""Figure style, colours, reproducible saving (PDF and PNG without timestamps) and notebook previews.
-
-Degrees appear only in the plots and in notebook text; the library works in
-rad.  This package never chooses a matplotlib backend: ``make figures`` sets
-``MPLBACKEND=Agg``.
-"""
+"""Figure style, colours, byte-reproducible saving (PDF and PNG) and notebook previews; angles are drawn in deg."""
 
 from __future__ import annotations
 
@@ -45,7 +40,7 @@ COLORS = {
 
 
 def use_style() -> None:
-    """Apply the project's matplotlib style (:data:`STYLE`)."""
+    """Apply :data:`STYLE` to matplotlib's rcParams."""
     plt.rcParams.update(STYLE)
 
 
@@ -53,22 +48,16 @@ _METADATA = {
     "pdf": {"CreationDate": None, "ModDate": None, "Producer": None, "Creator": None},
     "png": {"Software": None},
 }
-"""Metadata written into saved figures: no dates, no software versions (byte-identical reruns)."""
+"""Metadata of saved figures: no dates, no software versions, so that reruns are byte-identical."""
 
 
 def save_figure_to(fig: plt.Figure, path: str | Path) -> Path:
-    """Save ``fig`` to ``path`` (format from its suffix), without dates or versions in PDF and PNG metadata.
+    """Save ``fig`` to ``path`` (format from its suffix, directory created), without dates or versions; return the path.
 
     Parameters
     ----------
     fig : Figure
-        The figure.
     path : str or Path
-        The file; its directory is created if missing.
-
-    Returns
-    -------
-    Path
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -77,24 +66,14 @@ def save_figure_to(fig: plt.Figure, path: str | Path) -> Path:
 
 
 def save_figure(fig: plt.Figure, name: str, directory: Path | None = None) -> list[Path]:
-    """Save ``fig`` as ``<name>.pdf`` and ``<name>.png``.
-
-    The metadata carries no creation date and no software version, so the
-    files are byte-identical across reruns with the same data.
+    """Save ``fig`` as ``<name>.pdf`` and ``<name>.png``, byte-identical across reruns; return both paths.
 
     Parameters
     ----------
     fig : Figure
-        The figure.
     name : str
-        File name without extension, after the paper's numbering (e.g. ``"fig04_lateral_velocity"``).
-    directory : Path, optional
-        Target directory; ``figures/`` of the project by default (:func:`drift.results.figures_dir`).
-
-    Returns
-    -------
-    list of Path
-        The PDF and the PNG.
+        File name after the paper's numbering, e.g. ``"fig04_lateral_velocity"``.
+    directory : Path, optional, default ``figures/`` (:func:`drift.results.figures_dir`)
     """
     directory = figures_dir() if directory is None else Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -102,21 +81,12 @@ def save_figure(fig: plt.Figure, name: str, directory: Path | None = None) -> li
 
 
 def figure_preview(fig: plt.Figure, dpi: int = 60):
-    """A small PNG of ``fig`` for display in a notebook (IPython ``Image``), without metadata.
-
-    The saved figures (:func:`save_figure`) keep full resolution; the preview
-    keeps the notebooks small.  The figure is closed.
+    """A small PNG of ``fig`` without metadata, as an IPython ``Image``, keeping notebooks small; closes ``fig``.
 
     Parameters
     ----------
     fig : Figure
-        The figure.
-    dpi : int
-        Resolution of the preview.
-
-    Returns
-    -------
-    IPython.display.Image
+    dpi : int, the preview's resolution, default 60
     """
     from IPython.display import Image
 

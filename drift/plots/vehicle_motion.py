@@ -1,8 +1,4 @@
-"""The car's posture along its path (Fig. 8) and an animation of the drift.
-
-The poses come from :func:`drift.vehicle.pose.integrate_pose`; the body
-polygon from :func:`drift.vehicle.pose.car_outline`.
-"""
+"""The car's posture along its path (Fig. 8) and an animation of the drift, from :mod:`drift.vehicle.pose`."""
 
 from __future__ import annotations
 
@@ -30,34 +26,17 @@ def plot_vehicle_posture(
     params: VehicleParams = PAPER_PARAMS,
     path: bool = True,
 ) -> plt.Axes:
-    """Car outlines every ``every`` seconds along the path; the initial position shaded grey (Fig. 8).
+    """Car outlines every ``every`` seconds along the path, the initial one shaded grey (Fig. 8); X and Y in m.
 
     Parameters
     ----------
-    pose : Pose
-        From :func:`drift.vehicle.pose.integrate_pose` or :meth:`drift.simulation.ClosedLoopResult.pose`.
+    pose : Pose, e.g. from :meth:`drift.simulation.ClosedLoopResult.pose`
     ax : Axes, optional
-        Target; a new figure is made if omitted.
-    every : float
-        Time between outlines (s).
+    every : float (s), > 0 (else ValueError)
     color : str
-        Outline colour (black for the proposed controller, blue for the comparison).
     label : str, optional
-        Legend text.
     params : VehicleParams
-        Vehicle whose axles place the outline.
-    path : bool
-        Also draw the path of the centre of mass (thin line).
-
-    Returns
-    -------
-    Axes
-        The axes drawn on (equal aspect, X and Y in m).
-
-    Raises
-    ------
-    ValueError
-        ``every`` is not > 0.
+    path : bool, draw the path of the centre of mass too, default True
     """
     if not every > 0:
         raise ValueError(f"every must be > 0 s, got {every!r}")
@@ -102,21 +81,13 @@ def plot_vehicle_posture(
 def figure_vehicle_postures(
     poses: Mapping[str, Pose], every: float = 0.5, colors: Mapping[str, str] | None = None
 ) -> plt.Figure:
-    """Fig. 8: the car's posture along its path, one panel per run, panels lettered A, B, ...
+    """Fig. 8: the posture along the path, one panel per run titled by its label, lettered A, B, ...
 
     Parameters
     ----------
     poses : mapping label -> Pose
-        One panel each, in order; the label is the panel title.
-    every : float
-        Time between outlines (s).
-    colors : mapping label -> colour, optional
-        Default: black, then blue (the paper's convention).
-
-    Returns
-    -------
-    Figure
-        One panel per pose, in one row.
+    every : float (s), as in :func:`plot_vehicle_posture`
+    colors : mapping label -> colour, optional, default black, then blue
     """
     default = [COLORS["proposed"], COLORS["comparison"], "tab:green", "tab:orange"]
     fig, axes = plt.subplots(1, len(poses), figsize=(4.5 * len(poses), 4.2), squeeze=False)
@@ -137,44 +108,22 @@ def animate_drift(
     dpi: int = 100,
     figsize: tuple[float, float] = (8.0, 4.0),
 ) -> Path:
-    """GIF of the cars driving side by side (one panel per pose), written with Pillow.
+    """Write a GIF of the cars driving side by side (one panel per pose) with Pillow; return its path.
+
+    All frames share one palette, so the file is the same on every run with the same data. Raises :class:`ValueError`
+    if ``poses`` is empty, ``fps`` < 1 or ``speedup`` is not > 0.
 
     Parameters
     ----------
     poses : mapping label -> Pose
-        One panel each, in order.
     path : str or Path
-        Output ``.gif``.
-    colors : mapping label -> colour, optional
-        Default: black, then blue (the paper's convention).
+        Output ``.gif``; its directory is created.
+    colors : mapping label -> colour, optional, default black, then blue
     fps : int
-        Frames per second of the GIF.
-    speedup : float
-        Simulated seconds per GIF second; frames are decimated to match.
+    speedup : float, simulated seconds per GIF second, default 1
     params : VehicleParams
-        Vehicle whose axles place the outline.
     dpi : int
-        Resolution of the frames (dots per inch).
-    figsize : (float, float)
-        Width and height of the frames (in).  With ``dpi``, the size of the
-        frames (keeps the file small).
-
-    Returns
-    -------
-    Path
-        The written ``.gif`` (its parent directory is created if missing).
-
-    Raises
-    ------
-    ValueError
-        ``poses`` is empty, ``fps`` < 1 or ``speedup`` is not > 0.
-
-    Notes
-    -----
-    The axes, grid and labels are rendered by Agg once; each frame restores
-    them and draws only the moving artists (car outline, trail, clock).  All
-    frames share one palette, computed from the last frame (which holds the
-    longest trails), so the file is the same on every run with the same data.
+    figsize : (float, float), frame size (in), default (8, 4)
     """
     from PIL import Image
 

@@ -1,39 +1,10 @@
-"""The paper's simulation settings (Section 4) and the controllers built from them, with the dependable variants.
-
-Modules
--------
-:mod:`~drift.scenarios.paper`
-    The numbers the paper uses as inputs (weights, horizon, alpha, references, initial states, DMDc data,
-    uncertainty cases, the disturbance (47)) and the paper's controllers built from them.
-:mod:`~drift.scenarios.dependable`
-    The variants beside them: soft constraints with an exact penalty, and offset-free tracking.
+"""Every controller the project runs, composed from the paper's settings (Section 4) so that each default is set once:
+the paper's (:mod:`~drift.scenarios.paper`), their dependable variants, the fitted car's and, by name, the sweeps'.
 """
 
-from .dependable import (
-    DEPENDABLE_IPOPT,
-    DEPENDABLE_SQP,
-    PENALTY_SEED,
-    PROBE_WEIGHT,
-    PROVED_ALPHA,
-    TARGET_MARGIN_FRACTIONS,
-    VARIANTS,
-    Variant,
-    border_states,
-    dependable_kmpc,
-    dependable_nmpc,
-    kmpc_penalty,
-    nmpc_penalty,
-    target_margin,
-    variant_alpha,
-)
+from .dependable import VARIANTS, Variant, dependable_kmpc, dependable_nmpc
+from .fitted import independent_controller, independent_setup
 from .paper import (
-    DMDC_INPUT_BOX,
-    DMDC_RANK_PAPER,
-    DMDC_SNAPSHOTS,
-    DMDC_STATE_BOX,
-    DMDC_TRAJECTORIES,
-    DMDC_VALIDATION_DX0,
-    DMDC_VALIDATION_STEPS,
     KOOPMAN_DX0,
     KOOPMAN_REFERENCE,
     NMPC_DX0,
@@ -46,49 +17,44 @@ from .paper import (
     PAPER_PERTURBATIONS,
     PAPER_Q,
     PAPER_R,
+    paper_kmpc,
     paper_koopman_data,
     paper_koopman_design,
     paper_nmpc,
+    problem1_nmpc,
     reference_system,
+    same_problem,
 )
+from .specs import KMPC_SPEC, LQR_SPEC, NMPC_SPEC, ControllerSpec
 
 __all__ = [
-    "DEPENDABLE_IPOPT",
-    "DEPENDABLE_SQP",
-    "PENALTY_SEED",
-    "PROBE_WEIGHT",
-    "PROVED_ALPHA",
-    "TARGET_MARGIN_FRACTIONS",
-    "VARIANTS",
-    "Variant",
-    "border_states",
-    "dependable_kmpc",
-    "dependable_nmpc",
-    "kmpc_penalty",
-    "variant_alpha",
-    "nmpc_penalty",
-    "target_margin",
-    "DMDC_INPUT_BOX",
-    "DMDC_RANK_PAPER",
-    "DMDC_SNAPSHOTS",
-    "DMDC_STATE_BOX",
-    "DMDC_TRAJECTORIES",
-    "DMDC_VALIDATION_DX0",
-    "DMDC_VALIDATION_STEPS",
-    "KOOPMAN_DX0",
-    "KOOPMAN_REFERENCE",
-    "NMPC_DX0",
-    "NMPC_REFERENCE",
-    "PAPER_ALPHA",
-    "PAPER_CASE_LABELS",
-    "PAPER_DISTURBANCE",
-    "PAPER_HORIZON",
-    "PAPER_KAPPA",
-    "PAPER_PERTURBATIONS",
     "PAPER_Q",
     "PAPER_R",
+    "PAPER_KAPPA",
+    "PAPER_HORIZON",
+    "PAPER_ALPHA",
+    "NMPC_REFERENCE",
+    "KOOPMAN_REFERENCE",
+    "NMPC_DX0",
+    "KOOPMAN_DX0",
+    "PAPER_DISTURBANCE",
+    "PAPER_CASE_LABELS",
+    "PAPER_PERTURBATIONS",
+    "reference_system",
+    "problem1_nmpc",
+    "same_problem",
+    "paper_nmpc",
     "paper_koopman_data",
     "paper_koopman_design",
-    "paper_nmpc",
-    "reference_system",
+    "paper_kmpc",
+    "Variant",
+    "VARIANTS",
+    "dependable_nmpc",
+    "dependable_kmpc",
+    "independent_setup",
+    "independent_controller",
+    "ControllerSpec",
+    "NMPC_SPEC",
+    "KMPC_SPEC",
+    "LQR_SPEC",
 ]

@@ -1,24 +1,10 @@
-"""Beyond the paper: the variants of its two controllers that a control engineer would deploy.
-
-Three variants of each controller, compared on the same cases (notebook 11, ``python -m drift simulate``):
-
-* ``"paper"``: exactly as published (Sections 4.1 and 4.2): hard state and terminal constraints, the
-  paper's alpha = 13 433 for the NMPC (not a proved terminal region, notebook 04), X_f (33f) for the
-  Koopman-MPC.
-* ``"soft"``: the state constraints (18e)/(33e) and the terminal constraints (18f)/(33f) relaxed by slack
-  variables with an exact l1 penalty (:class:`~drift.control.base.SoftPenalty`), its weights calibrated
-  from the multipliers of the hard problem (:func:`nmpc_penalty`, :func:`kmpc_penalty`); the input
-  constraints stay hard (the tires' friction limits).  The NMPC uses the terminal level proved in
-  notebook 04 (:data:`PROVED_ALPHA`): whenever a step's slack is zero, its plan is a plan of the hard
-  problem with a proved terminal region, so from the first such step on the nominal closed loop keeps the
-  quasi-infinite-horizon guarantee (recursive feasibility of the hard problem follows from the shifted plan).
-* ``"offset_free"``: ``"soft"`` plus a constant-disturbance observer and a steady-state target each step
-  (:mod:`drift.control.offset_free`), holding the drift's sideslip and yaw rate
-  (:data:`~drift.control.offset_free.DRIFT_TRACKED`) without offset; the terminal ingredients follow the
-  target, certified for targets inside :func:`target_margin` (the NMPC's level recomputed for the
-  tightened boxes, :func:`~drift.control.offset_free.tightened_alpha`; the Koopman-MPC's X_f built for them,
-  :meth:`~drift.koopman.design.KoopmanDesign.controller` ``target_margin``).  The decrease condition at a
-  moved target is not re-proved.
+"""Beyond the paper: variants of its two controllers that a control engineer would deploy (notebook 11). ``"paper"``: as
+published, the NMPC at :data:`~drift.scenarios.paper.PAPER_ALPHA` (not proved: notebook 04). ``"soft"``: the state
+(18e)/(33e) and terminal (18f)/(33f) constraints relaxed by slacks with an exact l1 penalty calibrated from the hard
+problem's multipliers, the NMPC at the proved :data:`PROVED_ALPHA`, so a step without slack is a plan of the hard
+problem with a proved terminal region. ``"offset_free"``: ``"soft"`` plus a constant-disturbance observer and target on
+the drift's sideslip and yaw rate, the terminal ingredients following the target (certified for targets within
+:func:`target_margin`; the decrease condition at a moved target is not re-proved).
 """
 
 from __future__ import annotations
@@ -30,12 +16,14 @@ import numpy as np
 from ..control.base import SLACK_TOL, Controller, SoftPenalty
 from ..control.nmpc import NMPC, IpoptSettings
 from ..control.offset_free import OffsetFreeMPC, TargetMargin, TargetSettings, tightened_alpha
-from ..control.sqp import SQPNMPC, Problem1Solver, SQPSettings, problem1_controller
 from ..control.terminal import lqr_terminal
 from ..koopman.daqp_mpc import DaqpKoopmanMPC
 from ..koopman.design import KoopmanDesign
 from ..koopman.mpc import KoopmanMPC, KoopmanSolver
 from ..koopman.offset_free import koopman_offset_free
+from ..realtime.problem1 import Problem1Solver
+from ..realtime.rti import RTINMPC, RTIPreparation
+from ..realtime.sqp import SQPNMPC, SQPSettings
 from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
 from .paper import (
@@ -45,8 +33,11 @@ from .paper import (
     PAPER_KAPPA,
     PAPER_Q,
     PAPER_R,
+    paper_kmpc,
     paper_koopman_design,
     paper_nmpc,
+    problem1_nmpc,
+    same_problem,
 )
 from .paper import reference_system as _reference_system
 
@@ -75,38 +66,22 @@ VARIANTS: tuple[str, ...] = ("paper", "soft", "offset_free")
 """The values of :data:`Variant`."""
 
 PROVED_ALPHA = 169.48
-"""Level alpha of the NMPC's terminal region (24) at the reference (36) at which notebook 04 proves all three
-conditions of Section 3.1 in ball arithmetic (``terminal.alpha_certified`` = 169.486, rounded down here: the
-condition on a level set implies it on every smaller one).  A computed value kept as a constant because the
-proof takes seconds; tests/test_dependable.py re-proves it."""
+"""Level alpha of the NMPC's Omega (24) at the reference (36) that notebook 04 proves in ball arithmetic (all
+three conditions of Section 3.1), rounded down; tests/test_dependable.py re-proves it."""
 
 TARGET_MARGIN_FRACTIONS = (0.3, 0.4)
-"""Fractions of the half-widths of the symmetric state and input boxes (38) that a target may use: the
-rule fixing :func:`target_margin`, stated before any run.  A target may move the states by up to 30 % and
-the inputs by up to 40 % of the room to the nearest bound; the terminal sets keep the remaining room."""
+"""Fractions (states, inputs) of the half-widths of the symmetric boxes (38) that a target may use
+(:func:`target_margin`); the terminal sets keep the remaining room."""
 
 PENALTY_SEED = 7
 """Seed of the calibration directions of :func:`border_states`."""
 
 DEPENDABLE_SQP = SQPSettings(max_iter=8, max_backtracks=6, cap_policy="best_iterate", step_tol=1e-4)
-"""SQP settings of the soft NMPC: its work per step capped at 8 iterations and 6 backtracks; a step that hits
-a cap returns the best iterate (a feasible plan of the soft problem, status ``"sqp:iteration_cap"`` or
-``"sqp:backtrack_cap"``), not the IPOPT reference.  A cold start far outside the proved terminal region (the
-paper's Delta x_0 has V = 35 462, 209 alpha) needs 29 iterations to converge (42 with the blockwise
-convexification, :attr:`~drift.control.sqp.SQPSettings.convexification`); the shifted warm
-start converges within the cap on most later steps (notebook 09 counts the capped steps and their cost).
-
-It stops at a step of 1e-4 (0.1 N on the inputs), not the default 1e-5.  Near the solution the SQP converges
-quadratically, so the point after a step of 0.1 N is far closer than 0.1 N to the solution; with the default
-the steps of a settled loop on a perturbed plant end 1.5e-5, 7e-12, and the last iteration only confirms
-convergence.  Measured on the bench's six cases (300 steps each, the SQP run to 1e-5): where a step below 1e-4
-was followed by further iterations, they moved the point by at most 9.3e-6 (kN, m/s, rad/s), below the default
-tolerance itself.  On the perturbed plant mu - 0.05 the settled inputs are a cold-started IPOPT's at the
-measured state to 2e-8 N, as with the default (tests/test_sqp_rti.py)."""
+"""SQP settings of the soft NMPC: a capped step is answered by its best iterate (counted by the bench key
+``nmpc.capped_steps``)."""
 
 DEPENDABLE_IPOPT = IpoptSettings(max_iter=500, options=(("ipopt.mu_strategy", "adaptive"),))
-"""IPOPT settings of the soft NMPC's reference: with the monotone barrier update IPOPT needs more than 500
-iterations on the first step from Delta x_0 with the calibrated weights, with the adaptive one about 250."""
+"""IPOPT settings of the soft NMPC's reference (adaptive barrier update)."""
 
 
 def _half_widths(box: Box) -> np.ndarray:
@@ -114,24 +89,12 @@ def _half_widths(box: Box) -> np.ndarray:
 
 
 def target_margin(state_set: Box, input_set: Box) -> TargetMargin:
-    """The margins of the targets (:data:`TARGET_MARGIN_FRACTIONS` of the symmetric half-widths).
+    """The margins of the targets: :data:`TARGET_MARGIN_FRACTIONS` of the half-widths min(-lb, ub) of the state and
+    input boxes, (17) or (44); ValueError if a box's interior does not contain the origin.
 
     Parameters
     ----------
-    state_set : Box
-        Delta X (17b) or Delta X_D (44b) (m/s, rad/s, m/s), containing the origin.
-    input_set : Box
-        Delta U (17a) or Delta U_D (44a) (N), containing the origin.
-
-    Returns
-    -------
-    TargetMargin
-        x = 0.3 min(-lb, ub) of the state box, u = 0.4 min(-lb, ub) of the input box.
-
-    Raises
-    ------
-    ValueError
-        A box whose interior does not contain the origin.
+    state_set, input_set : Box
     """
     bx, bu = _half_widths(state_set), _half_widths(input_set)
     if np.any(bx <= 0) or np.any(bu <= 0):
@@ -148,40 +111,17 @@ def border_states(
     bisections: int = 5,
     max_doublings: int = 3,
 ) -> np.ndarray:
-    """States just inside the border of the hard problem's feasible set, along seeded random directions.
-
-    The multipliers of the hard problem grow towards the border of its feasible set, so the weights of an
-    exact penalty (:meth:`drift.control.nmpc.NMPC.exact_penalty`) must be calibrated there.  Along each
-    direction (uniform in ``box``, scaled to the box's edge) the scale is doubled while the problem stays
-    feasible (at most ``max_doublings`` times), then the largest feasible scale is bracketed by bisection,
-    and the states at 0.5, 0.9 and 0.99 of it are returned.
+    """States (M, 3) at 0.5, 0.9 and 0.99 of the largest feasible scale along ``n_directions`` seeded directions to
+    the edge of the box ``box``: the scale is doubled while ``feasible`` holds (at most ``max_doublings`` times), then
+    bisected. ValueError for an argument out of range.
 
     Parameters
     ----------
     feasible : callable dx (3,) -> bool
-        Whether the hard problem is feasible from dx (e.g. its soft version with large weights needs no
-        slack there).
-    n_directions : int
-        Number of directions, >= 1.
-    seed : int
-        Seed of the directions, >= 0.
-    box : 3 floats
-        Half-widths of the box the directions point into (m/s, rad/s, m/s), > 0.
-    bisections : int
-        Bisection steps per direction, >= 1.
-    max_doublings : int
-        Doublings of the scale beyond the box, >= 0.
-
-    Returns
-    -------
-    ndarray (M, 3)
-        The calibration states (m/s, rad/s, m/s); directions with no feasible scale contribute none, and a
-        direction feasible at every scale tried contributes the states below its largest scale.
-
-    Raises
-    ------
-    ValueError
-        ``n_directions`` or ``bisections`` < 1, ``max_doublings`` < 0, or a half-width <= 0.
+    n_directions, seed, bisections, max_doublings : int
+        n_directions, bisections >= 1; max_doublings >= 0.
+    box : 3 floats (m/s, rad/s, m/s)
+        Half-widths, > 0.
     """
     if n_directions < 1 or bisections < 1 or max_doublings < 0:
         raise ValueError(
@@ -212,13 +152,11 @@ def border_states(
 
 
 PROBE_WEIGHT = 1e6
-"""Weight of the soft problem used as a feasibility probe by the calibrations: where the hard problem is
-feasible its slack is zero (the hard multipliers of these problems stay below 1e6, see the calibrated
-weights in notebook 11), so "no slack" marks the hard feasible set without solving infeasible problems."""
+"""Penalty weight of the soft problem that probes feasibility: above the hard multipliers (notebook 11), so its slack
+is zero exactly where the hard problem is feasible."""
 
 
-_PENALTIES: dict[tuple, SoftPenalty] = {}
-"""Calibrated penalties of this process, by the content of the problem they were calibrated for."""
+_PENALTIES: dict[tuple, SoftPenalty] = {}  # this process's calibrations, by the problem's content
 
 
 def _system_key(system: TransformedSystem) -> tuple:
@@ -226,22 +164,15 @@ def _system_key(system: TransformedSystem) -> tuple:
 
 
 def nmpc_penalty(system: TransformedSystem, alpha: float = PROVED_ALPHA, horizon: int = PAPER_HORIZON) -> SoftPenalty:
-    """Exact-penalty weights of the soft NMPC, from the hard problem's multipliers near its feasible border.
+    """Exact-penalty weights of the soft NMPC: :meth:`~drift.control.nmpc.NMPC.exact_penalty` of the hard IPOPT NMPC at
+    its :func:`border_states`, once per process and problem.
 
     Parameters
     ----------
     system : TransformedSystem
-        Prediction model and reference.
     alpha : float
         Terminal level of the hard problem.
     horizon : int
-        N.
-
-    Returns
-    -------
-    SoftPenalty
-        :meth:`~drift.control.nmpc.NMPC.exact_penalty` at the :func:`border_states` of the hard IPOPT NMPC
-        (computed once per process and problem: about 2 s).
     """
     key = ("nmpc", _system_key(system), float(alpha), int(horizon))
     if key in _PENALTIES:
@@ -268,20 +199,14 @@ def nmpc_penalty(system: TransformedSystem, alpha: float = PROVED_ALPHA, horizon
 
 
 def kmpc_penalty(design: KoopmanDesign, target_margin_on: bool = False) -> SoftPenalty:
-    """Exact-penalty weights of the soft Koopman-MPC, from the hard Problem 3's multipliers near its border.
+    """Exact-penalty weights of the soft Koopman-MPC: :meth:`~drift.koopman.mpc.KoopmanMPC.exact_penalty` of the hard
+    Problem 3 at its :func:`border_states`, once per process and design.
 
     Parameters
     ----------
     design : KoopmanDesign
-        The Koopman-MPC design.
     target_margin_on : bool
-        Calibrate the problem whose X_f is built for the :func:`target_margin` (the offset-free variant).
-
-    Returns
-    -------
-    SoftPenalty
-        :meth:`~drift.koopman.mpc.KoopmanMPC.exact_penalty` at the :func:`border_states` of the hard
-        Problem 3 (Clarabel) (computed once per process and design).
+        The problem whose X_f is built for :func:`target_margin` (the offset-free variant).
     """
     key = (
         "kmpc",
@@ -317,26 +242,14 @@ def _kmpc_margin(design: KoopmanDesign) -> tuple[tuple[float, ...], tuple[float,
 
 
 def variant_alpha(variant: Variant, system: TransformedSystem) -> float:
-    """Level of the terminal region Omega (24) of the NMPC in a variant.
+    """Level alpha of the NMPC's Omega (24): :data:`~drift.scenarios.paper.PAPER_ALPHA`, :data:`PROVED_ALPHA`
+    (``"soft"``), or that tightened for targets within :func:`target_margin` (``"offset_free"``,
+    :func:`drift.control.offset_free.tightened_alpha`); ValueError for an unknown variant.
 
     Parameters
     ----------
     variant : {"paper", "soft", "offset_free"}
-        ``"paper"``: the paper's alpha (41), an input; ``"soft"``: :data:`PROVED_ALPHA`; ``"offset_free"``:
-        :data:`PROVED_ALPHA` tightened so that Omega, moved to any target within :func:`target_margin`,
-        stays inside the constraints (:func:`drift.control.offset_free.tightened_alpha`).
     system : TransformedSystem
-        Prediction model and reference.
-
-    Returns
-    -------
-    float
-        alpha (-), the level of dx^T P dx.
-
-    Raises
-    ------
-    ValueError
-        An unknown variant.
     """
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
@@ -356,42 +269,31 @@ def dependable_nmpc(
     sqp: SQPSettings | None = None,
     penalty: SoftPenalty | None = None,
     alpha: float | None = None,
-) -> NMPC | SQPNMPC | OffsetFreeMPC:
-    """The NMPC of Section 4.1 in one of the :data:`VARIANTS` (module docstring).
+    preparation: RTIPreparation = "advanced_step",
+) -> NMPC | SQPNMPC | RTINMPC | OffsetFreeMPC:
+    """The NMPC of Section 4.1 in a variant; ValueError for an unknown variant or solver.
 
     Parameters
     ----------
     variant : {"paper", "soft", "offset_free"}
-        Which variant.
     system : TransformedSystem, optional
-        Prediction model and reference; the reference (36) by default.
-    solver : {"ipopt", "sqp"}
-        IPOPT or the real-time SQP path (with IPOPT as its reference) for Problem 1.
+        Default: the reference (36).
+    solver, preparation
+        As for :func:`~drift.scenarios.paper.problem1_nmpc`.
     sqp : SQPSettings, optional
-        The SQP's settings; ``SQPSettings()`` for ``"paper"``, :data:`DEPENDABLE_SQP` for the others by
-        default.
+        Default: ``SQPSettings()`` for ``"paper"``, :data:`DEPENDABLE_SQP` otherwise.
     penalty : SoftPenalty, optional
-        Exact-penalty weights of the soft variants; :func:`nmpc_penalty` of the problem by default.
+        Default: :func:`nmpc_penalty` of the problem.
     alpha : float, optional
-        Level of the terminal region Omega (24) in place of the variant's (:func:`variant_alpha`), e.g. a
-        level estimated for another car; ``"offset_free"`` tightens it for the target margins as it
-        tightens :data:`PROVED_ALPHA`.  A level given here carries no proof.
-
-    Returns
-    -------
-    NMPC, SQPNMPC or OffsetFreeMPC
-
-    Raises
-    ------
-    ValueError
-        An unknown variant or solver.
+        Replaces :func:`variant_alpha` (tightened for ``"offset_free"``), with no proof.
     """
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     system = _reference_system(NMPC_REFERENCE) if system is None else system
     if variant == "paper":
         level = PAPER_ALPHA if alpha is None else float(alpha)
-        return paper_nmpc(system, alpha=level, solver=solver, sqp=SQPSettings() if sqp is None else sqp)
+        sqp = SQPSettings() if sqp is None else sqp
+        return paper_nmpc(system, alpha=level, solver=solver, sqp=sqp, preparation=preparation)
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
     settings = None
     if variant == "offset_free":
@@ -400,21 +302,24 @@ def dependable_nmpc(
         alpha = variant_alpha(variant, system)
     elif variant == "offset_free":
         alpha = float(tightened_alpha(ti.P, ti.K, system.state_set, system.input_set, settings.margin, alpha).alpha)
-    reference = NMPC(
+    controller = problem1_nmpc(
         system,
         PAPER_Q,
         PAPER_R,
         PAPER_HORIZON,
-        terminal=ti,
-        alpha=alpha,
-        ipopt=DEPENDABLE_IPOPT,
+        ti,
+        alpha,
+        solver,
+        DEPENDABLE_IPOPT,
+        DEPENDABLE_SQP if sqp is None else sqp,
+        preparation,
         constraints="soft",
         penalty=nmpc_penalty(system, alpha) if penalty is None else penalty,
     )
-    controller = problem1_controller(reference, solver, DEPENDABLE_SQP if sqp is None else sqp)
     if variant == "soft":
         return controller
-    return OffsetFreeMPC.from_system(system, controller, settings=settings, step=reference.prediction_step())
+    step = same_problem(controller, "ipopt").prediction_step()
+    return OffsetFreeMPC.from_system(system, controller, settings=settings, step=step)
 
 
 def dependable_kmpc(
@@ -423,33 +328,23 @@ def dependable_kmpc(
     solver: KoopmanSolver = "daqp",
     penalty: SoftPenalty | None = None,
 ) -> Controller:
-    """The Koopman-MPC of Section 4.2 in one of the :data:`VARIANTS` (module docstring).
+    """The Koopman-MPC of Section 4.2 in a variant; ValueError for an unknown variant or solver.
 
     Parameters
     ----------
     variant : {"paper", "soft", "offset_free"}
-        Which variant.
     design : KoopmanDesign, optional
-        The design; :func:`drift.scenarios.paper_koopman_design` (seed 0) by default.
-    solver : {"cvxpy", "clarabel", "daqp"}
-        Problem 2 in cvxpy, Problem 3 with Clarabel, or Problem 3 with DAQP (Clarabel as its reference).
+        Default: :func:`~drift.scenarios.paper.paper_koopman_design` (seed 0).
+    solver
+        As for :func:`~drift.scenarios.paper.paper_kmpc`.
     penalty : SoftPenalty, optional
-        Exact-penalty weights of the soft variants; :func:`kmpc_penalty` of the design by default.
-
-    Returns
-    -------
-    KoopmanMPC, DaqpKoopmanMPC or OffsetFreeMPC
-
-    Raises
-    ------
-    ValueError
-        An unknown variant or solver.
+        Default: :func:`kmpc_penalty` of the design.
     """
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     design = paper_koopman_design() if design is None else design
     if variant == "paper":
-        return design.controller(solver=solver)
+        return paper_kmpc(design, solver=solver)
     margin = _kmpc_margin(design) if variant == "offset_free" else None
     mpc: KoopmanMPC | DaqpKoopmanMPC = design.controller(
         solver=solver,

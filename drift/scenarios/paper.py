@@ -1,12 +1,7 @@
-"""The paper's simulation settings (Section 4), in one place, and the controllers built from them.
-
-These are numbers the paper itself uses as inputs: the weights (39), kappa,
-the horizon, the level alpha of the terminal region printed in Section 4.1,
-the two reference operating points, the initial states of Sections 4.1 and
-4.2, the DMDc data recipe of Section 4.2, the uncertainty cases of Figs. 9, 10,
-16, 17 and the disturbance (47).  Everything else (equilibria, gains, sets) is
-computed from them: :func:`reference_system`, :func:`paper_nmpc`,
-:func:`paper_koopman_data` and :func:`paper_koopman_design`.
+"""The paper's simulation settings (Section 4), from which equilibria, gains and sets are computed, and the
+controllers built from them. ``system`` is a transformed system (15). Problem 1's ``solver`` is one of ("ipopt",
+"sqp", "rti"), default "sqp" (IPOPT its reference and fallback); that of Problems 2-3 one of ("cvxpy", "clarabel",
+"daqp"), default "daqp" (Clarabel its reference and fallback).
 """
 
 from __future__ import annotations
@@ -17,10 +12,14 @@ from typing import Any
 import numpy as np
 
 from ..control.nmpc import NMPC, IpoptSettings
-from ..control.sqp import SQPNMPC, Problem1Solver, SQPSettings, problem1_controller
-from ..control.terminal import lqr_terminal
+from ..control.terminal import TerminalIngredients, lqr_terminal
+from ..koopman.daqp_mpc import DaqpKoopmanMPC
 from ..koopman.design import KoopmanDesign, design_koopman_mpc
 from ..koopman.dmdc import InputMode, SnapshotData, generate_snapshots
+from ..koopman.mpc import KoopmanMPC, KoopmanSolver
+from ..realtime.problem1 import Problem1Solver, problem1_controller
+from ..realtime.rti import RTINMPC, RTIPreparation
+from ..realtime.sqp import SQPNMPC, SQPSettings
 from ..simulation import DisturbanceSpec
 from ..vehicle.equilibria import find_equilibrium
 from ..vehicle.model import VehicleModel
@@ -47,9 +46,12 @@ __all__ = [
     "DMDC_VALIDATION_DX0",
     "DMDC_VALIDATION_STEPS",
     "reference_system",
+    "problem1_nmpc",
+    "same_problem",
     "paper_nmpc",
     "paper_koopman_data",
     "paper_koopman_design",
+    "paper_kmpc",
 ]
 
 PAPER_Q = np.diag([250.0, 250.0, 30.0])
@@ -92,8 +94,7 @@ PAPER_PERTURBATIONS: dict[str, dict[str, float]] = {
     "C-0.1": {"d_Cx": -0.1, "d_Cy": -0.1},
     "C+0.1": {"d_Cx": 0.1, "d_Cy": 0.1},
 }
-"""Plant parameter deviations (keyword arguments ``d_mu``, ``d_Cx``, ``d_Cy``) of each case of
-:data:`PAPER_CASE_LABELS`."""
+"""Plant deviations (keywords ``d_mu``, ``d_Cx``, ``d_Cy``) of each case of :data:`PAPER_CASE_LABELS`."""
 
 DMDC_TRAJECTORIES = 200
 """Number of sampled trajectories of the DMDc data (Section 4.2)."""
@@ -102,10 +103,10 @@ DMDC_SNAPSHOTS = 80
 """Snapshot pairs M per trajectory of the DMDc data (Section 4.2)."""
 
 DMDC_STATE_BOX = ((-1.0, -0.1, -2.0), (1.0, 0.1, 2.0))
-"""Box of initial deviations (m/s, rad/s, m/s) of the DMDc data, Section 4.2 (lower, upper)."""
+"""Box (lower, upper) of the initial deviations (m/s, rad/s, m/s) of the DMDc data (Section 4.2)."""
 
 DMDC_INPUT_BOX = ((-200.0, -200.0), (200.0, 200.0))
-"""Box of input deviations (N) of the DMDc data, Section 4.2 (lower, upper)."""
+"""Box (lower, upper) of the input deviations (N) of the DMDc data (Section 4.2)."""
 
 DMDC_RANK_PAPER = 3
 """SVD truncation p~ printed in Section 4.2 (not the default here; see notebook 06)."""
@@ -121,31 +122,77 @@ DMDC_VALIDATION_STEPS = 15
 def reference_system(
     reference: tuple[float, float] = NMPC_REFERENCE, model: VehicleModel | None = None
 ) -> TransformedSystem:
-    """Transformed system (15) at the equilibrium for ``reference`` = (delta_f (rad), v_x (m/s)).
-
-    The equilibrium is the unique one of :func:`drift.vehicle.equilibria.find_equilibrium`.
-    Results are cached (the system is immutable).
+    """Transformed system (15) at the unique equilibrium (:func:`~drift.vehicle.equilibria.find_equilibrium`) of
+    ``reference`` = (delta_f^ref (rad), v_x^ref (m/s)), cached; ValueError if there is none, or several.
 
     Parameters
     ----------
     reference : (float, float)
-        Steering angle delta_f^ref (rad) and longitudinal velocity v_x^ref (m/s);
-        :data:`NMPC_REFERENCE` (36) or :data:`KOOPMAN_REFERENCE` (43).
     model : VehicleModel, optional
-        The vehicle; ``VehicleModel()`` (Table 1, ``"clip"`` reading of (4c)) by default.
-
-    Returns
-    -------
-    TransformedSystem
-
-    Raises
-    ------
-    ValueError
-        No equilibrium, or several, at ``reference``.
+        Default: ``VehicleModel()`` (Table 1, the ``"clip"`` reading of (4c)).
     """
     model = VehicleModel() if model is None else model
     delta, vx = (float(v) for v in reference)
     return TransformedSystem.from_equilibrium(model, find_equilibrium(model, delta, vx))
+
+
+def problem1_nmpc(
+    system: TransformedSystem,
+    Q: np.ndarray,
+    R: np.ndarray,
+    horizon: int,
+    terminal: TerminalIngredients | None = None,
+    alpha: float | None = None,
+    solver: Problem1Solver = "sqp",
+    ipopt: IpoptSettings = IpoptSettings(),
+    sqp: SQPSettings = SQPSettings(),
+    preparation: RTIPreparation = "advanced_step",
+    **options: Any,
+) -> NMPC | SQPNMPC | RTINMPC:
+    """Problem 1 (18)-(19) with the stage weights ``Q``, ``R`` of (19b), solved by ``solver``; ValueError for an unknown
+    solver or a bad argument.
+
+    Parameters
+    ----------
+    system, solver
+        Module docstring.
+    Q, R, horizon : ndarray (3, 3), ndarray (2, 2), int
+        Weights of (19b) and N >= 1.
+    terminal, alpha : TerminalIngredients, float, optional
+        P of (19c) and the ingredients of (18f), and the level of Omega (24); None: neither.
+    ipopt, sqp : IpoptSettings, SQPSettings
+        IPOPT's options (also of the real-time paths' reference), and the settings of ``"sqp"`` and ``"rti"``.
+    preparation : {"advanced_step", "shift"}
+        The RTI's preparation.
+    **options
+        Further keywords of :class:`~drift.control.nmpc.NMPC` (``warm_start``, ``input_margin``, ``smooth_rear_clip``,
+        ``constraints``, ``penalty``).
+    """
+    nmpc = NMPC(system, Q, R, horizon, terminal=terminal, alpha=alpha, ipopt=ipopt, **options)
+    return problem1_controller(nmpc, solver, sqp, preparation)
+
+
+def same_problem(
+    controller: NMPC | SQPNMPC | RTINMPC,
+    solver: Problem1Solver = "sqp",
+    sqp: SQPSettings | None = None,
+    preparation: RTIPreparation = "advanced_step",
+) -> NMPC | SQPNMPC | RTINMPC:
+    """The Problem 1 of ``controller`` (an IPOPT NMPC, or a real-time path around one) solved by ``solver`` around the
+    same IPOPT reference object; ``"ipopt"`` returns the reference itself.
+
+    Parameters
+    ----------
+    controller : NMPC, SQPNMPC or RTINMPC
+    solver, preparation
+        As for :func:`problem1_nmpc`.
+    sqp : SQPSettings, optional
+        Default: ``controller``'s own (``SQPSettings()`` for an NMPC).
+    """
+    reference = controller if isinstance(controller, NMPC) else controller.reference
+    if sqp is None:
+        sqp = SQPSettings() if isinstance(controller, NMPC) else controller.settings
+    return problem1_controller(reference, solver, sqp, preparation)
 
 
 def paper_nmpc(
@@ -154,74 +201,43 @@ def paper_nmpc(
     alpha: float = PAPER_ALPHA,
     horizon: int = PAPER_HORIZON,
     kappa: float = PAPER_KAPPA,
-    solver: Problem1Solver = "ipopt",
+    solver: Problem1Solver = "sqp",
     ipopt: IpoptSettings = IpoptSettings(),
     sqp: SQPSettings = SQPSettings(),
+    preparation: RTIPreparation = "advanced_step",
     **options: Any,
-) -> NMPC | SQPNMPC:
-    """The NMPC of Problem 1 with the paper's settings (Section 4.1).
+) -> NMPC | SQPNMPC | RTINMPC:
+    """The NMPC of Section 4.1: Problem 1 with the paper's Q, R (39), kappa and N.
 
     Parameters
     ----------
     system : TransformedSystem, optional
-        Prediction model and reference; the reference (36) by default.
+        Default: the reference (36).
     terminal : bool
-        With the LQR terminal ingredients (21)-(23) of the linearization at
-        ``system``'s reference and the terminal region of level ``alpha``;
-        False is the NMPC without guaranteed stability (no (18f), no (19c)).
-    alpha : float
-        Level of Omega (24); the paper's 13 433 by default (an input).
-    horizon : int
-        Prediction horizon N.
-    kappa : float
-        kappa of (23).
-    solver : {"ipopt", "sqp"}
-        IPOPT (:class:`~drift.control.nmpc.NMPC`) or the real-time SQP path
-        (:class:`~drift.control.sqp.SQPNMPC`, with the IPOPT NMPC as its
-        reference and fallback).
-    ipopt : IpoptSettings
-        IPOPT's options.
-    sqp : SQPSettings
-        The SQP's settings (``solver="sqp"`` only).
-    **options
-        Further keyword arguments of :class:`~drift.control.nmpc.NMPC`
-        (``warm_start``, ``input_margin``, ``smooth_rear_clip``).
-
-    Returns
-    -------
-    NMPC or SQPNMPC
-
-    Raises
-    ------
-    ValueError
-        An unknown solver, or a bad argument of the NMPC.
+        With the LQR terminal ingredients (21)-(23) and Omega of level ``alpha``; False: no (18f), no (19c).
+    alpha, horizon, kappa
+        alpha of (24), N and kappa of (23).
+    solver, ipopt, sqp, preparation, **options
+        As for :func:`problem1_nmpc`; ``"ipopt"`` is the paper's solver.
     """
     system = reference_system(NMPC_REFERENCE) if system is None else system
-    if not terminal:
-        nmpc = NMPC(system, PAPER_Q, PAPER_R, horizon, ipopt=ipopt, **options)
-    else:
-        ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, kappa)
-        nmpc = NMPC(system, PAPER_Q, PAPER_R, horizon, terminal=ti, alpha=float(alpha), ipopt=ipopt, **options)
-    return problem1_controller(nmpc, solver, sqp)
+    ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, kappa) if terminal else None
+    level = float(alpha) if terminal else None
+    return problem1_nmpc(system, PAPER_Q, PAPER_R, horizon, ti, level, solver, ipopt, sqp, preparation, **options)
 
 
 def paper_koopman_data(
     system: TransformedSystem | None = None, seed: int = 0, input_mode: InputMode = "per_step"
 ) -> SnapshotData:
-    """The DMDc training data of Section 4.2: 200 trajectories of 80 snapshot pairs from the paper's boxes.
+    """The DMDc training data of Section 4.2 from the paper's boxes, with a fresh random input each step
+    (``"per_step"``) or one per trajectory.
 
     Parameters
     ----------
     system : TransformedSystem, optional
-        The system sampled; the reference (43) by default.
+        Default: the reference (43).
     seed : int
-        Seed of the random initial states and inputs (recorded in the data).
     input_mode : {"per_step", "per_trajectory"}
-        A fresh random input each step, or one held per trajectory.
-
-    Returns
-    -------
-    SnapshotData
     """
     system = reference_system(KOOPMAN_REFERENCE) if system is None else system
     return generate_snapshots(
@@ -236,27 +252,43 @@ def paper_koopman_design(
     input_mode: InputMode = "per_step",
     symmetric_sets: bool = False,
 ) -> KoopmanDesign:
-    """The Koopman-MPC of Section 4.2 with the paper's settings: data, DMDc, K_D, P_bar, X_f.
+    """The Koopman-MPC design of Section 4.2 (data, DMDc, K_D, P_bar, X_f), the paper's settings.
 
     Parameters
     ----------
-    system : TransformedSystem, optional
-        The system sampled and controlled; the reference (43) by default.
-    seed : int
-        Seed of the training data (:func:`paper_koopman_data`).
+    system, seed, input_mode
+        As for :func:`paper_koopman_data`.
     rank : int, optional
-        DMDc truncation p~; default none (full rank 5, see notebook 06 for why not 3).
-    input_mode : {"per_step", "per_trajectory"}
-        How the data's inputs are drawn.
+        DMDc truncation p~. Default: None, full rank (notebook 06 says why not :data:`DMDC_RANK_PAPER`).
     symmetric_sets : bool
-        Symmetric sets of Remark 4 instead of (44).
-
-    Returns
-    -------
-    KoopmanDesign
+        The symmetric sets of Remark 4 instead of (44).
     """
     system = reference_system(KOOPMAN_REFERENCE) if system is None else system
     data = paper_koopman_data(system, seed, input_mode)
     return design_koopman_mpc(
         system, data, PAPER_Q, PAPER_R, PAPER_KAPPA, PAPER_HORIZON, rank=rank, symmetric_sets=symmetric_sets
     )
+
+
+def paper_kmpc(
+    design: KoopmanDesign | None = None,
+    terminal: bool = True,
+    solver: KoopmanSolver = "daqp",
+    **options: Any,
+) -> KoopmanMPC | DaqpKoopmanMPC:
+    """The Koopman-MPC of Section 4.2: Problem 2 (33)-(34) (``"cvxpy"``, the paper's) or Problem 3 (35) of a design;
+    ValueError for an unknown solver or a bad argument.
+
+    Parameters
+    ----------
+    design : KoopmanDesign, optional
+        Default: :func:`paper_koopman_design` (seed 0).
+    terminal : bool
+        With X_f (33f) and P_bar (34c).
+    solver
+        Module docstring.
+    **options
+        Further keywords of :meth:`~drift.koopman.design.KoopmanDesign.controller`.
+    """
+    design = paper_koopman_design() if design is None else design
+    return design.controller(terminal=terminal, solver=solver, **options)

@@ -1,15 +1,7 @@
-"""The dependable variants of the paper's controllers on one scenario, and the comparison on the paper's cases.
-
-:func:`run_scenario` runs one closed loop of a controller (``"nmpc"``, ``"kmpc"``, ``"lqr"``) in one variant
-(:data:`drift.scenarios.VARIANTS`) on a plant whose friction coefficient mu and air-resistance coefficients
-C_x, C_y may differ from the controller's model (Table 1), from an initial state, optionally with the
-disturbance (47): it is what ``python -m drift simulate`` prints.  :func:`dependable_record` turns a run
-into the record ``dependable.<variant>.<case>.<controller>`` of ``figures/results.json``; the cases are
-:data:`DEPENDABLE_CASES`, the paper's six (Figs. 9, 10, 16, 17 and (47)).
-
-Settled errors are judged on the last ``window`` = 50 samples: ``settled_error`` is the largest of
-|x_i - x_ref,i| / |x_ref,i| over those samples and the three states, ``settled_error_tracked`` the same over
-the two tracked outputs (:data:`drift.control.offset_free.DRIFT_TRACKED`: sideslip and yaw rate).
+"""The dependable variants of the paper's controllers on one scenario (``python -m drift simulate``), and their
+comparison on the paper's cases. A settled error is the largest |x_i - x_ref,i| / |x_ref,i| over the last
+:data:`SETTLE_WINDOW` samples, of the states or of the tracked outputs. ValueError for unknown names and values out
+of range.
 """
 
 from __future__ import annotations
@@ -20,30 +12,35 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..control.base import SLACK_TOL, Controller, SoftPenalty
-from ..control.offset_free import DRIFT_TRACKED, OffsetFreeHistory, OffsetFreeMPC, tracked_outputs
+from ..control.offset_free import DRIFT_TRACKED, OffsetFreeMPC
+from ..control.offset_free.controller import OffsetFreeHistory
+from ..control.offset_free.outputs import tracked_outputs
 from ..scenarios import (
-    DEPENDABLE_IPOPT,
-    DEPENDABLE_SQP,
     KOOPMAN_DX0,
     KOOPMAN_REFERENCE,
     NMPC_DX0,
     NMPC_REFERENCE,
     PAPER_DISTURBANCE,
     PAPER_PERTURBATIONS,
-    PROVED_ALPHA,
     VARIANTS,
     dependable_kmpc,
     dependable_nmpc,
-    kmpc_penalty,
-    nmpc_penalty,
+    paper_kmpc,
     paper_koopman_design,
     paper_nmpc,
     reference_system,
+)
+from ..scenarios.dependable import (
+    DEPENDABLE_IPOPT,
+    DEPENDABLE_SQP,
+    PROVED_ALPHA,
+    kmpc_penalty,
+    nmpc_penalty,
     variant_alpha,
 )
+from ..scenarios.specs import lqr_controller
 from ..simulation import ClosedLoopResult, perturbed_plant, simulate
 from ..vehicle.transformed import TransformedSystem
-from .sweep.factories import lqr_controller
 
 __all__ = [
     "CONTROLLERS",
@@ -78,27 +75,15 @@ SETTLE_WINDOW = 50
 def settled_errors(
     run: ClosedLoopResult, tracked: Sequence[str] = DRIFT_TRACKED, window: int = SETTLE_WINDOW
 ) -> tuple[float, float]:
-    """(settled_error, settled_error_tracked) of ``run`` (module docstring), or (inf, inf) for a short run.
+    """(settled error of the states, of the tracked outputs) of ``run`` (-); (inf, inf) for a run that ended early.
 
     Parameters
     ----------
     run : ClosedLoopResult
-        The closed loop (absolute states from ``run.x``).
     tracked : sequence of 2 str
-        The tracked outputs (:data:`drift.control.offset_free.TRACKABLE_OUTPUTS`).
+        Tracked outputs (:data:`drift.control.offset_free.outputs.TRACKABLE_OUTPUTS`).
     window : int
-        Last samples judged, >= 1.
-
-    Returns
-    -------
-    (float, float)
-        Largest relative deviation of the states and of the tracked outputs over the window (-); inf if the
-        run ended early or has fewer than ``window`` samples.
-
-    Raises
-    ------
-    ValueError
-        ``window`` < 1, or bad tracked names.
+        Last samples judged, >= 1; a shorter run gives (inf, inf).
     """
     if window < 1:
         raise ValueError(f"window must be >= 1, got {window!r}")
@@ -112,56 +97,35 @@ def settled_errors(
 
 @dataclass(frozen=True)
 class ScenarioRun:
-    """One closed loop of :func:`run_scenario`.
-
-    Attributes
-    ----------
-    controller : str
-        ``"nmpc"``, ``"kmpc"`` or ``"lqr"``.
-    variant : str
-        ``"paper"``, ``"soft"`` or ``"offset_free"``.
-    run : ClosedLoopResult
-        The closed loop on the plant.
-    plant : dict
-        The plant's parameters: ``mu``, ``C_x``, ``C_y`` (-), ``d_mu``, ``dC`` and ``disturbance`` (bool).
-    tracked : tuple of str
-        The outputs the errors are judged on (:data:`~drift.control.offset_free.DRIFT_TRACKED`).
-    settled_error, settled_error_tracked : float
-        :func:`settled_errors` of the run.
-    flagged_targets : int
-        Steps whose target the offset-free controller rejected (0 for the other variants).
-    history : OffsetFreeHistory or None
-        The offset-free controller's per-step estimates and targets (None for the other variants).
-    """
+    """One closed loop of :func:`run_scenario`."""
 
     controller: str
+    """One of :data:`CONTROLLERS`."""
     variant: str
+    """One of :data:`drift.scenarios.VARIANTS`."""
     run: ClosedLoopResult
+    """The closed loop on the plant."""
     plant: dict
+    """The plant: ``mu``, ``C_x``, ``C_y``, ``d_mu``, ``dC`` (-) and ``disturbance``."""
     tracked: tuple[str, ...]
+    """Outputs of the tracked error (:data:`~drift.control.offset_free.DRIFT_TRACKED`)."""
     settled_error: float
+    """Settled error of the states."""
     settled_error_tracked: float
+    """Settled error of the tracked outputs."""
     flagged_targets: int = 0
+    """Steps whose target the offset-free controller rejected (0 for the other variants)."""
     history: OffsetFreeHistory | None = field(default=None, repr=False)
+    """The offset-free controller's per-step estimates and targets (None for the other variants)."""
 
     @property
     def max_input_violation(self) -> float:
-        """Largest violation of the input set Delta U (17a) / Delta U_D (44a) by the commanded inputs (N)."""
+        """Largest violation of Delta U (17a) or Delta U_D (44a) by the commanded inputs (N)."""
         du = self.run.du
         return float(np.max(self.run.system.input_set.violation(du))) if len(du) else 0.0
 
     def as_json(self) -> dict:
-        """The JSON of ``python -m drift simulate --json``.
-
-        Returns
-        -------
-        dict
-            ``controller``, ``variant``, ``plant``, ``x`` (N+1 absolute states), ``u_applied`` (N absolute
-            inputs the plant received), ``u_commanded``, ``tracked``, ``solver_failures``,
-            ``reference_fallbacks``, ``slack_steps``, ``clipped_steps``, ``flagged_targets``,
-            ``max_input_violation``, ``settled_error``, ``settled_error_tracked`` (None if the run ended
-            early), ``terminated`` and ``Ts``.
-        """
+        """The JSON of ``python -m drift simulate --json``: the fields, the trajectory and the counts."""
         r = self.run
 
         def finite(v: float) -> float | None:
@@ -193,17 +157,8 @@ def scenario_system(controller: str) -> TransformedSystem:
 
     Parameters
     ----------
-    controller : {"nmpc", "kmpc", "lqr"}
-        The controller.
-
-    Returns
-    -------
-    TransformedSystem
-
-    Raises
-    ------
-    ValueError
-        An unknown controller.
+    controller : str
+        One of :data:`CONTROLLERS`.
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
@@ -211,28 +166,15 @@ def scenario_system(controller: str) -> TransformedSystem:
 
 
 def scenario_controller(controller: str, variant: str, penalty: SoftPenalty | None = None) -> Controller:
-    """A fresh controller of :func:`run_scenario` on its real-time path.
+    """A fresh controller of :func:`run_scenario` on its real-time path: :func:`drift.scenarios.dependable_nmpc` (SQP),
+    :func:`drift.scenarios.dependable_kmpc` (DAQP), or the LQR (40), which has only the ``"paper"`` variant.
 
     Parameters
     ----------
-    controller : {"nmpc", "kmpc", "lqr"}
-        The NMPC (:func:`drift.scenarios.dependable_nmpc`, SQP path), the Koopman-MPC
-        (:func:`drift.scenarios.dependable_kmpc`, DAQP path) or the LQR (40) (``"paper"`` variant only: it has
-        no constraints to soften and no model to augment).
-    variant : {"paper", "soft", "offset_free"}
-        The variant.
+    controller, variant : str
+        Of :data:`CONTROLLERS` and :data:`drift.scenarios.VARIANTS`.
     penalty : SoftPenalty, optional
-        Exact-penalty weights of the soft variants; calibrated (:func:`drift.scenarios.nmpc_penalty`,
-        :func:`drift.scenarios.kmpc_penalty`) if omitted.
-
-    Returns
-    -------
-    Controller
-
-    Raises
-    ------
-    ValueError
-        An unknown controller or variant, or the LQR in a variant other than ``"paper"``.
+        Exact-penalty weights of the soft variants; :func:`variant_penalty` if omitted.
     """
     system = scenario_system(controller)
     if variant not in VARIANTS:
@@ -256,41 +198,25 @@ def run_scenario(
     disturbance: bool = False,
     penalty: SoftPenalty | None = None,
 ) -> ScenarioRun:
-    """One closed loop of a controller in a variant, on a plant with friction ``mu`` and C + ``dC``.
-
-    The controller keeps the nominal model (Table 1) and its reference: (36) for the NMPC and the LQR, (43)
-    for the Koopman-MPC.
+    """One closed loop of a controller in a variant, on a plant with friction ``mu`` and C_x, C_y + ``dC``; the
+    controller keeps the nominal model (Table 1) and its reference, (36) or (43).
 
     Parameters
     ----------
-    controller : {"nmpc", "kmpc", "lqr"}
-        The controller (:func:`scenario_controller`).
-    variant : {"paper", "soft", "offset_free"}
-        The variant.
+    controller, variant : str
+        As for :func:`scenario_controller`.
     mu : float, optional
-        The plant's friction coefficient mu (-), > 0; Table 1's by default.
+        The plant's mu (-), > 0; Table 1's by default.
     dC : float
-        Added to both air-resistance coefficients C_x and C_y of the plant (-), as the paper's Delta C_x =
-        Delta C_y; the plant's parameters are validated by :class:`~drift.vehicle.params.VehicleParams`.
+        Added to both C_x and C_y of the plant (-), as the paper's Delta C_x = Delta C_y.
     dx0 : 3 floats, optional
-        Initial deviation from the reference (m/s, rad/s, m/s), inside Delta X (17b); the paper's
-        Delta x_0 (Section 4.1) or Delta x_D(0) (Section 4.2) by default.
+        Initial deviation (m/s, rad/s, m/s) in Delta X (17b); the paper's (Section 4.1 or 4.2) by default.
     steps : int
-        Closed-loop steps of T_s = 0.01 s, >= 1.
+        Steps of T_s = 0.01 s, >= 1.
     disturbance : bool
-        Add the disturbance d(k) of eq. (47).
+        Whether to add d(k) of eq. (47).
     penalty : SoftPenalty, optional
         Exact-penalty weights of the soft variants (calibrated if omitted).
-
-    Returns
-    -------
-    ScenarioRun
-
-    Raises
-    ------
-    ValueError
-        A bad controller, variant, ``mu`` <= 0, a ``dC`` that is not finite or that the plant's parameters
-        reject, a ``dx0`` that is not 3 finite numbers or lies outside Delta X (17b), or ``steps`` < 1.
     """
     system = scenario_system(controller)
     params = system.model.params
@@ -328,22 +254,11 @@ def run_scenario(
 
 
 def case_arguments(case: str) -> dict:
-    """Keyword arguments of :func:`run_scenario` for one of :data:`DEPENDABLE_CASES`.
+    """Keyword arguments ``mu``, ``dC``, ``disturbance`` of :func:`run_scenario` for one of :data:`DEPENDABLE_CASES`.
 
     Parameters
     ----------
     case : str
-        One of :data:`DEPENDABLE_CASES`.
-
-    Returns
-    -------
-    dict
-        ``mu`` (None for the nominal value), ``dC`` and ``disturbance``.
-
-    Raises
-    ------
-    ValueError
-        An unknown case.
     """
     if case not in DEPENDABLE_CASES:
         raise ValueError(f"case must be one of {DEPENDABLE_CASES}, got {case!r}")
@@ -355,19 +270,13 @@ def case_arguments(case: str) -> dict:
 
 
 def dependable_record(scenario: ScenarioRun) -> dict:
-    """The record ``dependable.<variant>.<case>.<controller>`` of one run.
+    """The record ``dependable.<variant>.<case>.<controller>`` of one run: failures, fallbacks, slack and clipped
+    steps, input violation (N), settled error, steps; for ``"offset_free"`` also the tracked outputs, their settled
+    error and the flagged targets.
 
     Parameters
     ----------
     scenario : ScenarioRun
-        From :func:`run_scenario`.
-
-    Returns
-    -------
-    dict
-        ``solver_failures``, ``reference_fallbacks``, ``slack_steps``, ``max_input_violation`` (N),
-        ``settled_error`` (-); for the ``"offset_free"`` variant also ``tracked`` and
-        ``settled_error_tracked``, and ``flagged_targets``; ``clipped_steps`` and ``steps`` beside.
     """
     r = scenario.run
     out = {
@@ -390,26 +299,14 @@ def dependable_record(scenario: ScenarioRun) -> dict:
 
 
 def variant_penalty(controller: str, variant: str) -> SoftPenalty | None:
-    """The exact-penalty weights :func:`scenario_controller` calibrates for a soft variant (None otherwise).
+    """The exact-penalty weights of a soft variant: :func:`drift.scenarios.dependable.nmpc_penalty` at the variant's
+    terminal level, or :func:`drift.scenarios.dependable.kmpc_penalty` of the design (with the target margin for
+    ``"offset_free"``); None for ``"paper"`` and the LQR.
 
     Parameters
     ----------
-    controller : {"nmpc", "kmpc", "lqr"}
-        The controller.
-    variant : {"paper", "soft", "offset_free"}
-        The variant.
-
-    Returns
-    -------
-    SoftPenalty or None
-        :func:`drift.scenarios.nmpc_penalty` at the variant's terminal level
-        (:func:`drift.scenarios.variant_alpha`) or :func:`drift.scenarios.kmpc_penalty` of the design (with
-        the target margin for ``"offset_free"``); None for ``"paper"`` and the LQR.
-
-    Raises
-    ------
-    ValueError
-        An unknown controller or variant.
+    controller, variant : str
+        As for :func:`scenario_controller`.
     """
     system = scenario_system(controller)
     if variant not in VARIANTS:
@@ -432,31 +329,18 @@ def compare_variants(
     steps: int | Mapping[str, int] = 500,
     n_jobs: int = 1,
 ) -> dict[str, dict[str, dict[str, ScenarioRun]]]:
-    """Every controller in every variant on every case (:func:`run_scenario`), in parallel processes.
-
-    The penalties are calibrated once here (:func:`variant_penalty`) and passed to the runs.
+    """Every controller in every variant on every case, as variant -> case -> controller -> ScenarioRun; the
+    penalties are calibrated once (:func:`variant_penalty`).
 
     Parameters
     ----------
-    variants : sequence of str
-        Of :data:`drift.scenarios.VARIANTS`.
-    controllers : sequence of str
-        Of :data:`CONTROLLERS` (the LQR only with ``"paper"``).
-    cases : sequence of str
-        Of :data:`DEPENDABLE_CASES`.
+    variants, controllers, cases : sequence of str
+        Of :data:`drift.scenarios.VARIANTS`, :data:`CONTROLLERS` (the LQR only with ``"paper"``) and
+        :data:`DEPENDABLE_CASES`.
     steps : int or mapping controller -> int
-        Closed-loop steps of each run (of each controller's runs), >= 1.
+        Steps of each run (of each controller's runs), >= 1.
     n_jobs : int
-        Worker processes (joblib, ``loky``); 1 runs here.
-
-    Returns
-    -------
-    dict variant -> case -> controller -> ScenarioRun
-
-    Raises
-    ------
-    ValueError
-        An unknown variant, controller or case, or ``n_jobs`` < 1 (and as :func:`run_scenario`).
+        joblib processes, >= 1; 1 runs here.
     """
     for case in cases:
         case_arguments(case)
@@ -481,76 +365,45 @@ def compare_variants(
 
 @dataclass(frozen=True)
 class ExactnessCheck:
-    """Hard against soft problem on seeded states (:func:`exactness_check`).
-
-    Attributes
-    ----------
-    n_states : int
-        States solved.
-    n_feasible : int
-        States whose hard problem was solved.
-    max_input_difference : float
-        Largest |du_soft - du_hard| over the feasible states and both inputs (N); nan if none was feasible.
-    soft_slack_where_feasible : int
-        Feasible states at which the soft problem nevertheless used a slack above
-        :data:`~drift.control.base.SLACK_TOL` (0 if the penalty is exact on the sample).
-    n_infeasible : int
-        States whose hard problem failed.
-    soft_solved_where_infeasible : int
-        Of those, the states the soft problem solved.
-    min_slack_where_infeasible : float
-        Smallest total slack of the soft solutions at those states (-); nan if there were none.
-    seed : int
-        Seed of the states.
-    """
+    """The hard against the soft problem on seeded states (:func:`exactness_check`)."""
 
     n_states: int
+    """States solved."""
     n_feasible: int
+    """States whose hard problem was solved."""
     max_input_difference: float
+    """Largest |du_soft - du_hard| over the feasible states (N); nan if none."""
     soft_slack_where_feasible: int
+    """Feasible states where the soft problem used a slack above :data:`~drift.control.base.SLACK_TOL`."""
     n_infeasible: int
+    """States whose hard problem failed."""
     soft_solved_where_infeasible: int
+    """Of those, the states the soft problem solved."""
     min_slack_where_infeasible: float
+    """Smallest total slack of the soft solutions there (-); nan if none."""
     seed: int
+    """Seed of the states."""
 
     def as_dict(self) -> dict:
-        """JSON-ready fields (nan becomes None).
-
-        Returns
-        -------
-        dict
-        """
+        """The fields, JSON-ready (nan becomes None)."""
         return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in self.__dict__.items()}
 
 
 EXACTNESS_SQP = replace(DEPENDABLE_SQP, max_iter=100, cap_policy="reference")
-"""The SQP of :func:`exactness_pair`: run to convergence (a cold start from the paper's Delta x_0 takes about 45
-iterations), not capped as in :data:`~drift.scenarios.DEPENDABLE_SQP`: exactness is a statement about solutions."""
+"""The SQP of :func:`exactness_pair`: run to convergence, since exactness is a statement about solutions."""
 
 
 def exactness_pair(controller: str, realtime: bool = True) -> tuple[Controller, Controller]:
-    """(hard, soft) problems of a controller, for :func:`exactness_check`.
-
-    The NMPC: Problem 1 at :data:`~drift.scenarios.PROVED_ALPHA`, hard and with the soft constraints of
-    :func:`variant_penalty` (``"soft"``), on the SQP path run to convergence (:data:`EXACTNESS_SQP`; the hard
-    one falls back to IPOPT where its QP is infeasible) or with IPOPT (:data:`~drift.scenarios.DEPENDABLE_IPOPT`).
-    The Koopman-MPC: Problem 3 with DAQP or with Clarabel, hard and soft.
+    """(hard, soft) problems for :func:`exactness_check`: the NMPC's Problem 1 at
+    :data:`~drift.scenarios.dependable.PROVED_ALPHA`, hard and with the soft constraints of :func:`variant_penalty`,
+    with :data:`EXACTNESS_SQP` (the hard one falling back to IPOPT where its QP is infeasible) or IPOPT; or the
+    Koopman-MPC's Problem 3 with DAQP or Clarabel.
 
     Parameters
     ----------
     controller : {"nmpc", "kmpc"}
-        The controller.
     realtime : bool
         The real-time paths (SQP, DAQP) or the reference solvers (IPOPT, Clarabel).
-
-    Returns
-    -------
-    (Controller, Controller)
-
-    Raises
-    ------
-    ValueError
-        Another controller.
     """
     if controller not in ("nmpc", "kmpc"):
         raise ValueError(f"controller must be 'nmpc' or 'kmpc', got {controller!r}")
@@ -563,37 +416,23 @@ def exactness_pair(controller: str, realtime: bool = True) -> tuple[Controller, 
         return paper_nmpc(system, **common), soft
     design = paper_koopman_design(system)
     solver = "daqp" if realtime else "clarabel"
-    return design.controller(solver=solver), dependable_kmpc("soft", design, solver=solver, penalty=penalty)
+    return paper_kmpc(design, solver=solver), dependable_kmpc("soft", design, solver=solver, penalty=penalty)
 
 
 def exactness_states(
     controller: str, n: int = 24, seed: int = 11, scale: tuple[float, float] = (0.0, 1.5)
 ) -> np.ndarray:
-    """Seeded states c * dx0 along the paper's initial deviation, for :func:`exactness_check`.
-
-    c is uniform in ``scale`` and each component is perturbed by up to 5 %; with the default scale the
-    sample holds states on both sides of the border of the hard problem's feasible set.
+    """n seeded states c * dx0 (n, 3) along the paper's initial deviation, c uniform in ``scale``, each component
+    perturbed by up to 5 %; the default scale puts states on both sides of the hard problem's feasible set's border.
 
     Parameters
     ----------
     controller : {"nmpc", "kmpc"}
-        Whose initial deviation dx0: Delta x_0 (Section 4.1) or Delta x_D(0) (Section 4.2).
-    n : int
-        Number of states, >= 1.
-    seed : int
-        Seed, >= 0.
+        Whose dx0: Delta x_0 (Section 4.1) or Delta x_D(0) (Section 4.2).
+    n, seed : int
+        Number of states (>= 1) and seed (>= 0).
     scale : (float, float)
         Range of c, low <= high.
-
-    Returns
-    -------
-    ndarray (n, 3)
-        State deviations (m/s, rad/s, m/s).
-
-    Raises
-    ------
-    ValueError
-        An unknown controller, n < 1, a negative seed or a bad scale.
     """
     if controller not in ("nmpc", "kmpc"):
         raise ValueError(f"controller must be 'nmpc' or 'kmpc', got {controller!r}")
@@ -612,25 +451,16 @@ def exactness_states(
 def exactness_check(
     hard: Controller, soft: Controller, states: Sequence[Sequence[float]], seed: int = -1
 ) -> ExactnessCheck:
-    """Solve the hard and the soft problem, each cold, at every state, and compare.
+    """Solve the hard and the soft problem, each cold, at every state, and compare them.
 
     Parameters
     ----------
     hard, soft : Controller
-        The hard problem and its soft version (e.g. :func:`exactness_pair`).
+        The hard problem and its soft version (:func:`exactness_pair`).
     states : array_like (M, 3)
-        State deviations (m/s, rad/s, m/s).
+        Finite state deviations (m/s, rad/s, m/s), M >= 1.
     seed : int
         The seed the states were drawn with (recorded; -1 if none).
-
-    Returns
-    -------
-    ExactnessCheck
-
-    Raises
-    ------
-    ValueError
-        ``states`` is not a finite (M, 3) array with M >= 1.
     """
     states = np.asarray(states, dtype=float)
     if states.ndim != 2 or states.shape[1] != 3 or len(states) == 0 or not np.all(np.isfinite(states)):

@@ -1,9 +1,5 @@
-"""How the DMDc model of Section 4.2 depends on its random data: the validation RMSE (42) over many seeds.
-
-The paper fits one model from one random data set.  :func:`seed_study` repeats
-the paper's data recipe (:func:`drift.scenarios.paper_koopman_data`) over
-seeds, truncation ranks and input modes, and reports the RMSE of the
-validation of Fig. 11 for each.
+"""How the DMDc model of Section 4.2 depends on its random data: the validation RMSE (42) of the paper's data recipe
+over seeds, truncation ranks and input modes (notebook 06).
 """
 
 from __future__ import annotations
@@ -13,7 +9,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..koopman.dmdc import fit_dmdc_ranks, true_trajectory, validate_trajectory
-from ..scenarios import DMDC_VALIDATION_DX0, DMDC_VALIDATION_STEPS, paper_koopman_data
+from ..scenarios import paper_koopman_data
+from ..scenarios.paper import DMDC_VALIDATION_DX0, DMDC_VALIDATION_STEPS
 from ..vehicle.transformed import TransformedSystem
 
 __all__ = ["seed_study"]
@@ -26,30 +23,20 @@ def seed_study(
     input_modes: Sequence[str] = ("per_step", "per_trajectory"),
     normalize: bool = False,
 ) -> dict[str, dict[int, np.ndarray]]:
-    """Validation RMSE (42) (%) of the paper's data recipe over several seeds, Fig. 11.
-
-    The validation trajectory of (15) is computed once and the ranks of one
-    data set share its SVD (:func:`~drift.koopman.dmdc.fit_dmdc_ranks`); the
-    values equal those of :func:`~drift.koopman.dmdc.validate` and
-    :func:`~drift.koopman.dmdc.fit_dmdc` called one by one.
+    """Validation RMSE (42) (%) of Fig. 11 as ``{input_mode: {rank: ndarray over the seeds}}``, equal to those of
+    :func:`~drift.koopman.dmdc.fit_dmdc` and :func:`~drift.koopman.dmdc.validate` one by one.
 
     Parameters
     ----------
     system : TransformedSystem
-        The system sampled (the reference (43) in the paper).
+        The system sampled ((43) in the paper).
     seeds : sequence of int
-        Seeds of the data (:func:`drift.scenarios.paper_koopman_data`).
     ranks : sequence of int
-        DMDc truncations p~ fitted to each data set.
+        DMDc truncations p~.
     input_modes : sequence of str
-        Input modes of the data (:data:`~drift.koopman.dmdc.INPUT_MODES`).
+        Of :data:`~drift.koopman.dmdc.INPUT_MODES`.
     normalize : bool
-        Row-normalize Psi_D before the SVD (see :func:`~drift.koopman.dmdc.fit_dmdc`).
-
-    Returns
-    -------
-    dict
-        ``{input_mode: {rank: ndarray of the RMSE (%) per seed}}``.
+        Row-normalize Psi_D before the SVD.
     """
     du = (0.0, 0.0)
     x_true = true_trajectory(system, DMDC_VALIDATION_DX0, DMDC_VALIDATION_STEPS, du)

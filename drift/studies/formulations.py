@@ -1,8 +1,5 @@
-"""Problem 2 against Problem 3 of the Koopman-MPC: the same optimal inputs, from two formulations (Section 3.2).
-
-Problem 3 (35) is Problem 2 (33)-(34) with the predicted states eliminated, so
-both must give the same optimal inputs.  :func:`compare_formulations` solves
-both with Clarabel from many initial states and compares the plans.
+"""Problem 2 (33)-(34) against Problem 3 (35) of the Koopman-MPC (Section 3.2): the latter eliminates the predicted
+states, so both must give the same optimal inputs.
 """
 
 from __future__ import annotations
@@ -14,49 +11,36 @@ from typing import Any
 import numpy as np
 
 from ..koopman.design import KoopmanDesign
+from ..scenarios import paper_kmpc
 
 __all__ = ["TIGHT_TOLERANCES", "FormulationComparison", "compare_formulations"]
 
 TIGHT_TOLERANCES = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-11, "tol_feas": 1e-10}
-"""Clarabel settings for comparing the two formulations (the defaults stop at ~1e-8 relative gap)."""
+"""Clarabel settings of the comparison: at the defaults the cost is so flat near the optimum that two plans can differ
+by more than ``atol`` while their costs agree."""
 
 
 @dataclass(frozen=True)
 class FormulationComparison:
-    """Problem 2 (cvxpy) against Problem 3 (condensed QP) on a set of initial states.
-
-    Attributes
-    ----------
-    n_states, n_feasible : int
-        States tried and states where both solves succeeded.
-    same_feasibility : bool
-        Both formulations agree on which states are feasible.
-    max_abs_difference : float
-        Largest |U*_2 - U*_3| over all planned inputs (N).
-    max_first_input_difference : float
-        Largest |du*_2(k) - du*_3(k)| of the applied input (N).
-    matches : bool
-        ``same_feasibility`` and ``max_abs_difference <= atol``.
-    atol : float
-        Tolerance used (N).
-    """
+    """Problem 2 (cvxpy) against Problem 3 (condensed QP) on a set of initial states."""
 
     n_states: int
+    """States tried."""
     n_feasible: int
+    """States where both solves succeeded."""
     same_feasibility: bool
+    """Both formulations agree on which states are feasible."""
     max_abs_difference: float
+    """Largest |U*_2 - U*_3| over all planned inputs (N)."""
     max_first_input_difference: float
+    """Largest difference of the applied input du*(k) (N)."""
     matches: bool
+    """``same_feasibility`` and ``max_abs_difference <= atol``."""
     atol: float
+    """Tolerance used (N)."""
 
     def as_dict(self) -> dict:
-        """JSON-ready form.
-
-        Returns
-        -------
-        dict
-            The fields, keyed by name.
-        """
+        """The fields, JSON-ready."""
         return dict(self.__dict__)
 
 
@@ -69,40 +53,21 @@ def compare_formulations(
 ) -> FormulationComparison:
     """Solve Problem 2 and Problem 3 from each state and compare the optimal inputs.
 
-    Both are solved by Clarabel with the settings ``clarabel`` (default
-    :data:`TIGHT_TOLERANCES`).  ``atol`` (N) default 1e-2: with these
-    tolerances the two interior-point solutions of the same strictly convex
-    QP agree to ~1e-5 N on inputs of order 1e4 N; with Clarabel's default
-    tolerances the cost is flat enough that planned inputs differ by up to ~0.5 N
-    while the costs agree to 1e-9 relative.
-
     Parameters
     ----------
     design : KoopmanDesign
-        The Koopman-MPC design whose :meth:`~drift.koopman.design.KoopmanDesign.controller` gives
-        Problem 2 (``solver="cvxpy"``) and Problem 3 (``solver="clarabel"``).
-    states : sequence of 3-sequences of float
-        Initial deviations dx(k) (m/s, rad/s, m/s), shape (n_states, 3) once reshaped.
+    states : array_like (n_states, 3)
+        Initial deviations dx(k) (m/s, rad/s, m/s).
     terminal : bool
-        With the terminal set X_f (33f) and the terminal weight P_bar (34c).
+        With the terminal set X_f (33f) and weight P_bar (34c).
     atol : float
-        Tolerance on ``max_abs_difference`` for ``matches`` (N).
+        Tolerance of ``matches`` (N); the inputs are of order 1e4 N.
     clarabel : mapping, optional
-        Clarabel settings of both solves; :data:`TIGHT_TOLERANCES` if omitted.
-
-    Returns
-    -------
-    FormulationComparison
-        The differences are taken over the states where both solves succeeded (0 if none).
-
-    Raises
-    ------
-    ValueError
-        ``states`` cannot be reshaped to (n_states, 3), or a state is not finite.
+        Clarabel settings of both solves. Default: :data:`TIGHT_TOLERANCES`.
     """
     opts = TIGHT_TOLERANCES if clarabel is None else clarabel
-    p2 = design.controller(terminal, solver="cvxpy", clarabel=opts)
-    p3 = design.controller(terminal, solver="clarabel", clarabel=opts)
+    p2 = paper_kmpc(design, terminal, solver="cvxpy", clarabel=opts)
+    p3 = paper_kmpc(design, terminal, solver="clarabel", clarabel=opts)
     same, n_ok, worst, worst_first = True, 0, 0.0, 0.0
     states = np.asarray(states, float).reshape(-1, 3)
     for dx in states:

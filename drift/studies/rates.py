@@ -1,13 +1,10 @@
 """Outcome rates of Monte-Carlo studies with their 95 % Wilson score intervals.
 
-A rate of k successes in n independent runs is reported with the Wilson score interval (Wilson, 1927;
-Brown, Cai & DasGupta, 2001, recommend it over the normal "Wald" interval, which collapses to a point at
-k = 0 and k = n and undercovers for small n):
+A rate of k successes in n independent runs has the Wilson score interval (Wilson, 1927)
 
     centre = (k + z^2/2) / (n + z^2),  half-width = z / (n + z^2) * sqrt(k (n - k) / n + z^2 / 4),
 
-with z = 1.959964 for 95 %.  :func:`binned_rates` splits the runs by a swept quantity (e.g. the plant's
-friction mu) into bins and gives each bin its rate and interval.
+recommended over the Wald interval by Brown, Cai & DasGupta (2001). ValueError for arguments out of range.
 """
 
 from __future__ import annotations
@@ -26,60 +23,36 @@ Z_95 = 1.959963984540054
 
 @dataclass(frozen=True)
 class Rate:
-    """A rate k / n with its Wilson score interval.
-
-    Attributes
-    ----------
-    successes : int
-        k, the runs with the outcome.
-    n : int
-        Runs, >= 0.
-    rate : float
-        k / n (NaN for n = 0).
-    low, high : float
-        Bounds of the Wilson interval (0 and 1 for n = 0: nothing is known).
-    confidence : float
-        Nominal coverage of the interval (0.95 by default).
-    """
+    """A rate k / n with its Wilson score interval."""
 
     successes: int
+    """k, the runs with the outcome."""
     n: int
+    """Runs, >= 0."""
     rate: float
+    """k / n (NaN for n = 0)."""
     low: float
+    """Lower bound of the interval (0 for n = 0: nothing is known)."""
     high: float
+    """Upper bound of the interval (1 for n = 0)."""
     confidence: float = 0.95
+    """Nominal coverage of the interval."""
 
     def as_dict(self) -> dict:
-        """``{"successes", "n", "rate", "low", "high"}``, JSON-ready (a NaN rate becomes None).
-
-        Returns
-        -------
-        dict
-        """
+        """``successes``, ``n``, ``rate``, ``low`` and ``high``, JSON-ready (a NaN rate becomes None)."""
         rate = None if math.isnan(self.rate) else self.rate
         return {"successes": self.successes, "n": self.n, "rate": rate, "low": self.low, "high": self.high}
 
 
 def wilson_interval(successes: int, n: int, z: float = Z_95) -> Rate:
-    """The rate ``successes / n`` with its Wilson score interval (module docstring).
+    """The rate ``successes / n`` with its Wilson score interval.
 
     Parameters
     ----------
-    successes : int
-        k, 0 <= k <= n.
-    n : int
-        Number of runs, >= 0.
+    successes, n : int
+        0 <= k <= n.
     z : float
-        Normal quantile of the interval, > 0; :data:`Z_95` gives 95 %.
-
-    Returns
-    -------
-    Rate
-
-    Raises
-    ------
-    ValueError
-        ``n`` or ``successes`` not a non-negative integer, ``successes > n``, or ``z`` not finite and > 0.
+        Normal quantile, > 0.
     """
     for name, v in (("n", n), ("successes", successes)):
         if isinstance(v, bool) or int(v) != v or v < 0:
@@ -102,29 +75,16 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> Rate:
 
 
 def binned_rates(values: Sequence[float], outcomes: Sequence[bool], edges: Sequence[float]) -> list[dict]:
-    """Rate of ``outcomes`` in each bin of ``values``, with Wilson intervals.
-
-    Bin i holds the runs with edges[i] <= value < edges[i + 1]; the last bin also holds value = edges[-1].
+    """The rate of ``outcomes`` in each bin edges[i] <= value < edges[i + 1] (the last one closed), with Wilson
+    intervals: ``low_edge``, ``high_edge``, ``centre`` and the keys of :meth:`Rate.as_dict`.
 
     Parameters
     ----------
     values : sequence of float
-        The swept quantity of each run (e.g. the plant's mu), same length as ``outcomes``.
+        The swept quantity of each run (e.g. the plant's mu), inside the edges.
     outcomes : sequence of bool
-        Whether each run had the outcome.
     edges : sequence of float
-        Increasing bin edges, at least 2.
-
-    Returns
-    -------
-    list of dict
-        One per bin: ``{"low_edge", "high_edge", "centre"}`` and the keys of :meth:`Rate.as_dict`.
-
-    Raises
-    ------
-    ValueError
-        Lengths that differ, edges that are not increasing or fewer than 2, a value outside the edges,
-        or non-finite values.
+        Increasing, at least 2.
     """
     v = np.asarray(values, dtype=float)
     o = np.asarray(outcomes, dtype=bool)

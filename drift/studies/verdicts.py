@@ -1,23 +1,6 @@
-"""The verdicts of closed-loop runs, each defined once: converged, diverged, constraints, terminal region.
-
-The paper claims that the NMPC with terminal ingredients converges and stays
-in Omega while the NMPC without them spins out (Section 4.1), that the
-Koopman-MPC converges, the MPC without terminal ingredients cannot stabilize
-the drift and the unconstrained LQR violates the input constraints (Section
-4.2).  These functions turn a :class:`~drift.simulation.ClosedLoopResult` into
-the numbers that decide those claims:
-
-* ``converged``: :meth:`ClosedLoopResult.converged` (run complete and
-  |dx| <= (0.05 m/s, 0.005 rad/s, 0.05 m/s) over the last 50 samples).
-* ``diverged`` (:func:`diverged`): the run ended early (plant outside its
-  domain), or a state left Delta X (17b), or the final deviation is larger than
-  the initial one in the norm of the cost, dx'Q dx (Q of (19b), (34b)).  A run
-  can be neither converged nor diverged (e.g. still approaching the reference
-  at the end).
-* ``constraints_respected``: the largest violation of Delta X and Delta U is at
-  most ``tol`` (default 1e-6, the solvers' feasibility tolerance).
-* ``entered_terminal_region_step`` / ``stays_in_terminal_region``: first step
-  with dx'P dx <= alpha, and whether every later state satisfies it too.
+"""The verdicts of closed loops that decide the claims of Sections 4.1 and 4.2, each defined once (*converged* is
+:meth:`drift.simulation.ClosedLoopResult.converged`; a run can be neither converged nor diverged). ``run`` is a
+:class:`~drift.simulation.ClosedLoopResult`, ``Q`` (3, 3) the state weight of the controller's cost, (19b) or (34b).
 """
 
 from __future__ import annotations
@@ -49,29 +32,17 @@ def left_state_set(run: ClosedLoopResult) -> bool:
     Parameters
     ----------
     run : ClosedLoopResult
-        The closed loop.
-
-    Returns
-    -------
-    bool
     """
     return bool(np.any(run.system.state_set.violation(run.dx) > 0))
 
 
 def diverged(run: ClosedLoopResult, Q: np.ndarray) -> bool:
-    """True if ``run`` ended early, left Delta X, or ends farther from the reference than it started (dx'Q dx).
+    """Whether ``run`` ended early, left Delta X (17b), or ends farther from the reference (dx'Q dx) than it began.
 
     Parameters
     ----------
-    run : ClosedLoopResult
-        The closed loop.
-    Q : ndarray (3, 3)
-        State weight of the controller's cost, (19b) or (34b), that measures
-        the distance to the reference.
-
-    Returns
-    -------
-    bool
+    run, Q
+        Module docstring.
     """
     if run.terminated or left_state_set(run):
         return True
@@ -80,19 +51,13 @@ def diverged(run: ClosedLoopResult, Q: np.ndarray) -> bool:
 
 
 def input_violation(run: ClosedLoopResult, input_set: Box) -> np.ndarray:
-    """Largest violation (N) of each input bound over the run: [F_yf, F_xr].
+    """Largest violation of each input bound over the run, ndarray (2,) [F_yf, F_xr] (N); 0 where kept.
 
     Parameters
     ----------
     run : ClosedLoopResult
-        The closed loop.
     input_set : Box
         Input deviation set (N), e.g. Delta U_D of (44a).
-
-    Returns
-    -------
-    ndarray (2,)
-        0 where the bound is never violated.
     """
     if not len(run.du):
         return np.zeros(2)
@@ -102,22 +67,13 @@ def input_violation(run: ClosedLoopResult, input_set: Box) -> np.ndarray:
 
 
 def terminal_region_entry(run: ClosedLoopResult, terminal: TerminalIngredients, alpha: float) -> dict[str, Any]:
-    """When ``run`` enters Omega = {dx'P dx <= alpha} (24) and whether it stays.
+    """``entered_terminal_region_step`` (first sample in Omega = {dx'P dx <= alpha} (24), None if never) and
+    ``stays_in_terminal_region`` (every later sample inside) of ``run``.
 
     Parameters
     ----------
     run : ClosedLoopResult
-        The closed loop.
-    terminal : TerminalIngredients
-        Its P defines Omega.
-    alpha : float
-        Level of Omega.
-
-    Returns
-    -------
-    dict
-        ``entered_terminal_region_step`` (first sample inside, None if never)
-        and ``stays_in_terminal_region`` (every later sample inside).
+    terminal, alpha : TerminalIngredients, float
     """
     inside = terminal.V(run.dx) <= alpha
     first = int(np.argmax(inside)) if np.any(inside) else None
@@ -130,24 +86,14 @@ def terminal_region_entry(run: ClosedLoopResult, terminal: TerminalIngredients, 
 def run_verdict(
     run: ClosedLoopResult, Q: np.ndarray, terminal: TerminalIngredients | None = None, alpha: float | None = None
 ) -> dict[str, Any]:
-    """Divergence and terminal-region verdicts of a closed loop (results.json ``nmpc.*``).
+    """``diverged`` and ``left_state_set`` of a closed loop, with ``terminal`` and ``alpha`` also
+    :func:`terminal_region_entry` (``nmpc.*``).
 
     Parameters
     ----------
-    run : ClosedLoopResult
-        The closed loop.
-    Q : ndarray (3, 3)
-        State weight of (19b) used by :func:`diverged`.
-    terminal : TerminalIngredients, optional
-        With ``alpha``: also the terminal-region verdicts of :func:`terminal_region_entry`.
-    alpha : float, optional
-        Level of Omega (24).
-
-    Returns
-    -------
-    dict
-        ``diverged``, ``left_state_set`` and, with ``terminal`` and ``alpha``,
-        ``entered_terminal_region_step`` and ``stays_in_terminal_region``.
+    run, Q
+        Module docstring.
+    terminal, alpha : TerminalIngredients, float, optional
     """
     out: dict[str, Any] = {"diverged": diverged(run, Q), "left_state_set": left_state_set(run)}
     if terminal is not None and alpha is not None:
@@ -156,20 +102,14 @@ def run_verdict(
 
 
 def run_summary(run: ClosedLoopResult, Q: np.ndarray, tol: float = 1e-6) -> dict:
-    """:meth:`ClosedLoopResult.summary` plus ``diverged`` and ``constraints_respected`` (see the module text).
+    """:meth:`ClosedLoopResult.summary` plus ``diverged`` and ``constraints_respected``.
 
     Parameters
     ----------
-    run : ClosedLoopResult
-        The closed loop.
-    Q : ndarray (3, 3)
-        State weight used by :func:`diverged`.
+    run, Q
+        Module docstring.
     tol : float
-        Largest constraint violation that counts as respected (SI units of the violated bound).
-
-    Returns
-    -------
-    dict
+        Largest violation of Delta X, Delta U that counts as respected (SI units): the solvers' feasibility tolerance.
     """
     out = run.summary()
     out["diverged"] = diverged(run, Q)
@@ -178,19 +118,13 @@ def run_summary(run: ClosedLoopResult, Q: np.ndarray, tol: float = 1e-6) -> dict
 
 
 def disturbance_rejected(run: Any, k_start: int) -> bool:
-    """Whether a sweep run with the disturbance (47) from step ``k_start`` on settled back.
+    """Whether a sweep run with the disturbance (47) from step ``k_start`` on converged, kept the constraints and had
+    no failed solve from ``k_start`` on.
 
     Parameters
     ----------
     run : drift.studies.sweep.RunResult
-        The judged run: it must have converged (within the tolerance of its
-        :class:`~drift.studies.sweep.SuccessCriterion`) and kept the constraints.
     k_start : int
-        First step of the disturbance; no solve may fail from this step on.
-
-    Returns
-    -------
-    bool
     """
     return bool(run.converged and run.constraints_ok and np.all(run.step_success[k_start:]))
 
@@ -198,36 +132,20 @@ def disturbance_rejected(run: Any, k_start: int) -> bool:
 def threshold_verdict(
     values: Sequence[float], threshold: float, above: bool, unit: str = "", min_runs: int = 3
 ) -> dict[str, Any]:
-    """Whether repeated measurements lie above (or below) a threshold, or the spread leaves it open.
-
-    The verdict is given only when the interquartile range of the values lies
-    wholly on one side of the threshold; otherwise it is inconclusive (also with
-    fewer than ``min_runs`` values).  Used for the timing claims ("the mean solve
-    time exceeds T_s"), whose values are the per-run means of repeated closed loops.
+    """Whether repeated measurements (e.g. per-run mean solve times) lie above or below a threshold: ``holds`` is None
+    unless the interquartile range lies wholly on one side and there are ``min_runs`` values; ``shown`` gives the
+    median and IQR as text. ValueError for non-finite values or ``min_runs`` < 2.
 
     Parameters
     ----------
     values : sequence of float
-        One measurement per run (e.g. mean solve time per step of each run, ms).
+        One measurement per run.
     threshold : float
-        The threshold (same unit).
     above : bool
         The claim: the values exceed the threshold (True) or stay below it (False).
     unit : str
-        Unit shown in the text.
+        Shown in the text.
     min_runs : int
-        Fewest runs for a verdict, >= 2.
-
-    Returns
-    -------
-    dict
-        ``{"holds": True | False | None, "shown": text with the median and the IQR, "median", "q1", "q3",
-        "runs", "threshold"}``; ``holds`` is None (inconclusive) when the IQR contains the threshold.
-
-    Raises
-    ------
-    ValueError
-        No finite values, or ``min_runs`` < 2.
     """
     v = np.asarray(values, dtype=float).ravel()
     if v.size == 0 or not np.all(np.isfinite(v)):

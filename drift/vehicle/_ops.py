@@ -1,12 +1,4 @@
-"""Array back-ends shared by the NumPy and CasADi forms of the model.
-
-Every equation of the vehicle model is written once, against the small set of
-elementary operations defined here.  Passing :data:`NUMPY` evaluates it on
-(vectorized) NumPy arrays; passing :data:`CASADI` builds a symbolic CasADi
-expression for automatic differentiation and the NMPC; :data:`MATH` evaluates
-it on Python floats (the plant's single-state step, about ten times faster
-than NumPy on scalars).
-"""
+"""Array back-ends on which every equation of the vehicle is written once: NumPy, CasADi and Python floats."""
 
 from __future__ import annotations
 
@@ -15,6 +7,8 @@ from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
+
+__all__ = ["NUMPY", "CASADI", "MATH", "ops_for"]
 
 NUMPY = SimpleNamespace(
     name="numpy",
@@ -30,7 +24,7 @@ NUMPY = SimpleNamespace(
     fmax=np.maximum,
     where=np.where,
 )
-"""Element-wise NumPy operations (broadcasting over any array shape)."""
+"""Element-wise NumPy operations (broadcasting over any shape)."""
 
 CASADI = SimpleNamespace(
     name="casadi",
@@ -46,7 +40,7 @@ CASADI = SimpleNamespace(
     fmax=ca.fmax,
     where=lambda cond, a, b: ca.if_else(cond, a, b),
 )
-"""Symbolic CasADi operations (SX or MX)."""
+"""Symbolic CasADi operations (SX or MX), for automatic differentiation and the NMPC."""
 
 MATH = SimpleNamespace(
     name="math",
@@ -62,15 +56,14 @@ MATH = SimpleNamespace(
     fmax=max,
     where=lambda cond, a, b: a if cond else b,
 )
-"""Scalar operations on Python floats (``math``)."""
+"""Scalar operations on Python floats, for the plant's single-state step."""
 
 _CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
 _FLOAT_TYPES = frozenset({float, np.float64})
 
 
 def ops_for(*values: object) -> SimpleNamespace:
-    """Return :data:`CASADI` if any value is a CasADi object, :data:`MATH` if all are Python floats,
-    else :data:`NUMPY`."""
+    """The back-end of ``values``: CASADI if one is symbolic, MATH if all are Python floats, else NUMPY."""
     kinds = set(map(type, values))
     if kinds <= _FLOAT_TYPES:
         return MATH

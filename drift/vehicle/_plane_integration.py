@@ -1,9 +1,4 @@
-"""Fixed-step RK4 of the car with delta_f and F_xr held, vectorized over initial states.
-
-Private helpers of :mod:`drift.vehicle.phase_plane`: argument checks, the right-hand
-side with v_x frozen or free, one RK4 step, and the exit test against the
-state set X (12b).
-"""
+"""Helpers of :mod:`drift.vehicle.phase_plane`: argument checks, RK4 with delta_f and F_xr held, the exit test of X."""
 
 from __future__ import annotations
 
@@ -11,6 +6,18 @@ import numpy as np
 
 from .constraints import Box
 from .model import VehicleModel
+
+__all__ = [
+    "LONGITUDINAL",
+    "VX_MIN",
+    "check_positive",
+    "check_common",
+    "held_rates",
+    "rk4_held",
+    "outside",
+    "leaves",
+    "lateral_initial_states",
+]
 
 LONGITUDINAL: tuple[str, ...] = ("frozen", "free")
 
@@ -37,7 +44,7 @@ def check_common(delta: float, vx: float, t_final: float, dt: float, longitudina
 
 
 def held_rates(model: VehicleModel, x: np.ndarray, delta: float, Fxr: float, frozen: bool) -> np.ndarray:
-    """Right-hand side on the active points; dv_x/dt = 0 when the plane is frozen."""
+    """Right-hand side of the car, with dv_x/dt = 0 when the plane is frozen."""
     xdot = model.car_rates(x, delta, Fxr)
     if frozen:
         xdot[..., 2] = 0.0
@@ -60,7 +67,7 @@ def outside(x: np.ndarray, box: Box, vx_min: float) -> np.ndarray:
 
 
 def leaves(x: np.ndarray, box: Box, vx_min: float) -> np.ndarray:
-    """Whether each point is outside X (v_x < vx_min counts): ``outside(x, box, vx_min) >= 0``, faster."""
+    """Mask of the points outside X (v_x < vx_min counts): ``outside(x, box, vx_min) >= 0`` without the index."""
     return ((x < box.lb) | (x > box.ub)).any(axis=-1) | (x[..., 2] < vx_min)
 
 

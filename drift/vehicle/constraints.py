@@ -1,8 +1,4 @@
-"""Box constraint sets: U and X of (12), their shifted forms (17) and (38).
-
-A :class:`Box` is the set {z : lower <= z <= upper}.  The controllers use it
-for input and state constraints, the equilibrium search for the state domain.
-"""
+"""Boxes: the input and state sets U and X of (12), their shifted forms (17) and symmetric forms (38)."""
 
 from __future__ import annotations
 
@@ -18,20 +14,12 @@ __all__ = ["Box", "state_box", "input_box"]
 
 @dataclass(frozen=True)
 class Box:
-    """Axis-aligned box {z in R^n : lower <= z <= upper}.
+    """Axis-aligned box {z : lower <= z <= upper} (SI units, rad); ValueError for lengths or bounds that do not fit.
 
     Parameters
     ----------
     lower, upper : sequence of float
-        Bounds in the units of the variable (SI, rad).
-    names : sequence of str
-        Component names, used in error messages.
-
-    Raises
-    ------
-    ValueError
-        ``lower``, ``upper`` and ``names`` differ in length, or a lower bound
-        exceeds its upper bound.
+    names : sequence of str, the components' names in error messages
     """
 
     lower: tuple[float, ...]
@@ -67,19 +55,13 @@ class Box:
         return len(self.lower)
 
     def contains(self, z: np.ndarray, tol: float = 0.0) -> np.ndarray:
-        """Boolean mask: which points z (..., n) lie in the box, up to ``tol``.
+        """Mask (...) of the points z (..., n) within the bounds widened by ``tol``.
 
         Parameters
         ----------
         z : array_like (..., n)
-            Points, in the units of the variable (SI, rad).
-        tol : float
-            Allowed excess over each bound, in the units of the variable.
-
-        Returns
-        -------
-        ndarray (...) of bool
-            True where lower - tol <= z <= upper + tol in every component.
+        tol : float, default 0
+            Allowed excess over each bound.
         """
         z = np.asarray(z, dtype=float)
         if z.shape == (len(self.lower),):  # one point (the closed loops' per-step checks): the same comparisons
@@ -87,35 +69,23 @@ class Box:
         return np.all((z >= self.lb - tol) & (z <= self.ub + tol), axis=-1)
 
     def violation(self, z: np.ndarray) -> np.ndarray:
-        """Largest bound violation of each point z (..., n), 0 inside the box.
+        """Largest bound violation max(lower - z, z - upper, 0) over the components of each point z (..., n).
 
         Parameters
         ----------
         z : array_like (..., n)
-            Points, in the units of the variable (SI, rad).
-
-        Returns
-        -------
-        ndarray (...)
-            max over the components of max(lower - z, z - upper, 0), in the units of the variable.
         """
         z = np.asarray(z, dtype=float)
         return np.max(np.maximum(np.maximum(self.lb - z, z - self.ub), 0.0), axis=-1)
 
     def require(self, z: np.ndarray, what: str = "point") -> None:
-        """Raise :class:`ValueError` naming the first component of ``z`` outside the box.
+        """Raise :class:`ValueError` naming the first component of a point of ``z`` (..., n) outside the box.
 
         Parameters
         ----------
         z : array_like (..., n)
-            Point or points, reshaped to (-1, n); in the units of the variable (SI, rad).
-        what : str
-            What ``z`` is, used at the start of the error message.
-
-        Raises
-        ------
-        ValueError
-            A component of a point is outside its bounds (checked without tolerance).
+        what : str, default "point"
+            What ``z`` is, at the start of the message.
         """
         z = np.asarray(z, dtype=float).reshape(-1, self.dim)
         for row in z:
@@ -127,36 +97,17 @@ class Box:
                     )
 
     def shifted(self, center: Sequence[float]) -> Box:
-        """The box in deviation coordinates z - center, as in eq. (17).
+        """The box in deviation coordinates z - center, eq. (17), its names prefixed with ``"d"``.
 
         Parameters
         ----------
-        center : sequence of float (n,)
-            Point subtracted from both bounds, e.g. x_ref or u_ref of eq. (13).
-
-        Returns
-        -------
-        Box
-            Bounds lower - center, upper - center; each name prefixed with ``"d"``.
+        center : sequence of float (n,), e.g. x_ref or u_ref of (13)
         """
         c = np.asarray(center, dtype=float)
         return Box(self.lb - c, self.ub - c, [f"d{n}" for n in self.names])
 
     def symmetric(self) -> Box:
-        """Largest origin-symmetric box inside this one, eq. (38) (Remark 4).
-
-        Requires the origin to be inside the box.
-
-        Returns
-        -------
-        Box
-            Bounds -h, h with h = min(-lower, upper), same names.
-
-        Raises
-        ------
-        ValueError
-            The origin is not inside the box.
-        """
+        """Largest box [-h, h] inside, h = min(-lower, upper), eq. (38) (Remark 4); ValueError if 0 is outside."""
         if not np.all((self.lb <= 0) & (self.ub >= 0)):
             raise ValueError(f"symmetric(): the origin is not inside {self}")
         half = np.minimum(-self.lb, self.ub)
@@ -164,27 +115,15 @@ class Box:
 
 
 def state_box() -> Box:
-    """State constraint set X of eq. (12b): |v_y| <= 20 m/s, |gamma| <= 1 rad/s, 0 <= v_x <= 40 m/s.
-
-    Returns
-    -------
-    Box
-        3-D box with components ``"v_y"``, ``"gamma"``, ``"v_x"``.
-    """
+    """State set X of (12b): |v_y| <= 20 m/s, |gamma| <= 1 rad/s, 0 <= v_x <= 40 m/s."""
     return Box([-20.0, -1.0, 0.0], [20.0, 1.0, 40.0], ["v_y", "gamma", "v_x"])
 
 
 def input_box(p: VehicleParams) -> Box:
-    """Input constraint set U of eq. (12a), from the friction limits (4a) and (4b) (N).
+    """Input set U of (12a): |F_yf| <= mu F_zf (4a), |F_xr| <= mu F_zr (4b) (N).
 
     Parameters
     ----------
     p : VehicleParams
-        Vehicle parameters; the bounds are +-mu F_zf and +-mu F_zr.
-
-    Returns
-    -------
-    Box
-        2-D box with components ``"F_yf"``, ``"F_xr"`` (N).
     """
     return Box([-p.Fyf_max, -p.Fxr_max], [p.Fyf_max, p.Fxr_max], ["F_yf", "F_xr"])

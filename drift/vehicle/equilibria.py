@@ -1,35 +1,9 @@
-"""Equilibria of the vehicle model, eq. (7), their Jacobians (8)-(9) and kinds.
+"""Equilibria (7) of the vehicle, their Jacobians (8)-(9) and kinds (Fig. 2).
 
-For a steering angle delta_f and a longitudinal velocity v_x set in advance
-(Section 2.2), an equilibrium is a root (v_y, gamma, F_xr) of eq. (1) with the
-front force given by the tire (2a), (3a).  The longitudinal equation is linear
-in F_xr, so F_xr(v_y, gamma) is eliminated; the two lateral equations are
-then solved on a grid over the state box X (12b) followed by Newton polishing,
-which finds **all** roots in the box, not only the one nearest a guess.
-
-Front-tire branch.  The controlled system (6) takes the front force as its
-input and recovers the steering angle with the inverse tire (5), which exists
-only on the rising branch of the Magic Formula, |alpha_f| <= alpha_peak.  A
-root with the front tire past its peak cannot be written as an equilibrium
-(x^eq, u^eq) of (6); :func:`find_equilibria` drops such roots unless
-``front_branch="any"`` is passed.
-
-Input limits.  An equilibrium of (6) is an admissible operating point only if
-its input lies in U (12a): |F_yf^eq| <= mu F_zf (4a) and |F_xr^eq| <= mu F_zr
-(4b).  (4a) holds for every root, since the Magic Formula (2a) never exceeds
-its peak |D_sf| = mu F_zf.  (4b) does not: F_xr^eq is whatever balances the
-longitudinal equation of (1), and it exceeds mu F_zr for some roots far past
-the front peak: with ``rear_limit="none"`` and ``front_branch="any"`` at
-v_x = 20 m/s, one root at each whole degree of delta_f in [-20, -15] and
-[14, 21] deg.  (With the friction-circle
-readings of (4c) a rear tire driving at |F_xr| >= mu F_zr has no lateral force
-left, which removes such roots.)  :attr:`Equilibrium.admissible` records
-whether u^eq lies in U; :func:`find_equilibria` keeps only admissible roots
-unless ``inputs="any"`` is passed.  For the equilibria the project uses (the
-sweep of Fig. 2, delta_f in [-8, 8] deg at v_x = 20 m/s, and delta_f = -10 deg
-at 20 and 30 m/s, for every reading of (4c) and either front branch) every
-root is admissible (the largest |F_xr^eq| is 0.86 mu F_zr), so the default
-changes none of them.
+At delta_f and v_x set in advance (Section 2.2), an equilibrium is a root (v_y, gamma, F_xr) of (1) with the front
+force of (2a), (3a): F_xr is eliminated (the longitudinal equation is linear in it), the lateral equations are solved on
+a grid over X (12b) with Newton polishing. A root is an equilibrium of (6) only with its front tire on the invertible
+branch of (5) (``front_branch``), an admissible operating point only with u^eq in U (12a) (``inputs``).
 """
 
 from __future__ import annotations
@@ -61,34 +35,22 @@ __all__ = [
 
 EquilibriumKind = Literal["stable", "saddle", "unstable"]
 EQUILIBRIUM_KINDS: tuple[str, ...] = ("stable", "saddle", "unstable")
-"""The kinds of :func:`classify`, the choices of ``kind`` in :func:`find_equilibrium`."""
+"""The kinds of :func:`classify`."""
 
 FRONT_BRANCHES: tuple[str, ...] = ("invertible", "any")
-"""Choices of ``front_branch`` in :func:`find_equilibria`: roots with the front tire on the invertible
-branch of (5) only, or every root of (1)."""
+"""Choices of ``front_branch`` in :func:`find_equilibria`."""
 
 EQUILIBRIUM_INPUTS: tuple[str, ...] = ("admissible", "any")
-"""Choices of ``inputs`` in :func:`find_equilibria`: roots whose u^eq lies in U (12a) only, or every root."""
+"""Choices of ``inputs`` in :func:`find_equilibria`."""
 
 
 def classify(eigenvalues: Sequence[complex], tol: float = 1e-9) -> EquilibriumKind:
-    """Kind of an equilibrium from the eigenvalues of A_l, eq. (9).
-
-    ``"stable"`` if every eigenvalue has a negative real part, ``"unstable"``
-    if every one has a positive real part, ``"saddle"`` otherwise.  Real parts
-    within ``tol`` of zero count as neither and give ``"saddle"``.
+    """Kind by the eigenvalues of A_l (9): "stable" if all real parts < -tol, "unstable" if all > tol, else "saddle".
 
     Parameters
     ----------
     eigenvalues : sequence of complex
-        Eigenvalues of A_l, eq. (9) (1/s).
-    tol : float
-        Half-width of the band of real parts around zero (1/s).
-
-    Returns
-    -------
-    {"stable", "saddle", "unstable"}
-        Kind of the equilibrium.
+    tol : float (1/s), default 1e-9
     """
     re = np.real(np.asarray(eigenvalues))
     if np.all(re < -tol):
@@ -99,26 +61,13 @@ def classify(eigenvalues: Sequence[complex], tol: float = 1e-9) -> EquilibriumKi
 
 
 def jacobians(model: VehicleModel, x: Sequence[float], u: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-    """Jacobians A_l = dF/dx (3x3) and B_l = dF/du (3x2) of system (6), eq. (9).
-
-    Computed by CasADi's automatic differentiation at state x (m/s, rad/s,
-    m/s) and input u = [F_yf, F_xr] (N).
+    """Jacobians A_l = dF/dx (3, 3) and B_l = dF/du (3, 2) of system (6) at (x, u), eq. (9), by CasADi AD.
 
     Parameters
     ----------
     model : VehicleModel
-        The vehicle; its :meth:`~drift.vehicle.model.VehicleModel.casadi_rates` is differentiated.
-    x : sequence of 3 floats
-        State [v_y, gamma, v_x] (m/s, rad/s, m/s).
-    u : sequence of 2 floats
-        Input [F_yf, F_xr] (N).
-
-    Returns
-    -------
-    A_l : ndarray (3, 3)
-        dF/dx at (x, u).
-    B_l : ndarray (3, 2)
-        dF/du at (x, u).
+    x : 3 floats [v_y, gamma, v_x] (m/s, rad/s, m/s)
+    u : 2 floats [F_yf, F_xr] (N)
     """
     return _jacobian_function(model)(np.asarray(x, float), np.asarray(u, float))
 
@@ -138,51 +87,31 @@ def _jacobian_function(model: VehicleModel):
 
 @dataclass(frozen=True)
 class Equilibrium:
-    """An equilibrium (x^eq, u^eq) of system (6), eq. (7).
-
-    Attributes
-    ----------
-    delta : float
-        Steering angle delta_f^eq (rad).
-    x : ndarray (3,)
-        State [v_y, gamma, v_x] (m/s, rad/s, m/s).
-    u : ndarray (2,)
-        Input [F_yf, F_xr] (N).
-    A, B : ndarray
-        Jacobians A_l (3, 3) and B_l (3, 2) of eq. (9) of system (6) at the equilibrium.
-    eigenvalues : ndarray (3,)
-        Eigenvalues of A (1/s).
-    kind : {"stable", "saddle", "unstable"}
-        From :func:`classify`.
-    residual : float
-        Infinity norm of F(x, u) at the equilibrium (m/s^2, rad/s^2).
-    front_slip : float
-        Front slip angle alpha_f (rad).
-    admissible : bool
-        Whether u^eq lies in U (12a): |F_yf| <= mu F_zf (4a) and |F_xr| <= mu F_zr (4b), without
-        tolerance (see the module docstring; (4a) holds for every root).
-    """
+    """An equilibrium (x^eq, u^eq) of system (6), eq. (7)."""
 
     delta: float
+    """Steering angle delta_f^eq (rad)."""
     x: np.ndarray
+    """State [v_y, gamma, v_x] (m/s, rad/s, m/s)."""
     u: np.ndarray
+    """Input [F_yf, F_xr] (N)."""
     A: np.ndarray = field(repr=False)
+    """Jacobian A_l (3, 3) of (9)."""
     B: np.ndarray = field(repr=False)
+    """Jacobian B_l (3, 2) of (9)."""
     eigenvalues: np.ndarray = field(repr=False)
+    """Eigenvalues of A (1/s)."""
     kind: EquilibriumKind
+    """From :func:`classify`."""
     residual: float
+    """Infinity norm of F(x, u) (m/s^2, rad/s^2)."""
     front_slip: float
+    """Front slip angle alpha_f (rad)."""
     admissible: bool
+    """Whether u lies in U (12a), without tolerance."""
 
     def as_dict(self) -> dict:
-        """JSON-friendly summary (degrees for delta_f, SI otherwise).
-
-        Returns
-        -------
-        dict
-            Keys ``"delta_deg"`` (deg), ``"vx"`` (m/s), ``"x"``, ``"u"`` (lists of float),
-            ``"kind"``, ``"eigenvalues_real"`` (real parts, 1/s), ``"residual"`` and ``"admissible"``.
-        """
+        """JSON summary of the fields, ``delta_deg`` in deg and ``eigenvalues_real`` the real parts (1/s)."""
         return {
             "delta_deg": float(np.rad2deg(self.delta)),
             "vx": float(self.x[2]),
@@ -222,48 +151,22 @@ def find_equilibria(
     grid: tuple[int, int] = (241, 121),
     tol: float = 1e-9,
 ) -> list[Equilibrium]:
-    """All equilibria of the car at steering delta_f (rad) and speed v_x (m/s), eq. (7).
-
-    By default an equilibrium is a root of (1) that is an equilibrium (x^eq, u^eq) of system (6)
-    with u^eq in U (12a): front tire on the invertible branch of (5) and |F_xr^eq| <= mu F_zr (4b)
-    (module docstring).  ``front_branch="any"`` and ``inputs="any"`` drop either condition.
+    """All equilibria (7) of the car at delta_f and v_x, sorted by v_y; ValueError for an argument out of range.
 
     Parameters
     ----------
     model : VehicleModel
-        The vehicle.
-    delta : float
-        Steering angle delta_f^eq (rad).
-    vx : float
-        Longitudinal velocity v_x^eq (m/s), > 0 and inside ``box``.
-    box : Box, optional
-        State domain searched, X of (12b) by default.
-    front_branch : {"invertible", "any"}
-        Keep only roots whose front tire is on the invertible branch of (5)
-        (the equilibria of system (6)), or every root of (1) (:data:`FRONT_BRANCHES`).
-        Default ``"invertible"``.
-    inputs : {"admissible", "any"}
-        Keep only roots whose input u^eq = [F_yf^eq, F_xr^eq] lies in U (12a), i.e. satisfies the
-        friction limits (4a) and (4b), or also those with |F_xr^eq| > mu F_zr
-        (:data:`EQUILIBRIUM_INPUTS`); :attr:`Equilibrium.admissible` tells them apart.
-        Default ``"admissible"``.
-    grid : (int, int)
-        Grid resolution (n_vy, n_gamma) in (v_y, gamma) for the sign-change search, two integers >= 2.
-        Default (241, 121): steps of 1/6 m/s and 1/60 rad/s over X (12b).
-    tol : float
-        Residual tolerance (m/s^2, rad/s^2) for accepting a root, a finite number > 0.  Default 1e-9.
-
-    Returns
-    -------
-    list of Equilibrium
-        Sorted by v_y.
-
-    Raises
-    ------
-    ValueError
-        ``delta`` is not finite, ``vx`` is not > 0, ``vx`` is outside the
-        v_x bounds of ``box``, ``front_branch`` or ``inputs`` is not one of its
-        choices, ``grid`` is not two integers >= 2, or ``tol`` is not a finite number > 0.
+    delta : float (rad)
+    vx : float (m/s), > 0 and inside ``box``
+    box : Box, optional, the state domain searched, default X of (12b)
+    front_branch : {"invertible", "any"}, default "invertible"
+        Keep only roots with the front tire on the invertible branch of (5), or every root of (1).
+    inputs : {"admissible", "any"}, default "admissible"
+        Keep only roots with u^eq in U (12a), or also those with |F_xr^eq| > mu F_zr.
+    grid : (int, int), default (241, 121)
+        Grid (n_vy, n_gamma) of the sign-change search, each >= 2; the default has steps of 1/6 m/s and 1/60 rad/s on X.
+    tol : float (m/s^2, rad/s^2), default 1e-9
+        Largest residual of an accepted root, > 0.
     """
     box = state_box() if box is None else box
     _check_choice("front_branch", front_branch, FRONT_BRANCHES)
@@ -332,7 +235,7 @@ def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
 
 
 def _check_grid(grid: object) -> tuple[int, int]:
-    """``grid`` as two ints >= 2 (n_vy, n_gamma), else a ValueError naming it."""
+    """``grid`` as two ints >= 2, else a ValueError naming it."""
     try:
         values = tuple(grid)  # type: ignore[arg-type]
     except TypeError:
@@ -350,39 +253,18 @@ def find_equilibrium(
     near: Sequence[float] | None = None,
     **kwargs,
 ) -> Equilibrium:
-    """The single equilibrium at (delta_f, v_x), e.g. a reference for control, eq. (7).
+    """The single equilibrium (7) at (delta_f, v_x) of ``kind``, or the one nearest ``near``: e.g. a reference.
 
-    Among the roots of :func:`find_equilibria` keep those of ``kind`` (if
-    given) and return the unique one, or the one nearest ``near`` =
-    [v_y, gamma] (m/s, rad/s).  Raises :class:`ValueError` if none is left, or
-    if several are left and ``near`` is not given.
+    ValueError if none is left, if several are and ``near`` is not given, or as :func:`find_equilibria`.
 
     Parameters
     ----------
     model : VehicleModel
-        The vehicle.
-    delta : float
-        Steering angle delta_f^eq (rad).
-    vx : float
-        Longitudinal velocity v_x^eq (m/s).
+    delta, vx : float (rad, m/s)
     kind : {"stable", "saddle", "unstable"}, optional
-        Keep only equilibria of this kind (:func:`classify`).
-    near : sequence of 2 floats, optional
-        [v_y (m/s), gamma (rad/s)]; among several equilibria, return the one
-        nearest it (Euclidean distance).
+    near : 2 floats [v_y, gamma] (m/s, rad/s), optional
     **kwargs
-        Passed on to :func:`find_equilibria` (``box``, ``front_branch``, ``inputs``, ``grid``, ``tol``).
-
-    Returns
-    -------
-    Equilibrium
-        The selected equilibrium.
-
-    Raises
-    ------
-    ValueError
-        ``kind`` is not one of :data:`EQUILIBRIUM_KINDS`, no equilibrium (of ``kind``) is found,
-        several are found and ``near`` is not given, or :func:`find_equilibria` rejects the arguments.
+        Passed to :func:`find_equilibria`.
     """
     if kind is not None:
         _check_choice("kind", kind, EQUILIBRIUM_KINDS)
@@ -406,28 +288,13 @@ def find_equilibrium(
 
 
 def equilibrium_sweep(model: VehicleModel, deltas: Sequence[float], vx: float, **kwargs) -> list[Equilibrium]:
-    """All equilibria for each steering angle in ``deltas`` (rad) at speed v_x (m/s) (Fig. 2).
+    """The equilibria of each steering angle of ``deltas`` (rad) at speed ``vx`` (m/s), in that order (Fig. 2).
 
     Parameters
     ----------
-    model : VehicleModel
-        The vehicle.
     deltas : sequence of float
-        Steering angles delta_f^eq (rad).
-    vx : float
-        Longitudinal velocity v_x^eq (m/s).
-    **kwargs
-        Passed on to :func:`find_equilibria` (``box``, ``front_branch``, ``inputs``, ``grid``, ``tol``).
-
-    Returns
-    -------
-    list of Equilibrium
-        The equilibria of each angle in the order of ``deltas``, each group sorted by v_y.
-
-    Raises
-    ------
-    ValueError
-        :func:`find_equilibria` rejects an angle or ``vx``.
+    model, vx, **kwargs
+        As in :func:`find_equilibria`.
     """
     out: list[Equilibrium] = []
     for delta in deltas:

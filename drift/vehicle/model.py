@@ -1,15 +1,8 @@
-"""The 3-DOF bicycle model, eq. (1), in its two forms, and its discretization.
+"""The 3-DOF bicycle model (1), as the physical car and as the controlled system (6), and its RK4 map (11).
 
-* The **physical car** has the steering angle and the drive force as inputs,
-  ``(x, delta_f, F_xr)``; the front force comes from the tire (2a), (3a).
-  It is used for equilibria and the phase plane.
-* The **controlled system** (6) has the force input ``u = [F_yf, F_xr]``; the
-  steering angle that realizes F_yf is recovered from the inverse tire (5).
-
-Both forms call one implementation of eq. (1), :func:`_rates`, which runs on
-NumPy arrays (vectorized over any leading shape) or on CasADi symbols.  States
-are ``x = [v_y, gamma, v_x]`` (m/s, rad/s, m/s) on the last axis; inputs are
-``u = [F_yf, F_xr]`` (N).
+The car has the inputs (delta_f, F_xr) and its front force from the tire (2a), (3a); the controlled system (6) has
+u = [F_yf, F_xr] (N) and recovers delta_f by the inverse tire (5). States x = [v_y, gamma, v_x] (m/s, rad/s, m/s),
+v_x > 0, and inputs lie on the last axis of NumPy arrays of any leading shape, or are CasADi symbols.
 """
 
 from __future__ import annotations
@@ -79,25 +72,14 @@ def _check_finite(name: str, value: np.ndarray) -> np.ndarray:
 
 
 def rk4_step(rhs: Callable[[Any, Any], Any], x: Any, u: Any, Ts: float) -> Any:
-    """One classical Runge-Kutta step of length Ts (s) for x' = rhs(x, u), eq. (11).
-
-    Works on NumPy arrays and on CasADi expressions alike.
+    """One classical Runge-Kutta step of length ``Ts`` (s), ``u`` held, for x' = rhs(x, u), eq. (11).
 
     Parameters
     ----------
     rhs : callable
-        Right-hand side ``rhs(x, u) -> xdot``, of the same shape and kind as ``x``.
-    x : array or CasADi expression
-        State at the start of the step.
-    u : any
-        Input, held over the step and passed unchanged to ``rhs``.
+        ``rhs(x, u) -> xdot``, of the shape and kind of ``x``.
+    x, u : NumPy or CasADi values
     Ts : float
-        Step length (s).
-
-    Returns
-    -------
-    array or CasADi expression
-        State after the step, of the same shape as ``x``.
     """
     k1 = rhs(x, u)
     k2 = rhs(x + Ts / 2 * k1, u)
@@ -108,22 +90,16 @@ def rk4_step(rhs: Callable[[Any, Any], Any], x: Any, u: Any, Ts: float) -> Any:
 
 @dataclass(frozen=True)
 class VehicleModel:
-    """3-DOF vehicle model, eq. (1), with Magic Formula tires and air resistance.
+    """3-DOF vehicle model (1) with Magic Formula tires and air resistance.
+
+    TypeError for a ``params`` not VehicleParams, ValueError for an unknown ``rear_limit``. The NumPy methods raise
+    ValueError for a bad last dimension, :class:`~drift.errors.DomainError` for a non-finite state, input, or v_x <= 0.
 
     Parameters
     ----------
     params : VehicleParams
-        Vehicle parameters (Table 1 by default).
     rear_limit : {"none", "scale", "clip", "smooth_clip"}
-        Reading of the rear friction circle (4c); see :mod:`drift.vehicle.tire`.
-        Default ``"clip"``.
-
-    Raises
-    ------
-    TypeError
-        ``params`` is not a :class:`~drift.vehicle.params.VehicleParams`.
-    ValueError
-        ``rear_limit`` is not one of :data:`~drift.vehicle.tire.REAR_LIMITS`.
+        Reading of the rear friction circle (4c) (:mod:`drift.vehicle.tire`).
     """
 
     params: VehicleParams = PAPER_PARAMS
@@ -137,54 +113,24 @@ class VehicleModel:
 
     # ------------------------------------------------------------------ physical car
     def front_force(self, x: np.ndarray, delta: Any) -> np.ndarray:
-        """Front lateral force F_yf (N) of the car at state x and steering delta (rad), eqs. (2a), (3a).
+        """Front lateral force F_yf (N) of the car at states ``x`` and steering angle ``delta`` (rad), eqs. (2a), (3a).
 
         Parameters
         ----------
-        x : array (..., 3)
-            States [v_y (m/s), gamma (rad/s), v_x (m/s)]; v_x must be > 0.
-        delta : float or array broadcastable to x[..., 0]
-            Front steering angle delta_f (rad).
-
-        Returns
-        -------
-        array (...)
-            Front lateral force F_yf (N).
-
-        Raises
-        ------
-        ValueError
-            The last dimension of ``x`` is not 3.
-        DomainError
-            ``x`` is not finite or has v_x <= 0 (:class:`drift.errors.DomainError`).
+        x : ndarray (..., 3)
+        delta : float or ndarray (...)
         """
         x = _check_state(x)
         alpha_f, _ = slip_angles(x[..., 0], x[..., 1], x[..., 2], np.asarray(delta, dtype=float), self.params)
         return front_lateral_force(alpha_f, self.params)
 
     def car_rates(self, x: np.ndarray, delta: Any, Fxr: Any) -> np.ndarray:
-        """State derivative of the physical car, eq. (1), steering input (NumPy).
+        """Derivative (..., 3) of the car, eq. (1) with the front force of the tire (2a).
 
         Parameters
         ----------
-        x : array (..., 3)
-            States [v_y (m/s), gamma (rad/s), v_x (m/s)]; v_x must be > 0.
-        delta : float or array broadcastable to x[..., 0]
-            Front steering angle delta_f (rad).
-        Fxr : float or array broadcastable to x[..., 0]
-            Rear drive force F_xr (N).
-
-        Returns
-        -------
-        array (..., 3)
-            [dv_y/dt (m/s^2), dgamma/dt (rad/s^2), dv_x/dt (m/s^2)].
-
-        Raises
-        ------
-        ValueError
-            The last dimension of ``x`` is not 3.
-        DomainError
-            ``x``, ``delta`` or ``Fxr`` is not finite, or v_x <= 0 (:class:`drift.errors.DomainError`).
+        x : ndarray (..., 3)
+        delta, Fxr : float or ndarray (...), delta_f (rad) and F_xr (N)
         """
         x = _check_state(x)
         delta = _check_finite("delta_f", delta)
@@ -198,53 +144,25 @@ class VehicleModel:
 
     # ------------------------------------------------------------ controlled system
     def steering(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Steering angle delta_f (rad) that realizes u = [F_yf, F_xr] at state x, eq. (5).
+        """Steering angle delta_f (rad) that realizes u = [F_yf, F_xr] at states x, eq. (5b).
 
         Parameters
         ----------
-        x : array (..., 3)
-            States [v_y, gamma, v_x] (m/s, rad/s, m/s); v_x must be > 0.
-        u : array (..., 2)
-            Inputs [F_yf, F_xr] (N); only F_yf is used.
-
-        Returns
-        -------
-        array (...)
-            Front steering angle delta_f (rad), eq. (5b).
-
-        Raises
-        ------
-        ValueError
-            The last dimension of ``x`` is not 3.
-        DomainError
-            ``x`` or ``u`` is not finite, or v_x <= 0 (:class:`drift.errors.DomainError`).
+        x : ndarray (..., 3)
+        u : ndarray (..., 2), of which only F_yf is used
         """
         x = _check_state(x)
         u = _check_finite("input u", u)
         return steering_from_front_force(x[..., 0], x[..., 1], x[..., 2], u[..., 0], self.params)
 
     def rates(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """State derivative F(x, u) of the controlled system (6) (NumPy).
+        """Derivative F(x, u) (..., 3) of the controlled system (6).
 
         Parameters
         ----------
-        x : array (..., 3)
-            States [v_y, gamma, v_x] (m/s, rad/s, m/s); v_x must be > 0.
-        u : array (..., 2)
-            Inputs [F_yf, F_xr] (N).  F_yf beyond mu F_zf saturates the front
-            tire at its peak slip angle, see :func:`drift.vehicle.tire.front_slip_from_force`.
-
-        Returns
-        -------
-        array (..., 3)
-            [dv_y/dt (m/s^2), dgamma/dt (rad/s^2), dv_x/dt (m/s^2)].
-
-        Raises
-        ------
-        ValueError
-            The last dimension of ``x`` is not 3 or that of ``u`` is not 2.
-        DomainError
-            ``x`` or ``u`` is not finite, or v_x <= 0 (:class:`drift.errors.DomainError`).
+        x : ndarray (..., 3)
+        u : ndarray (..., 2)
+            |F_yf| > mu F_zf holds the front tire at its peak (:func:`~drift.vehicle.tire.front_slip_from_force`).
         """
         x = _check_state(x)
         u = _check_finite("input u", u)
@@ -259,41 +177,23 @@ class VehicleModel:
 
     # ----------------------------------------------------------------- CasADi forms
     def casadi_rates(self) -> ca.Function:
-        """CasADi function ``F(x[3], u[2]) -> xdot[3]`` of the controlled system (6).
-
-        Returns
-        -------
-        casadi.Function
-            ``"F"`` with inputs ``"x"``, ``"u"`` and output ``"xdot"`` (SX); no domain checks.
-        """
+        """CasADi SX function ``F(x[3], u[2]) -> xdot[3]`` of the controlled system (6), without domain checks."""
         x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
         xdot = ca.vertcat(*self._rates(x[0], x[1], x[2], u[0], u[1]))
         return ca.Function("F", [x, u], [xdot], ["x", "u"], ["xdot"])
 
     def casadi_car_rates(self) -> ca.Function:
-        """CasADi function ``F_car(x[3], w[2]) -> xdot[3]`` of the physical car, w = [delta_f, F_xr].
-
-        Returns
-        -------
-        casadi.Function
-            ``"F_car"`` with inputs ``"x"``, ``"w"`` (delta_f in rad, F_xr in N) and output ``"xdot"`` (SX).
-        """
+        """CasADi SX function ``F_car(x[3], w[2]) -> xdot[3]`` of the car, w = [delta_f (rad), F_xr (N)]."""
         x, w = ca.SX.sym("x", 3), ca.SX.sym("w", 2)
         xdot = ca.vertcat(*self._car_rates(x[0], x[1], x[2], w[0], w[1]))
         return ca.Function("F_car", [x, w], [xdot], ["x", "w"], ["xdot"])
 
     def casadi_step(self, Ts: float = SAMPLE_TIME) -> ca.Function:
-        """CasADi function ``f(x, u) -> x+`` of the controlled system (11), one RK4 step.
+        """CasADi function ``f(x[3], u[2]) -> x_next[3]``, one RK4 step of (6) of length ``Ts`` (s), eq. (11).
 
         Parameters
         ----------
         Ts : float
-            Sampling time (s), 0.01 in the paper.
-
-        Returns
-        -------
-        casadi.Function
-            ``"f"`` with inputs ``"x"`` (3), ``"u"`` (2) and output ``"x_next"`` (3).
         """
         F = self.casadi_rates()
         x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
@@ -301,28 +201,13 @@ class VehicleModel:
 
     # ------------------------------------------------------------- discrete (NumPy)
     def step(self, x: np.ndarray, u: np.ndarray, Ts: float = SAMPLE_TIME) -> np.ndarray:
-        """One RK4 step of the controlled system, x(k+1) = F(x(k), u(k)), eq. (11).
+        """One RK4 step x(k+1) = f(x(k), u(k)) of (6), eq. (11); ValueError for Ts <= 0, else raises as :meth:`rates`.
 
         Parameters
         ----------
-        x : array (..., 3)
-            States [v_y, gamma, v_x] (m/s, rad/s, m/s); v_x must be > 0.
-        u : array (..., 2)
-            Inputs [F_yf, F_xr] (N), held over the step.
-        Ts : float
-            Sampling time (s), > 0.
-
-        Returns
-        -------
-        array (..., 3)
-            States after one step.
-
-        Raises
-        ------
-        ValueError
-            ``Ts`` is not > 0, or ``x``, ``u`` have the wrong last dimension.
-        DomainError
-            A state of an RK4 stage or the input is not finite or has v_x <= 0, see :meth:`rates`.
+        x : ndarray (..., 3)
+        u : ndarray (..., 2)
+        Ts : float (s)
         """
         if not Ts > 0:
             raise ValueError(f"sampling time Ts must be > 0, got {Ts!r}")
@@ -333,7 +218,7 @@ class VehicleModel:
         return rk4_step(self.rates, x, u, Ts)
 
     def _scalar_step(self, x: np.ndarray, u: np.ndarray, Ts: float) -> np.ndarray:
-        """:meth:`step` for one state on Python floats (the same eq. (1) through ``_ops.MATH``)."""
+        """:meth:`step` of one state on Python floats (``_ops.MATH``)."""
         Fyf, Fxr = (float(v) for v in _check_finite("input u", u))
 
         def rates(s: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -350,33 +235,3 @@ class VehicleModel:
         k3 = rates(tuple(a + Ts / 2 * b for a, b in zip(s0, k2)))
         k4 = rates(tuple(a + Ts * b for a, b in zip(s0, k3)))
         return np.array([a + Ts / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(s0, k1, k2, k3, k4)])
-
-    def car_step(self, x: np.ndarray, delta: Any, Fxr: Any, Ts: float = SAMPLE_TIME) -> np.ndarray:
-        """One RK4 step of the physical car with constant steering and drive force.
-
-        Parameters
-        ----------
-        x : array (..., 3)
-            States [v_y (m/s), gamma (rad/s), v_x (m/s)]; v_x must be > 0.
-        delta : float or array broadcastable to x[..., 0]
-            Front steering angle delta_f (rad).
-        Fxr : float or array broadcastable to x[..., 0]
-            Rear drive force F_xr (N).
-        Ts : float
-            Step length (s), > 0.
-
-        Returns
-        -------
-        array (..., 3)
-            States after one step.
-
-        Raises
-        ------
-        ValueError
-            ``Ts`` is not > 0, or the last dimension of ``x`` is not 3.
-        DomainError
-            A state of an RK4 stage, ``delta`` or ``Fxr`` is not finite, or v_x <= 0, see :meth:`car_rates`.
-        """
-        if not Ts > 0:
-            raise ValueError(f"sampling time Ts must be > 0, got {Ts!r}")
-        return rk4_step(lambda z, _: self.car_rates(z, delta, Fxr), np.asarray(x, dtype=float), None, Ts)

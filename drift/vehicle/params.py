@@ -1,16 +1,9 @@
-"""Vehicle parameters of Table 1 (E-class sedan, CarSim, 215/70 R17 tires).
-
-All values are SI.  The Magic Formula peak factors ``D_sf`` and ``D_sr`` are
-not stored: they are derived from the friction limit, ``D = -mu * F_z``
-(Section 2.1), so that a change of ``mu`` (Section 4) changes the tires too.
-Table 1 prints the derived values (-7295.9 / -6190.4 N); the reproduction
-report checks them.
-"""
+"""Vehicle parameters of Table 1 (E-class sedan, CarSim, 215/70 R17 tires), SI units."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from functools import cached_property
 
 __all__ = ["VehicleParams", "PAPER_PARAMS"]
@@ -18,19 +11,10 @@ __all__ = ["VehicleParams", "PAPER_PARAMS"]
 
 @dataclass(frozen=True)
 class VehicleParams:
-    """Parameters of the 3-DOF bicycle model, eqs. (1)-(4), Table 1.
+    """Parameters of the 3-DOF bicycle model (1)-(4), Table 1; variants by :func:`dataclasses.replace`.
 
-    Use :func:`dataclasses.replace` for variants, e.g.
-    ``replace(PAPER_PARAMS, mu=0.70)``.  Every field is validated on
-    construction; a non-physical value raises :class:`ValueError` naming it.
-
-    Raises
-    ------
-    TypeError
-        A field is not a real number (``int`` or ``float``; ``bool`` is refused).
-    ValueError
-        A field is not finite; one of m, Iz, lf, lr, mu, g, B_sf, B_sr, C_sf,
-        C_sr, A_air, rho is not > 0; or C_sf or C_sr is outside (1, 2).
+    The peak factors D = -mu F_z are derived (Section 2.1), so a change of mu changes the tires too. TypeError for a
+    field that is no real number; ValueError for one not finite, <= 0 (C_y, C_x excepted), or C_sf, C_sr not in (1, 2).
     """
 
     m: float
@@ -38,9 +22,9 @@ class VehicleParams:
     Iz: float
     """Yaw moment of inertia I_z (kg m^2)."""
     lf: float
-    """Distance from the centre of mass to the front axle l_f (m)."""
+    """Distance l_f from the centre of mass to the front axle (m)."""
     lr: float
-    """Distance from the centre of mass to the rear axle l_r (m)."""
+    """Distance l_r from the centre of mass to the rear axle (m)."""
     mu: float
     """Road friction coefficient mu (-)."""
     g: float
@@ -58,9 +42,9 @@ class VehicleParams:
     rho: float
     """Air density rho (kg/m^3)."""
     C_y: float
-    """Lateral air resistance coefficient C_y (-); may be negative."""
+    """Lateral air resistance coefficient C_y (-), of any sign."""
     C_x: float
-    """Longitudinal air resistance coefficient C_x (-); may be negative."""
+    """Longitudinal air resistance coefficient C_x (-), of any sign."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -121,29 +105,6 @@ class VehicleParams:
         """A_air rho / 2 (kg/m); the air force along an axis is C * air_factor * v^2."""
         return self.A_air * self.rho / 2.0
 
-    def perturbed(self, d_mu: float = 0.0, d_C: float = 0.0) -> VehicleParams:
-        """Return a copy with mu + d_mu and C_x + d_C, C_y + d_C (Section 4).
-
-        Parameters
-        ----------
-        d_mu : float
-            Change of the road friction coefficient mu (-).
-        d_C : float
-            Change added to both air resistance coefficients C_x and C_y (-).
-
-        Returns
-        -------
-        VehicleParams
-            The perturbed copy; the other fields are unchanged.
-
-        Raises
-        ------
-        TypeError, ValueError
-            The perturbed parameters fail the validation of :class:`VehicleParams`
-            (e.g. mu + d_mu <= 0).
-        """
-        return replace(self, mu=self.mu + d_mu, C_x=self.C_x + d_C, C_y=self.C_y + d_C)
-
 
 PAPER_PARAMS = VehicleParams(
     m=1833.0,
@@ -161,4 +122,4 @@ PAPER_PARAMS = VehicleParams(
     C_y=-0.35,
     C_x=0.37,
 )
-"""Table 1 of the paper (inputs, copied as printed)."""
+"""Table 1, as printed."""

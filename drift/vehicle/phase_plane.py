@@ -1,31 +1,10 @@
-"""Lateral phase plane v_y-gamma of the car with the steering angle held, Section 2.2, Fig. 3.
+"""The lateral phase plane v_y-gamma of the car with delta_f and F_xr held (Section 2.2, Fig. 3).
 
-The phase plane shows how the *uncontrolled* car moves when the steering angle
-delta_f is held: trajectories of eq. (1) with the front force from the tire
-(2a), (3a) (the physical car, :meth:`drift.vehicle.model.VehicleModel.car_rates`),
-integrated by a fixed-step classical RK4 that is vectorized over all initial
-states at once.
-
-Treatment of v_x and F_xr (``longitudinal``)
---------------------------------------------
-``"frozen"`` (default)
-    The classic 2-state lateral phase plane: v_x is held at v_x^eq and
-    dv_x/dt is dropped.  The drive force F_xr is held constant (the value of
-    the equilibrium, or a given value); it still enters the lateral dynamics
-    through the rear friction circle (4c).
-``"free"``
-    The full 3-state car with F_xr held constant; v_x starts at v_x^eq and
-    evolves; trajectories are projected on the v_y-gamma plane.
-
-With F_xr held at the value of one equilibrium, that equilibrium is a fixed
-point of both variants; the other equilibria of eq. (7), each with its own
-F_xr^eq, are fixed points of the frozen plane only up to the effect of the
-different F_xr on the rear friction circle (:func:`frozen_fixed_point` gives
-the fixed point of the plane itself).
-
-Stopping rules.  A trajectory stops (and is never integrated further) when it
-leaves the state set X of (12b) or when v_x falls below ``vx_min``; no NaN is
-ever produced or stored.
+Trajectories of the car (1), (2a), (3a) by fixed-step RK4, vectorized over the initial states. Throughout, ``delta`` is
+the steering angle delta_f held (rad), ``vx`` v_x^eq (m/s, > 0), ``Fxr`` the drive force held (N), and ``longitudinal``
+is ``"frozen"`` (default: the classic 2-state plane, v_x held at ``vx``) or ``"free"`` (the 3-state car from ``vx``,
+projected on the plane). A trajectory stops when it leaves ``state_set`` (default X of (12b)) or v_x falls below
+``vx_min`` (m/s); no NaN is stored.
 """
 
 from __future__ import annotations
@@ -66,36 +45,16 @@ __all__ = [
 Longitudinal = Literal["frozen", "free"]
 
 DEFAULT_WINDOW = Box([-10.0, -1.0], [10.0, 1.0], ["v_y", "gamma"])
-"""Plotted window of Fig. 3: v_y in [-10, 10] m/s, gamma in [-1, 1] rad/s."""
+"""Window of Fig. 3: v_y in [-10, 10] m/s, gamma in [-1, 1] rad/s."""
 
 
 def plane_equilibria(model: VehicleModel, delta: float, vx: float, **kwargs) -> list[Equilibrium]:
-    """Equilibria of eq. (7) at (delta_f (rad), v_x (m/s)) drawn in the plane (Fig. 2 markers).
-
-    A thin wrapper of :func:`drift.vehicle.equilibria.find_equilibria`; keyword
-    arguments (e.g. ``front_branch="any"``) are passed on.
+    """Equilibria (7) at (delta_f, v_x) drawn in the plane: :func:`~drift.vehicle.equilibria.find_equilibria`.
 
     Parameters
     ----------
-    model : VehicleModel
-        The vehicle.
-    delta : float
-        Steering angle delta_f^eq (rad).
-    vx : float
-        Longitudinal velocity v_x^eq (m/s), > 0.
-    **kwargs
-        Passed on to :func:`~drift.vehicle.equilibria.find_equilibria` (``box``, ``front_branch``, ``grid``, ``tol``).
-
-    Returns
-    -------
-    list of Equilibrium
-        Sorted by v_y.
-
-    Raises
-    ------
-    ValueError
-        ``delta`` is not finite, ``vx`` is not > 0, or ``vx`` is outside the v_x
-        bounds of the searched box (X of (12b) by default).
+    model, delta, vx, **kwargs
+        Its arguments.
     """
     return find_equilibria(model, float(delta), float(vx), **kwargs)
 
@@ -115,59 +74,34 @@ def _default_fxr(equilibria: Sequence[Equilibrium], delta: float, vx: float) -> 
 
 @dataclass(frozen=True)
 class PhaseTrajectories:
-    """Trajectories of the car with delta_f and F_xr held, in the v_y-gamma plane (Fig. 3).
-
-    Attributes
-    ----------
-    t : ndarray (n_t,)
-        Time (s).
-    states : ndarray (n_t, n_traj, 3)
-        States [v_y (m/s), gamma (rad/s), v_x (m/s)].  After a trajectory
-        stops, its last state (the first one outside X) is repeated; use
-        :meth:`trajectory` for the integrated part.  Never NaN.
-    exit_step : ndarray (n_traj,) of int
-        Index into ``t`` at which a trajectory left X, -1 if it never did.
-    exit_reason : tuple of str
-        Name of the first component outside X (``"v_y"``, ``"gamma"``,
-        ``"v_x"``), ``""`` for trajectories that stayed inside.
-    delta : float
-        Steering angle delta_f (rad).
-    Fxr : float
-        Drive force F_xr held (N).
-    longitudinal : {"frozen", "free"}
-        Treatment of v_x (module docstring).
-    """
+    """Trajectories of the car with delta_f and F_xr held (Fig. 3)."""
 
     t: np.ndarray
+    """Time (s), shape (n_t,)."""
     states: np.ndarray
+    """States (n_t, n_traj, 3) (m/s, rad/s, m/s); a stopped trajectory repeats its first state outside X."""
     exit_step: np.ndarray
+    """Index into ``t`` at which each trajectory left X, -1 if it never did."""
     exit_reason: tuple[str, ...]
+    """First component outside X ("v_y", "gamma", "v_x") of each trajectory, "" if it stayed inside."""
     delta: float
+    """Steering angle delta_f (rad)."""
     Fxr: float
+    """Drive force F_xr held (N)."""
     longitudinal: str
+    """Either "frozen" or "free" (module docstring)."""
 
     @property
     def left(self) -> np.ndarray:
-        """Boolean mask (n_traj,): which trajectories left the state set X."""
+        """Mask (n_traj,) of the trajectories that left X."""
         return self.exit_step >= 0
 
-    @property
-    def exit_time(self) -> np.ndarray:
-        """Time (s) at which each trajectory left X; ``inf`` for those that stayed."""
-        return np.where(self.left, self.t[np.maximum(self.exit_step, 0)], np.inf)
-
     def trajectory(self, j: int) -> np.ndarray:
-        """The integrated part (n_j, 3) of trajectory j, up to and including its exit state.
+        """The integrated part (n_j, 3) of trajectory ``j``, up to and including its exit state.
 
         Parameters
         ----------
         j : int
-            Index of the trajectory (second axis of ``states``).
-
-        Returns
-        -------
-        ndarray (n_j, 3)
-            States [v_y (m/s), gamma (rad/s), v_x (m/s)]; n_j = n_t if the trajectory never left X.
         """
         n = len(self.t) if self.exit_step[j] < 0 else self.exit_step[j] + 1
         return self.states[:n, j, :]
@@ -186,44 +120,22 @@ def phase_trajectories(
     state_set: Box | None = None,
     vx_min: float = VX_MIN,
 ) -> PhaseTrajectories:
-    """Integrate the car with delta_f and F_xr held from initial lateral states, Fig. 3.
+    """Integrate the car from initial lateral states (Fig. 3).
+
+    ValueError for an argument out of range, or if ``Fxr`` is None and no equilibrium gives it.
 
     Parameters
     ----------
     model : VehicleModel
-        The vehicle, eq. (1) with tires (2)-(4).
-    delta : float
-        Steering angle delta_f held (rad).
-    vx : float
-        Longitudinal velocity v_x^eq (m/s), > 0: held (``"frozen"``) or initial (``"free"``).
-    initial_states : array (n, 2)
-        Initial [v_y (m/s), gamma (rad/s)].
-    t_final : float
-        Duration (s), > 0.
-    dt : float
-        Fixed RK4 step (s), > 0.
+    delta, vx : float
+    initial_states : array (n, 2), finite [v_y, gamma] (m/s, rad/s)
+    t_final, dt : float
+        Duration and RK4 step (s), 0 < dt <= t_final.
     Fxr : float, optional
-        Drive force F_xr held (N).  Default: F_xr^eq of the stable equilibrium
-        at (delta_f, v_x), else of the equilibrium nearest the origin.
+        Default: F_xr^eq of the stable equilibrium, else of the one nearest the origin.
     longitudinal : {"frozen", "free"}
-        Treatment of v_x, see the module docstring.
     state_set : Box, optional
-        Set X of (12b) whose exit stops a trajectory.
     vx_min : float
-        A trajectory whose v_x falls below this (m/s) is stopped too.
-
-    Returns
-    -------
-    PhaseTrajectories
-
-    Raises
-    ------
-    ValueError
-        ``delta`` is not finite; ``vx``, ``t_final`` or ``dt`` is not a finite
-        number > 0; ``dt`` > ``t_final``; ``longitudinal`` is not ``"frozen"`` or
-        ``"free"``; ``initial_states`` is not of shape (n, 2), is empty or is not
-        finite; ``Fxr`` is not finite; or ``Fxr`` is None and there is no
-        equilibrium to take it from (or ``vx`` is outside the v_x bounds of X (12b)).
     """
     check_common(delta, vx, t_final, dt, longitudinal)
     box = state_box() if state_set is None else state_set
@@ -266,78 +178,50 @@ def phase_trajectories(
 # ---------------------------------------------------------------------- stability region
 @dataclass(frozen=True)
 class StabilityRegion:
-    """Estimated stability region: initial states converging to the stable equilibrium (Fig. 3).
-
-    Attributes
-    ----------
-    vy : ndarray (n_vy,)
-        Grid of initial lateral velocities (m/s).
-    r : ndarray (n_r,)
-        Grid of initial yaw rates (rad/s).
-    mask : ndarray (n_vy, n_r) of bool
-        ``mask[i, j]`` is True if the trajectory from (vy[i], r[j]) reached
-        the stable equilibrium within ``tol`` before ``t_final``.
-    equilibrium : Equilibrium or None
-        The stable equilibrium used, stable in the plane (eigenvalues of
-        :func:`plane_eigenvalues`); None when there is none (then ``mask`` is
-        all False and ``notes`` says why).
-    area_fraction : float
-        Fraction of the grid inside the region (-).
-    left_fraction : float
-        Fraction of the grid whose trajectory left X (-).
-    undecided_fraction : float
-        Fraction that neither converged nor left by ``t_final`` (-).
-    delta : float
-        Steering angle delta_f (rad).
-    vx : float
-        v_x^eq (m/s).
-    Fxr : float
-        Drive force held (N).
-    longitudinal : {"frozen", "free"}
-        Treatment of v_x.
-    t_final, dt : float
-        Integration horizon and step (s).
-    tol : (float, float)
-        Convergence tolerance on |v_y - v_y^eq| (m/s) and |gamma - gamma^eq| (rad/s).
-    notes : str
-        Method notes, including why the region is empty if it is.
-    """
+    """Estimated stability region: the initial states that reach the stable equilibrium (Fig. 3)."""
 
     vy: np.ndarray
+    """Grid of initial lateral velocities (m/s), shape (n_vy,)."""
     r: np.ndarray
+    """Grid of initial yaw rates (rad/s), shape (n_r,)."""
     mask: np.ndarray
+    """(n_vy, n_r): whether the trajectory from (vy[i], r[j]) came within ``tol`` of the equilibrium."""
     equilibrium: Equilibrium | None
+    """The equilibrium, stable in the plane (:func:`plane_eigenvalues`); None if none is (``notes`` says why)."""
     area_fraction: float
+    """Fraction of the grid that converged (-)."""
     left_fraction: float
+    """Fraction of the grid that left X (-)."""
     undecided_fraction: float
+    """Fraction that did neither by ``t_final`` (-)."""
     delta: float
+    """Steering angle delta_f (rad)."""
     vx: float
+    """v_x^eq (m/s)."""
     Fxr: float
+    """Drive force held (N)."""
     longitudinal: str
+    """Either "frozen" or "free"."""
     t_final: float
+    """Integration horizon (s)."""
     dt: float
+    """RK4 step (s)."""
     tol: tuple[float, float]
+    """Convergence tolerance on |v_y - v_y^eq| (m/s) and |gamma - gamma^eq| (rad/s)."""
     notes: str
+    """Method notes, and why the region is empty if it is."""
 
     @property
     def empty(self) -> bool:
-        """True if no grid point converges to a stable equilibrium."""
+        """True if no grid point converges."""
         return not bool(self.mask.any())
 
     def contains(self, vy: float, r: float) -> bool:
-        """Whether the grid cell nearest (v_y (m/s), gamma (rad/s)) is in the region.
+        """Whether the grid point nearest (vy (m/s), r (rad/s)) in each coordinate is in the region.
 
         Parameters
         ----------
-        vy : float
-            Initial lateral velocity v_y (m/s).
-        r : float
-            Initial yaw rate gamma (rad/s).
-
-        Returns
-        -------
-        bool
-            ``mask`` at the grid point nearest in each coordinate.
+        vy, r : float
         """
         i = int(np.argmin(np.abs(self.vy - vy)))
         j = int(np.argmin(np.abs(self.r - r)))
@@ -360,60 +244,29 @@ def stability_region(
     state_set: Box | None = None,
     vx_min: float = VX_MIN,
 ) -> StabilityRegion:
-    """Grid estimate of the stability region of the car with delta_f held, Section 2.2, Fig. 3.
+    """Grid estimate of the stability region of the car with delta_f held (Section 2.2, Fig. 3).
 
-    Every grid point of ``box`` is integrated at once (vectorized RK4 with
-    step ``dt``).  A point counts as converged as soon as it is within ``tol``
-    of the stable equilibrium; converged points and points that left X are
-    dropped from the integration, which stops early when none is left.
+    A point has converged once within ``tol`` of the stable equilibrium. ValueError for an argument out of range, a
+    ``vx`` outside X, or no fixed point of the plane near the equilibrium for a given ``Fxr``.
 
     Parameters
     ----------
     model : VehicleModel
-        The vehicle.
-    delta : float
-        Steering angle delta_f held (rad).
-    vx : float
-        v_x^eq (m/s), > 0.
-    grid : (int, int)
-        Number of grid points (n_vy, n_r), each >= 2.
+    delta, vx : float
+    grid : (int, int), grid points (n_vy, n_r), each >= 2
     box : Box, optional
-        2-D window [v_y (m/s), gamma (rad/s)] of initial states; :data:`DEFAULT_WINDOW`.
-    t_final : float
-        Longest integration time (s), > 0.
+        2-D window [v_y, gamma] of initial states. Default: :data:`DEFAULT_WINDOW`.
+    t_final, dt : float
+        Longest integration time and RK4 step (s), 0 < dt <= t_final.
     tol : (float, float)
-        Convergence tolerance on v_y (m/s) and gamma (rad/s), > 0.
-    dt : float
-        RK4 step (s), > 0.
+        Convergence tolerance on v_y (m/s) and gamma (rad/s), > 0; "free" compares only these two.
     Fxr : float, optional
-        Drive force held (N); default F_xr^eq of the stable equilibrium.  For
-        another value the target is the plane's fixed point near it
-        (:func:`frozen_fixed_point`).
+        Default: F_xr^eq of the stable equilibrium; for another value the target is the plane's fixed point near it
+        (:func:`frozen_fixed_point`), since F_xr acts on the rear friction circle.
     longitudinal : {"frozen", "free"}
-        Treatment of v_x (module docstring).  In ``"free"`` only v_y and
-        gamma are compared with ``tol``.
-    front_branch : {"invertible", "any"}
-        Which roots of eq. (7) count (see :func:`drift.vehicle.equilibria.find_equilibria`):
-        by default the equilibria of system (6), with the front tire on the
-        invertible branch of (5).
+    front_branch : {"invertible", "any"}, as in :func:`~drift.vehicle.equilibria.find_equilibria`
     state_set : Box, optional
-        Set X (12b) whose exit stops a trajectory.
     vx_min : float
-        Lowest v_x (m/s) before a trajectory is stopped.
-
-    Returns
-    -------
-    StabilityRegion
-
-    Raises
-    ------
-    ValueError
-        ``delta`` is not finite; ``vx``, ``t_final`` or ``dt`` is not a finite
-        number > 0; ``dt`` > ``t_final``; ``longitudinal`` is not ``"frozen"`` or
-        ``"free"``; ``grid`` is not two integers >= 2; ``tol`` is not two finite
-        numbers > 0; ``box`` is not 2-D; ``Fxr`` is not finite; ``vx`` is outside
-        the v_x bounds of X (12b) searched by :func:`plane_equilibria`; or, for a
-        given ``Fxr`` other than F_xr^eq, :func:`frozen_fixed_point` finds no fixed point.
     """
     check_common(delta, vx, t_final, dt, longitudinal)
     grid = tuple(grid)
@@ -526,36 +379,16 @@ def stability_region(
 
 
 def frozen_fixed_point(model: VehicleModel, delta: float, vx: float, Fxr: float, guess: Sequence[float]) -> np.ndarray:
-    """Fixed point [v_y (m/s), gamma (rad/s)] of the frozen plane nearest ``guess``.
+    """Fixed point [v_y (m/s), gamma (rad/s)] of the frozen plane nearest ``guess``: dv_y/dt = dgamma/dt = 0 of (1).
 
-    Solves dv_y/dt = dgamma/dt = 0 of eq. (1) at v_x, delta_f (rad) and F_xr
-    (N) held.  Raises :class:`ValueError` if the root finder fails.
+    ValueError if ``vx`` <= 0 or the root finder fails (residual > 1e-8); :class:`~drift.errors.DomainError` if
+    ``delta`` or ``Fxr`` is not finite.
 
     Parameters
     ----------
     model : VehicleModel
-        The vehicle.
-    delta : float
-        Steering angle delta_f held (rad).
-    vx : float
-        Longitudinal velocity v_x held (m/s), > 0.
-    Fxr : float
-        Drive force F_xr held (N).
-    guess : sequence of 2 floats
-        Starting point [v_y (m/s), gamma (rad/s)] of the root finder.
-
-    Returns
-    -------
-    ndarray (2,)
-        Fixed point [v_y (m/s), gamma (rad/s)], residual <= 1e-8.
-
-    Raises
-    ------
-    ValueError
-        ``vx`` is not a finite number > 0, or the root finder fails (not
-        converged or residual > 1e-8).
-    DomainError
-        ``delta`` or ``Fxr`` is not finite (:class:`drift.errors.DomainError`).
+    delta, vx, Fxr : float
+    guess : 2 floats, the root finder's start [v_y, gamma]
     """
     check_positive("longitudinal velocity vx", vx)
 
@@ -571,36 +404,17 @@ def frozen_fixed_point(model: VehicleModel, delta: float, vx: float, Fxr: float,
 def plane_eigenvalues(
     model: VehicleModel, delta: float, x: Sequence[float], Fxr: float, longitudinal: Longitudinal = "frozen"
 ) -> np.ndarray:
-    """Eigenvalues (1/s) of the car's Jacobian with delta_f (rad) and F_xr (N) held, at state x.
+    """Eigenvalues (1/s) of the car's Jacobian at state x with delta_f and F_xr held, by CasADi AD.
 
-    Unlike A_l of eq. (9), which holds the force input F_yf of system (6), this
-    linearizes the physical car of the phase plane, whose front force follows
-    the tire (2a), (3a).  ``"frozen"`` gives the 2x2 (v_y, gamma) block,
-    ``"free"`` the full 3x3 Jacobian.  Computed by CasADi AD.
+    Unlike A_l of (9), which holds the force input F_yf of (6), this linearizes the car of the phase plane: its (v_y,
+    gamma) block for "frozen", the whole 3x3 Jacobian for "free".
 
     Parameters
     ----------
     model : VehicleModel
-        The vehicle; its :meth:`~drift.vehicle.model.VehicleModel.casadi_car_rates` is differentiated.
-    delta : float
-        Steering angle delta_f held (rad).
-    x : sequence of 3 floats
-        State [v_y, gamma, v_x] (m/s, rad/s, m/s) at which the Jacobian is taken.
-    Fxr : float
-        Drive force F_xr held (N).
+    delta, Fxr : float
+    x : 3 floats [v_y, gamma, v_x] (m/s, rad/s, m/s)
     longitudinal : {"frozen", "free"}
-        Treatment of v_x (module docstring).
-
-    Returns
-    -------
-    ndarray (2,) or (3,)
-        Eigenvalues (1/s) of the 2x2 (``"frozen"``) or 3x3 (``"free"``) Jacobian, as
-        returned by :func:`numpy.linalg.eigvals` (complex unless all are real).
-
-    Raises
-    ------
-    ValueError
-        ``longitudinal`` is not ``"frozen"`` or ``"free"``.
     """
     if longitudinal not in LONGITUDINAL:
         raise ValueError(f"longitudinal must be one of {LONGITUDINAL}, got {longitudinal!r}")

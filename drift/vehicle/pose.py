@@ -1,16 +1,5 @@
-"""Position and posture of the car in the inertial frame (Fig. 8).
-
-The 3-DOF model (1) has no position states.  They follow from the velocities
-by integrating the kinematics in the inertial frame,
-
-    psi' = gamma,
-    X'   = v_x cos(psi) - v_y sin(psi),
-    Y'   = v_x sin(psi) + v_y cos(psi),
-
-with the trapezoidal rule on the sampled closed-loop states (sampling time
-T_s).  :func:`car_outline` gives the body as a polygon whose acute nose shows
-the heading, as in the paper's Fig. 8 (drawn by :mod:`drift.plots.vehicle_motion`).
-"""
+"""Position and heading of the car in the inertial frame (Fig. 8): psi' = gamma, X' = v_x cos psi - v_y sin psi and
+Y' = v_x sin psi + v_y cos psi, integrated by the trapezoidal rule."""
 
 from __future__ import annotations
 
@@ -23,58 +12,36 @@ from .params import PAPER_PARAMS, VehicleParams
 __all__ = ["Pose", "integrate_pose", "car_outline", "CAR_LENGTH", "CAR_WIDTH"]
 
 CAR_LENGTH = 4.9
-"""Overall body length of the E-class sedan drawn (m); a drawing size only."""
+"""Body length drawn (m); a drawing size only."""
 CAR_WIDTH = 1.85
 """Body width drawn (m)."""
 
 
 @dataclass(frozen=True)
 class Pose:
-    """Trajectory of the car in the inertial frame.
-
-    Attributes
-    ----------
-    t : ndarray (n,)
-        Time (s).
-    X, Y : ndarray (n,)
-        Position of the centre of mass (m).
-    psi : ndarray (n,)
-        Heading angle (rad), 0 along +X.
-    beta : ndarray (n,)
-        Side-slip angle atan2(v_y, v_x) of the velocity in the body frame (rad).
-    """
+    """Path of the car in the inertial frame."""
 
     t: np.ndarray
+    """Time (s), shape (n,)."""
     X: np.ndarray
+    """Position of the centre of mass along X (m)."""
     Y: np.ndarray
+    """Position of the centre of mass along Y (m)."""
     psi: np.ndarray
+    """Heading (rad), 0 along +X."""
     beta: np.ndarray
+    """Side-slip angle atan2(v_y, v_x) (rad)."""
 
 
 def integrate_pose(states: np.ndarray, Ts: float, X0: float = 0.0, Y0: float = 0.0, psi0: float = 0.0) -> Pose:
-    """Heading and position from the velocity states (trapezoidal rule).
+    """Heading and position from the velocity states; ValueError for a non-finite or non-(n, 3) ``states`` or Ts <= 0.
 
     Parameters
     ----------
     states : ndarray (n, 3)
-        Absolute states [v_y, gamma, v_x] (m/s, rad/s, m/s) sampled every Ts,
-        e.g. ``ClosedLoopResult.x`` (:meth:`drift.simulation.ClosedLoopResult.pose`
-        calls this function).
-    Ts : float
-        Sampling time (s), > 0.
-    X0, Y0 : float
-        Initial position (m).
-    psi0 : float
-        Initial heading (rad).
-
-    Returns
-    -------
-    Pose
-
-    Raises
-    ------
-    ValueError
-        ``states`` is not (n, 3) or not finite, or ``Ts`` is not > 0.
+        [v_y, gamma, v_x] (m/s, rad/s, m/s) sampled every ``Ts``, e.g. ``ClosedLoopResult.x``.
+    Ts : float (s)
+    X0, Y0, psi0 : float, initial position (m) and heading (rad), default 0
     """
     x = np.asarray(states, dtype=float)
     if x.ndim != 2 or x.shape[1] != 3:
@@ -100,26 +67,13 @@ def car_outline(
     length: float = CAR_LENGTH,
     width: float = CAR_WIDTH,
 ) -> np.ndarray:
-    """Body polygon (5, 2) with an acute nose pointing along the heading psi (rad).
-
-    The centre of mass sits l_f behind the front axle and l_r ahead of the
-    rear axle; the overhangs share the remaining length equally.
+    """Body polygon (5, 2) (m), rear left corner first, nose along psi (rad), axles l_f and l_r from (X, Y) (m).
 
     Parameters
     ----------
-    X, Y : float
-        Position of the centre of mass (m).
-    psi : float
-        Heading angle (rad).
+    X, Y, psi : float
     params : VehicleParams
-        Vehicle whose l_f and l_r place the axles.
-    length, width : float
-        Body size drawn (m).
-
-    Returns
-    -------
-    ndarray (5, 2)
-        Corners of the body (m), rear left first.
+    length, width : float (m), default :data:`CAR_LENGTH`, :data:`CAR_WIDTH`
     """
     over = max(0.5 * (length - params.wheelbase), 0.1)
     front, rear, half = params.lf + over, -(params.lr + over), 0.5 * width

@@ -9,6 +9,8 @@ import numpy as np
 
 from ..codegen import compile_function
 
+__all__ = ["require_step", "step_jacobians", "numpy_step"]
+
 
 def require_step(step: Any) -> ca.Function:
     """``step`` if it is a casadi.Function (dx[3], du[2]) -> dx+[3]; else ValueError naming it."""
@@ -33,11 +35,6 @@ def step_jacobians(step: ca.Function) -> tuple[np.ndarray, np.ndarray]:
 
 
 def numpy_step(step: ca.Function):
-    """``step`` as a NumPy callable (dx (3,), du (2,)) -> dx+ (3,), a new array per call.
-
-    The map is compiled (:func:`~drift.control.codegen.compile_function`; interpreted if no compiler
-    works): the observer calls it once per step, and CasADi's interpreter with its argument conversion
-    takes about 34 us per call against about 3 us compiled, with the same answers.
-    """
+    """``step`` as a compiled NumPy callable (dx (3,), du (2,)) -> dx+ (3,), a new array per call."""
     fn = compile_function(step).numeric
     return lambda dx, du: fn(dx, du)[0].copy()

@@ -1,17 +1,10 @@
 """Offset-free MPC: an MPC regulating to a steady-state target that a disturbance observer keeps current.
 
-:class:`OffsetFreeMPC` wraps any controller whose ``solve`` accepts a
-:class:`~drift.control.base.Target` (the NMPC of Problem 1, the Koopman-MPC of Problems 2 and 3, or a
-static feedback around the target).  Each step:
-
-1. the observer takes the measured dx(k) and the input commanded at k - 1 and returns d^(k);
-2. the target solver computes (dx_s, du_s) for d^(k) (or keeps the previous target, flagged);
-3. the inner controller solves with the measured dx(k) and ``Target(dx_s, du_s, d)``.
-
-If the closed loop settles, the observer's innovation vanishes, so the prediction model with d^ reproduces
-the plant at the settled point, which is then a steady state of the model with d^ at which the inner
-controller applies du_s: the tracked outputs equal their reference values (Pannocchia & Rawlings 2003;
-Maeder, Borrelli & Morari 2009).
+:class:`OffsetFreeMPC` wraps any controller whose ``solve`` accepts a :class:`~drift.control.base.Target`. Each step
+the observer turns dx(k) (m/s, rad/s, m/s) and the input of k - 1 into d^(k), the target solver computes (dx_s, du_s)
+for it (or keeps the previous target, flagged), and the inner controller solves with ``Target(dx_s, du_s, d)``. If
+the loop settles, the innovation vanishes, so the settled point is a steady state of the model with d^ at which the
+inner controller applies du_s: the tracked outputs equal their references (Pannocchia & Rawlings 2003).
 """
 
 from __future__ import annotations
@@ -41,14 +34,7 @@ class TargetController(Protocol):
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            Measured deviation x - x_ref (m/s, rad/s, m/s).
-        target : Target, optional
-            Steady-state target and disturbance of the prediction model; ``None``: the paper's problem.
-
-        Returns
-        -------
-        ControlResult
+        dx, target : ndarray (3,), Target or None
         """
         ...
 
@@ -59,39 +45,26 @@ class TargetController(Protocol):
 
 @dataclass(frozen=True)
 class OffsetFreeHistory:
-    """Per-step record of an :class:`OffsetFreeMPC` run (one row per ``solve`` since the last ``reset``).
-
-    Attributes
-    ----------
-    dx_hat : ndarray (n, 3)
-        Estimated state deviations (m/s, rad/s, m/s).
-    d_hat : ndarray (n, 3)
-        Estimated disturbances d^ (m/s, rad/s, m/s per sample).
-    target_dx : ndarray (n, 3)
-        Target state deviation in use dx_s (m/s, rad/s, m/s).
-    target_du : ndarray (n, 2)
-        Target input deviation in use du_s (N).
-    target_d : ndarray (n, 3)
-        Disturbance of the target in use (equal to B_d d^ where the target was accepted).
-    accepted : ndarray (n,) of bool
-        Whether the step's new target was accepted.
-    flags : ndarray (n, len(TARGET_FLAGS)) of bool
-        Which reasons of :data:`~drift.control.offset_free.target.TARGET_FLAGS` rejected it.
-    residual : ndarray (n,)
-        Newton's final max |residual| (units of the target equations).
-    iterations : ndarray (n,) of int
-        Newton iterations.
-    """
+    """Per-step record of an :class:`OffsetFreeMPC` run, one row per ``solve`` since the last ``reset``."""
 
     dx_hat: np.ndarray
+    """Estimated state deviations (n, 3)."""
     d_hat: np.ndarray
+    """Estimated disturbances d^ (n, 3) (per sample)."""
     target_dx: np.ndarray
+    """Target state deviation in use dx_s (n, 3)."""
     target_du: np.ndarray
+    """Target input deviation in use du_s (n, 2)."""
     target_d: np.ndarray
+    """Disturbance of the target in use (n, 3), B_d d^ where the target was accepted."""
     accepted: np.ndarray
+    """Whether the step's new target was accepted (n,)."""
     flags: np.ndarray
+    """Which of :data:`~drift.control.offset_free.target.TARGET_FLAGS` rejected it (n, 4), bool."""
     residual: np.ndarray
+    """Newton's final max |residual| (n,)."""
     iterations: np.ndarray
+    """Newton iterations (n,)."""
 
     @property
     def flagged_steps(self) -> int:
@@ -100,21 +73,14 @@ class OffsetFreeHistory:
 
 
 class OffsetFreeMPC:
-    """Offset-free MPC: disturbance observer + steady-state target + an inner MPC (the Controller protocol).
+    """Offset-free MPC (a :class:`~drift.control.base.Controller`): observer, steady-state target and inner MPC.
 
     Parameters
     ----------
     inner : TargetController
-        Controller with ``solve(dx, target=None)`` and ``reset()`` (NMPC, Koopman-MPC, feedback).
-    observer : DisturbanceObserver
-        Estimates d from the measured state and the commanded input; must measure the full state (C = I).
-    target_solver : SteadyStateTarget
-        Computes (dx_s, du_s) for the estimate; its ``tracked`` are the outputs held without offset.
-
-    Raises
-    ------
-    ValueError
-        An observer that does not measure the full state (its C is not the identity).
+        E.g. the NMPC or the Koopman-MPC.
+    observer, target_solver : DisturbanceObserver, SteadyStateTarget
+        An observer of the full state (C = I, else ValueError), and the target of the outputs held without offset.
     """
 
     def __init__(self, inner: TargetController, observer: DisturbanceObserver, target_solver: SteadyStateTarget):
@@ -140,28 +106,16 @@ class OffsetFreeMPC:
     ) -> OffsetFreeMPC:
         """Offset-free NMPC: observer and target on the nonlinear prediction model (15) of ``system``.
 
-        Pass the NMPC's own prediction map as ``step`` (``step=nmpc.prediction_step()``, the smoothed rear
-        clip by default) so that the observer and the target use exactly the model the NMPC predicts with.
-
         Parameters
         ----------
-        system : TransformedSystem
-            The NMPC's prediction model, design reference and sets Delta X, Delta U (17).
-        inner : TargetController
-            The NMPC (or any controller accepting a target) built on ``system``.
-        tracked : sequence of 2 str
-            Outputs held without offset; :data:`~drift.control.offset_free.outputs.DRIFT_TRACKED` by default.
-        tuning : ObserverTuning, optional
-            Noise levels of the observer gain; ``ObserverTuning()`` by default.
-        settings : TargetSettings, optional
-            Target solver settings (tolerance, iterations, margin); ``TargetSettings()`` by default.
+        system, inner : TransformedSystem, TargetController
+            The system and the NMPC built on it.
+        tracked : sequence of 2 str, default :data:`~drift.control.offset_free.outputs.DRIFT_TRACKED`
+        tuning, settings : ObserverTuning, TargetSettings, optional
+            Observer noise levels and target settings. Defaults: ``ObserverTuning()``, ``TargetSettings()``.
         step : casadi.Function, optional
-            The map f(dx[3], du[2]) -> dx+[3] the inner MPC predicts with; by default the system's own
-            (``system.step`` for the observer, ``system.casadi_step`` for the target).
-
-        Returns
-        -------
-        OffsetFreeMPC
+            The map f(dx[3], du[2]) -> dx+[3] the NMPC predicts with, ``nmpc.prediction_step()``, so that observer and
+            target use it too. Default: the system's own.
         """
         observer = (
             DisturbanceObserver.from_system(system, tuning)
@@ -187,28 +141,11 @@ class OffsetFreeMPC:
 
         Parameters
         ----------
-        A : ndarray (3, 3)
-            State matrix (A_D).
-        B : ndarray (3, 2)
-            Input matrix (B_D, per N).
-        x_ref : sequence of 3 floats
-            The design reference (m/s, rad/s, m/s), where the tracked outputs are held.
-        state_set : Box
-            Delta X of the MPC (Delta X_D (44b)).
-        input_set : Box
-            Delta U of the MPC (Delta U_D (44a)).
-        inner : TargetController
-            The MPC on (A, B).
-        tracked : sequence of 2 str
-            Outputs held without offset.
-        tuning : ObserverTuning, optional
-            Noise levels of the observer gain; ``ObserverTuning()`` by default.
-        settings : TargetSettings, optional
-            Target solver settings; ``TargetSettings()`` by default.
-
-        Returns
-        -------
-        OffsetFreeMPC
+        A, B : ndarray (3, 3), (3, 2)
+        x_ref, state_set, input_set : sequence of 3 floats, Box, Box
+            The design reference and the MPC's sets (Delta X_D (44b), Delta U_D (44a)).
+        inner, tracked, tuning, settings
+            As in :meth:`from_system`.
         """
         return cls(
             inner,
@@ -217,7 +154,7 @@ class OffsetFreeMPC:
         )
 
     def reset(self) -> None:
-        """Reset the inner controller, the observer (d^ = 0, dx^ from the next measurement), the target, the history."""
+        """Reset the inner controller, the observer, the target and the history."""
         self.inner.reset()
         self.observer.reset()
         self.target_solver.reset()
@@ -225,23 +162,12 @@ class OffsetFreeMPC:
         self._rows: list[tuple] = []
 
     def solve(self, dx: np.ndarray) -> ControlResult:
-        """Observer update, target, inner solve: the input for the measured state deviation.
+        """Observer update, target, inner solve: the inner result, its status extended by ``TargetSolution.text`` when
+        the target was rejected; ValueError also for a non-finite inner input.
 
         Parameters
         ----------
         dx : ndarray (3,)
-            Measured deviation x - x_ref (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ControlResult
-            The inner controller's result; if the step's target was rejected, its status ends with what
-            happened to the target (:attr:`TargetSolution.text`).
-
-        Raises
-        ------
-        ValueError
-            ``dx`` is not a finite 3-vector, or the inner controller returned a non-finite input.
         """
         dx = deviation_vector(dx)
         est = self.observer.update(dx, self._du_prev)
@@ -260,7 +186,7 @@ class OffsetFreeMPC:
 
     @property
     def history(self) -> OffsetFreeHistory:
-        """The per-step record since the last :meth:`reset`, as arrays (empty arrays before any step)."""
+        """The per-step record since the last :meth:`reset` (empty arrays before any step)."""
         cols = list(zip(*self._rows)) if self._rows else [()] * 9
         widths = (3, 3, 3, 2, 3, None, len(TARGET_FLAGS), None, None)
         dtypes = (float, float, float, float, float, bool, bool, float, int)

@@ -1,14 +1,10 @@
-"""The augmented disturbance model of offset-free MPC, its detectability and its steady-state Kalman gain.
+"""The augmented disturbance model of offset-free MPC, its detectability and its steady-state Kalman gain::
 
-The prediction model dx(k+1) = f(dx(k), du(k)) is augmented with a constant disturbance d (Pannocchia &
-Rawlings 2003; Maeder, Borrelli & Morari 2009):
+    [dx; d](k+1) = [[A, B_d], [0, I]] [dx; d](k) + [B; 0] du(k),    y(k) = [C, 0] [dx; d](k)
 
-    [dx; d](k+1) = [[A, B_d], [0, I]] [dx; d](k) + [B; 0] du(k),    y(k) = [C, 0] [dx; d](k),
-
-with (A, B) the linearization of f at the design reference (eq. (22) for the NMPC's model, (A_D, B_D) of
-(26) for the Koopman-MPC's).  The full state is measured (C = I, B_d = I by default); the simulation has no
-measurement noise, but the gain is designed as if there were (:class:`ObserverTuning`) with python-control's
-``dlqe``, imported only inside :func:`design_observer_gain` (``import drift`` does not load python-control).
+(Pannocchia & Rawlings 2003; Maeder, Borrelli & Morari 2009), with (A, B) the linearization at the design
+reference ((22), or (A_D, B_D) of (26)): A (n, n), C (p, n) and B_d (n, n_d), the identities by default. The gain
+is python-control's ``dlqe`` for :class:`ObserverTuning`; bad shapes raise ValueError.
 """
 
 from __future__ import annotations
@@ -38,39 +34,19 @@ def _positive(values: tuple[float, ...], what: str, allow_zero: bool = False) ->
 
 @dataclass(frozen=True)
 class ObserverTuning:
-    """Noise levels the disturbance observer is designed for (standard deviations per sample).
-
-    Only the ratios of the process to the measurement levels shape the gain.  The defaults put the slowest
-    pole of the estimator error at 0.955 per sample at both references (36) and (43), a time constant of
-    about 22 samples (0.22 s): several times faster than the closed loops settle (about 1-2 s in the
-    runs of Figs. 4-6 and 12-14), and slow enough that the designed sensor noise leaves a stationary
-    standard deviation of d^ of 8.4e-4 m/s (8.4e-5 rad/s) per sample, below the size of the disturbance a
-    friction change of 0.05 makes (about 2e-3 m/s per sample).  A faster observer (a larger
-    ``disturbance_std``) removes the offset sooner and passes more noise into the target.
-
-    Attributes
-    ----------
-    measurement_std : tuple of 3 floats
-        sigma_v of the measured [v_y, gamma, v_x] (m/s, rad/s, m/s), > 0.  Default (0.05, 0.005, 0.05): a
-        GNSS/INS velocity and a yaw-rate gyro (0.3 deg/s); the same size as the project's convergence
-        tolerances (:meth:`drift.simulation.ClosedLoopResult.converged`).
-    state_std : tuple of 3 floats
-        sigma_w of the model error that is not constant, a white noise on each state per sample (m/s,
-        rad/s, m/s), >= 0.  Default 5 % of ``measurement_std``.
-    disturbance_std : tuple of 3 floats
-        sigma_d of the random walk d(k+1) = d(k) + w_d(k) the constant disturbance is modelled by (m/s,
-        rad/s, m/s per sample), > 0 (with 0 the disturbance would never be estimated and the Riccati
-        equation has no stabilizing solution).  Default 0.3 % of ``measurement_std``.
-
-    Raises
-    ------
-    ValueError
-        A level that is not 3 finite numbers of the right sign.
-    """
+    """Noise levels the disturbance observer is designed for (standard deviations per sample); only the ratios of the
+    process to the measurement levels shape the gain. A larger ``disturbance_std`` removes an offset sooner and passes
+    more noise into the target; notebook 11, cell "2. Offset-free tracking under model mismatch", prints the error
+    spectral radius of the defaults. ValueError for values not finite or of the wrong sign."""
 
     measurement_std: tuple[float, ...] = (0.05, 0.005, 0.05)
+    """sigma_v of the measured [v_y, gamma, v_x] (m/s, rad/s, m/s), > 0: a GNSS/INS velocity and a yaw-rate gyro,
+    the size of the tolerances of :meth:`drift.simulation.ClosedLoopResult.converged`. Default: (0.05, 0.005, 0.05)."""
     state_std: tuple[float, ...] = (2.5e-3, 2.5e-4, 2.5e-3)
+    """sigma_w, white model error on each state per sample, >= 0. Default: 5 % of the default ``measurement_std``."""
     disturbance_std: tuple[float, ...] = (1.5e-4, 1.5e-5, 1.5e-4)
+    """sigma_d of the random walk d(k+1) = d(k) + w_d(k) that models the constant disturbance, > 0 (with 0 the Riccati
+    equation has no stabilizing solution). Default: 0.3 % of the default ``measurement_std``."""
 
     def __post_init__(self) -> None:
         for name, zero in (("measurement_std", False), ("state_std", True), ("disturbance_std", False)):
@@ -93,22 +69,7 @@ def augmented_model(A: np.ndarray, C: np.ndarray | None = None, B_d: np.ndarray 
 
     Parameters
     ----------
-    A : ndarray (n, n)
-        State matrix of the linearized prediction model (e.g. A^ of (22), or A_D of (26)).
-    C : ndarray (p, n), optional
-        Measured outputs y = C dx; the identity (full state) by default.
-    B_d : ndarray (n, n_d), optional
-        How the disturbance enters the state; the identity (an additive d on every state) by default.
-
-    Returns
-    -------
-    A_aug : ndarray (n + n_d, n + n_d)
-    C_aug : ndarray (p, n + n_d)
-
-    Raises
-    ------
-    ValueError
-        Non-square or non-finite ``A``, or ``C``, ``B_d`` of the wrong shape.
+    A, C, B_d : ndarray; C and B_d optional
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[0] if A.ndim == 2 else -1
@@ -123,30 +84,20 @@ def augmented_model(A: np.ndarray, C: np.ndarray | None = None, B_d: np.ndarray 
 
 
 def _rank(M: np.ndarray) -> int:
-    """Numerical rank with numpy's ``matrix_rank`` tolerance (max(shape) eps sigma_max)."""
     return int(np.linalg.matrix_rank(M))
 
 
 @dataclass(frozen=True)
 class Detectability:
-    """Detectability of the augmented pair (A_aug, C_aug) (Pannocchia & Rawlings 2003, Lemma 1).
-
-    The pair is detectable if and only if (A, C) is detectable and rank [A - I, B_d; C, 0] = n + n_d; with
-    B_d = I and C = I that rank is 6 for every A.
-
-    Attributes
-    ----------
-    rank : int
-        Rank of [A - I, B_d; C, 0].
-    required : int
-        n + n_d.
-    undetectable_modes : tuple of complex
-        Eigenvalues of A with |lambda| >= 1 that C does not see (PBH test).
-    """
+    """Detectability of the augmented pair (Pannocchia & Rawlings 2003, Lemma 1): (A, C) detectable and
+    rank [A - I, B_d; C, 0] = n + n_d, which holds for every A with B_d = C = I."""
 
     rank: int
+    """Rank of [A - I, B_d; C, 0]."""
     required: int
+    """n + n_d."""
     undetectable_modes: tuple[complex, ...]
+    """Eigenvalues of A with |lambda| >= 1 that C does not see (PBH test)."""
 
     @property
     def detectable(self) -> bool:
@@ -163,26 +114,11 @@ class Detectability:
 
 
 def detectability(A: np.ndarray, C: np.ndarray | None = None, B_d: np.ndarray | None = None) -> Detectability:
-    """Test the detectability of the augmented disturbance model (:func:`augmented_model`).
+    """Test the detectability of the augmented disturbance model; a failed test is returned, not raised.
 
     Parameters
     ----------
-    A : ndarray (n, n)
-        State matrix of the linearized prediction model.
-    C : ndarray (p, n), optional
-        Measured outputs; the identity by default.
-    B_d : ndarray (n, n_d), optional
-        Disturbance input matrix; the identity by default.
-
-    Returns
-    -------
-    Detectability
-        Never raises for a failed test; :func:`design_observer_gain` does.
-
-    Raises
-    ------
-    ValueError
-        Bad shapes (:func:`augmented_model`).
+    A, C, B_d : ndarray; C and B_d optional
     """
     A_aug, C_aug = augmented_model(A, C, B_d)
     n = np.asarray(A).shape[0]
@@ -196,33 +132,22 @@ def detectability(A: np.ndarray, C: np.ndarray | None = None, B_d: np.ndarray | 
 
 @dataclass(frozen=True)
 class ObserverGain:
-    """Steady-state Kalman gain of the augmented model, from :func:`control.dlqe`.
-
-    Attributes
-    ----------
-    A_aug : ndarray (n + n_d, n + n_d)
-        Augmented state matrix.
-    C_aug : ndarray (p, n + n_d)
-        Augmented output matrix.
-    L : ndarray (n + n_d, p)
-        Predictor-form gain of :func:`control.dlqe`, L = A_aug P C'(C P C' + RN)^-1.
-    L_filter : ndarray (n + n_d, p)
-        Filter-form gain P C'(C P C' + RN)^-1 that the observer applies (A_aug L_filter = L).
-    P : ndarray (n + n_d, n + n_d)
-        Stationary a-priori error covariance (the Riccati solution of :func:`control.dlqe`).
-    tuning : ObserverTuning
-        The noise levels of the design.
-    n : int
-        Number of states n (the first n augmented states; the other n_d are the disturbance).
-    """
+    """Steady-state Kalman gain of the augmented model (:func:`design_observer_gain`)."""
 
     A_aug: np.ndarray
+    """Augmented state matrix (n + n_d, n + n_d)."""
     C_aug: np.ndarray
+    """Augmented output matrix (p, n + n_d)."""
     L: np.ndarray
+    """Predictor-form gain of ``control.dlqe``, L = A_aug P C'(C P C' + RN)^-1."""
     L_filter: np.ndarray
+    """Filter-form gain P C'(C P C' + RN)^-1 that the observer applies (A_aug L_filter = L)."""
     P: np.ndarray
+    """Stationary a-priori error covariance, the Riccati solution of ``control.dlqe``."""
     tuning: ObserverTuning
+    """The noise levels of the design."""
     n: int
+    """Number of states n: the first n augmented states, the other n_d are the disturbance."""
 
     @property
     def B_d(self) -> np.ndarray:
@@ -251,32 +176,13 @@ def design_observer_gain(
     C: np.ndarray | None = None,
     B_d: np.ndarray | None = None,
 ) -> ObserverGain:
-    """Steady-state Kalman gain of the augmented disturbance model with python-control's ``dlqe``.
-
-    The process noise enters every augmented state (G = I) with covariance
-    :attr:`ObserverTuning.process_covariance`; the measurement noise has
-    :attr:`ObserverTuning.measurement_covariance`.  python-control is imported here only.
+    """Steady-state Kalman gain of the augmented model with ``control.dlqe``, process noise on every augmented state;
+    ValueError for p or n_d other than 3, a pair not detectable (:attr:`Detectability.text`) or no stabilizing solution.
 
     Parameters
     ----------
-    A : ndarray (3, 3)
-        State matrix of the linearized prediction model at the design reference (A^ of (22) or A_D of (26)).
-    tuning : ObserverTuning, optional
-        Noise levels; ``ObserverTuning()`` (the documented defaults) by default.
-    C : ndarray (p, 3), optional
-        Measured outputs; the identity (full state) by default.  The gain needs p = 3.
-    B_d : ndarray (3, n_d), optional
-        Disturbance input matrix; the identity by default.  The gain needs n_d = 3.
-
-    Returns
-    -------
-    ObserverGain
-
-    Raises
-    ------
-    ValueError
-        Bad shapes (p or n_d other than 3), or the augmented pair is not detectable (:func:`detectability`,
-        whose text the message carries), or the Riccati equation has no stabilizing solution.
+    A, C, B_d : ndarray (3, 3); C and B_d optional
+    tuning : ObserverTuning, default ObserverTuning()
     """
     import control  # heavy: imported only where the gain is designed
 

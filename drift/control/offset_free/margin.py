@@ -1,10 +1,9 @@
 """Target margins: where steady-state targets may move, and the terminal level certified for such targets.
 
-An MPC whose terminal ingredients are centred on the target dx_s (Problem 1's ellipsoid (18f), Problem 2's
-X_f (33f)) keeps its terminal state and terminal input inside the boxes Delta X, Delta U only if the
-target leaves room: for every target with |dx_s| <= margin_x and |du_s| <= margin_u, the terminal set
-around it must fit in the boxes tightened by the margins.  The designer chooses the margins; the target
-solver (:class:`~drift.control.offset_free.target.SteadyStateTarget`) flags and rejects targets outside them.
+An MPC whose terminal set is centred on the target dx_s (Problem 1's (18f), Problem 2's X_f (33f)) keeps its terminal
+state and input inside Delta X, Delta U only if the terminal set around every target with |dx_s| <= margin_x,
+|du_s| <= margin_u fits in the boxes tightened by the margins; the target solver rejects targets outside them. Bad
+arguments raise ValueError.
 """
 
 from __future__ import annotations
@@ -22,23 +21,12 @@ __all__ = ["TargetMargin", "TightenedAlpha", "tightened_boxes", "tightened_alpha
 
 @dataclass(frozen=True)
 class TargetMargin:
-    """Box |dx_s| <= x, |du_s| <= u of the targets for which the terminal ingredients are certified.
-
-    Attributes
-    ----------
-    x : tuple of 3 floats
-        margin_x (m/s, rad/s, m/s), > 0.
-    u : tuple of 2 floats
-        margin_u (N), > 0.
-
-    Raises
-    ------
-    ValueError
-        Not 3 and 2 finite numbers > 0.
-    """
+    """Box |dx_s| <= x, |du_s| <= u of the targets for which the terminal ingredients are certified."""
 
     x: tuple[float, ...]
+    """margin_x (m/s, rad/s, m/s), 3 finite numbers > 0."""
     u: tuple[float, ...]
+    """margin_u (N), 2 finite numbers > 0."""
 
     def __post_init__(self) -> None:
         for name, n in (("x", 3), ("u", 2)):
@@ -48,44 +36,21 @@ class TargetMargin:
             object.__setattr__(self, name, v)
 
     def contains(self, dx: np.ndarray, du: np.ndarray) -> bool:
-        """Whether the target (dx, du) lies in the margin box (bounds included).
+        """Whether the target (dx_s, du_s) lies in the margin box (bounds included).
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            Target state deviation dx_s (m/s, rad/s, m/s).
-        du : ndarray (2,)
-            Target input deviation du_s (N).
-
-        Returns
-        -------
-        bool
+        dx, du : ndarray (3,), (2,)
         """
         return bool(np.all(np.abs(dx) <= np.array(self.x)) and np.all(np.abs(du) <= np.array(self.u)))
 
 
 def tightened_boxes(state_set: Box, input_set: Box, margin: TargetMargin) -> tuple[Box, Box]:
-    """The symmetric boxes (38) of Delta X and Delta U shrunk by the margins: half-widths b - margin.
+    """The largest origin-symmetric boxes (38) in Delta X (17b) and Delta U (17a), half-widths b - margin > 0.
 
     Parameters
     ----------
-    state_set : Box
-        Delta X (17b) (m/s, rad/s, m/s); its largest origin-symmetric sub-box is tightened.
-    input_set : Box
-        Delta U (17a) (N); likewise.
-    margin : TargetMargin
-        The target margins.
-
-    Returns
-    -------
-    (Box, Box)
-        The tightened symmetric state and input boxes.
-
-    Raises
-    ------
-    ValueError
-        A margin as large as the half-width it tightens (nothing would be left), or a box that does not
-        contain the origin.
+    state_set, input_set, margin : Box, Box, TargetMargin
     """
     out = []
     for box, m, what in ((state_set, margin.x, "state"), (input_set, margin.u, "input")):
@@ -101,21 +66,14 @@ def tightened_boxes(state_set: Box, input_set: Box, margin: TargetMargin) -> tup
 
 @dataclass(frozen=True)
 class TightenedAlpha:
-    """Levels alpha of Omega (24) whose translate around any target in the margin satisfies (38).
-
-    Attributes
-    ----------
-    alpha_state : float
-        alpha_X of the tightened state box (:func:`~drift.control.terminal.alpha_state_set`).
-    alpha_input : float
-        alpha_U of the tightened input box (:func:`~drift.control.terminal.alpha_input_set`).
-    alpha_given : float
-        The level supplied (e.g. the paper's 13 433 or a certified one), ``inf`` if none.
-    """
+    """Levels alpha of Omega (24) whose translate around any target in the margin satisfies (38)."""
 
     alpha_state: float
+    """alpha_X of the tightened state box (:func:`~drift.control.terminal.alpha_state_set`)."""
     alpha_input: float
+    """alpha_U of the tightened input box (:func:`~drift.control.terminal.alpha_input_set`)."""
     alpha_given: float
+    """The level supplied (e.g. a certified one), ``inf`` if none."""
 
     @property
     def alpha(self) -> float:
@@ -126,37 +84,19 @@ class TightenedAlpha:
 def tightened_alpha(
     P: np.ndarray, K: np.ndarray, state_set: Box, input_set: Box, margin: TargetMargin, alpha: float = np.inf
 ) -> TightenedAlpha:
-    """The terminal level of the NMPC (18f) recomputed for targets anywhere in the margin, eq. (38).
-
-    With the terminal region {(dx - dx_s)'P(dx - dx_s) <= alpha} and the terminal law du_s + K (dx - dx_s),
-    the state set condition (38b) and the input set condition (38a) hold for every |dx_s| <= margin_x,
-    |du_s| <= margin_u when they hold for the boxes tightened by the margins (:func:`tightened_boxes`).
-    Only these two set conditions are recomputed: the decrease condition of Omega (24) along the nonlinear
-    map is proved (or sampled) at the design reference only and is **not** re-proved at a moved target.
+    """The terminal level of (18f) recomputed for targets anywhere in the margin, eq. (38): with the region
+    {(dx - dx_s)'P(dx - dx_s) <= alpha} and the law du_s + K (dx - dx_s), (38b) and (38a) hold for every target in the
+    margin when they hold for :func:`tightened_boxes`. The decrease condition of (24) is proved (or sampled) at the
+    design reference only, **not** at a moved target.
 
     Parameters
     ----------
-    P : ndarray (3, 3)
-        Terminal penalty of (23), symmetric positive definite.
-    K : ndarray (2, 3)
-        Terminal gain dU = K dx (N s/m, N s/rad, N s/m).
-    state_set : Box
-        Delta X (17b).
-    input_set : Box
-        Delta U (17a).
-    margin : TargetMargin
-        The target margins.
-    alpha : float
-        A level that must not be exceeded either (e.g. from the decrease condition); ``inf`` by default.
-
-    Returns
-    -------
-    TightenedAlpha
-
-    Raises
-    ------
-    ValueError
-        From :func:`tightened_boxes`, or ``alpha`` not > 0.
+    P, K : ndarray (3, 3), (2, 3)
+        Terminal penalty of (23) and gain dU = K dx.
+    state_set, input_set, margin
+        As in :func:`tightened_boxes`.
+    alpha : float > 0
+        A level not to exceed either (e.g. from the decrease condition). Default: inf.
     """
     if not alpha > 0:
         raise ValueError(f"alpha must be > 0, got {alpha!r}")

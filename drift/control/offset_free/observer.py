@@ -1,8 +1,7 @@
-"""The disturbance observer of offset-free MPC: a constant-gain Kalman filter on the prediction model.
-
-The filter ("current estimator" form) predicts with the model itself, f(dx^, du) + B_d d^ (the nonlinear
-(15) for the NMPC, the linear (26) for the Koopman-MPC), from the input commanded at the previous step, and
-corrects with the steady-state gain of the augmented linear model (:mod:`~drift.control.offset_free.gain`).
+"""The disturbance observer of offset-free MPC: a constant-gain Kalman filter that predicts with the model itself
+(the nonlinear (15) for the NMPC, the linear (26) for the Koopman-MPC), with the steady-state gain of the augmented
+linear model (:mod:`~drift.control.offset_free.gain`; ``tuning`` is its ObserverTuning, ``ObserverTuning()`` by
+default). Deviations in m/s, rad/s, m/s and N.
 """
 
 from __future__ import annotations
@@ -22,24 +21,16 @@ __all__ = ["ObserverEstimate", "Prediction", "DisturbanceObserver"]
 
 @dataclass(frozen=True)
 class ObserverEstimate:
-    """The observer's estimate after one measurement.
-
-    Attributes
-    ----------
-    dx : ndarray (3,)
-        Estimated state deviation dx^ (m/s, rad/s, m/s).
-    d : ndarray (3,)
-        Estimated disturbance d^ (m/s, rad/s, m/s per sample).
-    disturbance : ndarray (3,)
-        B_d d^, the additive term of the prediction model (m/s, rad/s, m/s per sample).
-    innovation : ndarray (3,)
-        y - C dx^- of the correction (zeros at the first measurement, which initializes the estimate).
-    """
+    """The observer's estimate after one measurement."""
 
     dx: np.ndarray
+    """Estimated state deviation dx^ (3,)."""
     d: np.ndarray
+    """Estimated disturbance d^ (3,) (per sample)."""
     disturbance: np.ndarray
+    """B_d d^ (3,), the additive term of the prediction model (per sample)."""
     innovation: np.ndarray
+    """y - C dx^- of the correction (zeros at the first measurement, which initializes the estimate)."""
 
 
 Prediction = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -48,22 +39,18 @@ Prediction = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 @dataclass
 class DisturbanceObserver:
-    """Constant-gain Kalman filter for [dx; d] that predicts with the (possibly nonlinear) model.
-
-    At each measurement y(k) after the input du(k-1):
+    """Constant-gain Kalman filter for [dx; d], initialized at the first measurement to dx^ = C^+ y, d^ = 0; at each
+    later measurement y(k) after the input du(k-1)::
 
         dx^- = predict(dx^(k-1), du(k-1)) + B_d d^(k-1),   d^- = d^(k-1),
         [dx^; d^](k) = [dx^-; d^-] + L_filter (y(k) - C dx^-).
 
-    The first measurement initializes dx^ = C^+ y (y itself for C = I) and d^ = 0.
-
     Parameters
     ----------
     predict : callable (dx (3,), du (2,)) -> ndarray (3,)
-        The prediction model without disturbance: :meth:`TransformedSystem.step` for the NMPC,
-        A_D dx + B_D du for the Koopman-MPC.
+        The model without disturbance: ``TransformedSystem.step``, or A_D dx + B_D du.
     gain : ObserverGain
-        From :func:`design_observer_gain`.
+        From :func:`~drift.control.offset_free.gain.design_observer_gain`.
     """
 
     predict: Prediction
@@ -77,58 +64,32 @@ class DisturbanceObserver:
         Parameters
         ----------
         system : TransformedSystem
-            The NMPC's prediction model and design reference.
         tuning : ObserverTuning, optional
-            Noise levels of the gain; ``ObserverTuning()`` by default.
-
-        Returns
-        -------
-        DisturbanceObserver
         """
         A, _ = system.linearize()
         return cls(system.step, design_observer_gain(A, tuning))
 
     @classmethod
     def from_step(cls, step: ca.Function, tuning: ObserverTuning | None = None) -> DisturbanceObserver:
-        """Observer that predicts with a CasADi map, e.g. the NMPC's :meth:`~drift.control.nmpc.NMPC.prediction_step`.
-
-        The gain is designed for the Jacobian of ``step`` at the origin.
+        """Observer that predicts with a CasADi map f(dx[3], du[2]) -> dx+[3], f(0, 0) = 0 (e.g.
+        :meth:`~drift.control.nmpc.NMPC.prediction_step`), its gain designed for the Jacobian at the origin.
 
         Parameters
         ----------
         step : casadi.Function
-            f(dx[3], du[2]) -> dx+[3] in deviation coordinates (m/s, rad/s, m/s; N), with f(0, 0) = 0.
         tuning : ObserverTuning, optional
-            Noise levels of the gain; ``ObserverTuning()`` by default.
-
-        Returns
-        -------
-        DisturbanceObserver
-
-        Raises
-        ------
-        ValueError
-            ``step`` is not a casadi.Function (dx[3], du[2]) -> dx+[3].
         """
         step = require_step(step)
         return cls(numpy_step(step), design_observer_gain(step_jacobians(step)[0], tuning))
 
     @classmethod
     def from_linear(cls, A: np.ndarray, B: np.ndarray, tuning: ObserverTuning | None = None) -> DisturbanceObserver:
-        """Observer of a linear prediction model dx+ = A dx + B du, e.g. (A_D, B_D) of the DMDc model (26).
+        """Observer of a linear model dx+ = A dx + B du, e.g. (A_D, B_D) of the DMDc model (26).
 
         Parameters
         ----------
-        A : ndarray (3, 3)
-            State matrix.
-        B : ndarray (3, 2)
-            Input matrix (per N).
+        A, B : ndarray (3, 3), (3, 2)
         tuning : ObserverTuning, optional
-            Noise levels of the gain; ``ObserverTuning()`` by default.
-
-        Returns
-        -------
-        DisturbanceObserver
         """
         A = require_matrix("A", A, (3, 3))
         B = require_matrix("B", B, (3, 2))
@@ -138,36 +99,21 @@ class DisturbanceObserver:
         """Forget the estimate: the next measurement initializes it (d^ = 0)."""
         self._state = None
 
-    @property
-    def initialized(self) -> bool:
-        """Whether a measurement has been taken since the last :meth:`reset`."""
-        return self._state is not None
-
     def _estimate(self, innovation: np.ndarray) -> ObserverEstimate:
         n = self.gain.n
         d = self._state[n:].copy()
         return ObserverEstimate(self._state[:n].copy(), d, self.gain.B_d @ d, innovation)
 
     def update(self, y: np.ndarray, du_prev: np.ndarray | None = None) -> ObserverEstimate:
-        """Take the measurement y(k) after the input du(k-1) and return the corrected estimate.
+        """Take the measurement y(k) after the input du(k-1) and return the corrected :class:`ObserverEstimate`;
+        ValueError also for ``du_prev`` missing after the first measurement or a prediction that is not finite.
 
         Parameters
         ----------
         y : ndarray (3,)
-            Measured output C dx(k) (the state deviation for C = I; m/s, rad/s, m/s).
+            Measured output C dx(k) (the state deviation for C = I).
         du_prev : ndarray (2,), optional
-            The input deviation commanded at the previous step (N); not used (and may be None) at the
-            first measurement after :meth:`reset`, required afterwards.
-
-        Returns
-        -------
-        ObserverEstimate
-
-        Raises
-        ------
-        ValueError
-            ``y`` or ``du_prev`` not finite vectors of 3 and 2 entries, or ``du_prev`` missing after the
-            first measurement, or a prediction that is not a finite 3-vector.
+            The input deviation of the previous step; unused at the first measurement after :meth:`reset`.
         """
         C, n = self.gain.C, self.gain.n
         y = np.asarray(finite_tuple(y, C.shape[0], "measurement y"))

@@ -1,8 +1,7 @@
 """The outputs an offset-free MPC holds at their reference values: names, the drifting choice, the map.
 
-With two inputs [F_yf, F_xr] at most two outputs can be held without offset when the plant differs from the
-prediction model (the steady-state target has 5 unknowns, 3 of them fixed by the steady-state equations).
-The outputs are functions of the absolute state x = x_ref + dx = [v_y, gamma, v_x] (m/s, rad/s, m/s).
+Two inputs [F_yf, F_xr] hold at most two outputs without offset (the target has 5 unknowns, 3 fixed by the
+steady-state equations). The outputs are functions of the absolute state x = x_ref + dx = [v_y, gamma, v_x].
 """
 
 from __future__ import annotations
@@ -18,36 +17,18 @@ from ...errors import DomainError
 __all__ = ["TRACKABLE_OUTPUTS", "DRIFT_TRACKED", "require_tracked", "tracked_outputs"]
 
 TRACKABLE_OUTPUTS: tuple[str, ...] = ("vy", "gamma", "vx", "beta")
-"""Names of the outputs that can be tracked: the three states v_y (m/s), gamma (rad/s), v_x (m/s) and the
-sideslip angle beta = atan(v_y / v_x) (rad) of the absolute state."""
+"""Trackable outputs: the states v_y (m/s), gamma (rad/s), v_x (m/s) and the sideslip beta = atan(v_y / v_x) (rad)."""
 
 DRIFT_TRACKED: tuple[str, str] = ("beta", "gamma")
-"""The outputs held for drifting: the sideslip angle beta (rad) and the yaw rate gamma (rad/s).
-
-The rule: a drift is a large sideslip held at the yaw rate of the circle, so these two define the
-manoeuvre; the longitudinal speed v_x is the coordinate given up first.  A lower friction coefficient
-cannot carry the same lateral acceleration v_x gamma at the same speed, so on such a road v_x must settle
-lower, and holding v_x instead would force beta or gamma away from the drift.  The pair is fixed by
-this rule, not chosen by any score of closed-loop runs.
-"""
+"""The outputs held for drifting, sideslip beta and yaw rate gamma, which define the drift (docs/control.md)."""
 
 
 def require_tracked(tracked: Sequence[str]) -> tuple[str, str]:
-    """``tracked`` as a pair of two distinct names of :data:`TRACKABLE_OUTPUTS`.
+    """``tracked`` as a pair of two distinct names of :data:`TRACKABLE_OUTPUTS`, else ValueError.
 
     Parameters
     ----------
     tracked : sequence of 2 str
-        Output names, e.g. :data:`DRIFT_TRACKED`.
-
-    Returns
-    -------
-    (str, str)
-
-    Raises
-    ------
-    ValueError
-        ``tracked`` is a single string, not two names, two equal names, or contains an unknown name.
     """
     if isinstance(tracked, str) or not isinstance(tracked, Sequence):
         raise ValueError(f"tracked outputs must be a pair of names from {TRACKABLE_OUTPUTS}, got {tracked!r}")
@@ -71,27 +52,14 @@ def _output(name: str, vy: Any, gamma: Any, vx: Any, atan: Any) -> Any:
 
 
 def tracked_outputs(x: Any, tracked: Sequence[str] = DRIFT_TRACKED) -> Any:
-    """The tracked outputs of absolute states: beta = atan(v_y / v_x) (rad), or a state component.
+    """The tracked outputs of absolute states (..., 2), or a CasADi expression (2,) for a CasADi ``x``; ValueError for
+    bad ``tracked`` or a last axis other than 3, DomainError for beta at v_x <= 0 or a non-finite state.
 
     Parameters
     ----------
-    x : array_like (..., 3) or CasADi SX/MX (3,)
-        Absolute states [v_y, gamma, v_x] (m/s, rad/s, m/s), vectorized over leading axes; a CasADi column
-        of 3 entries gives a CasADi expression (the target solver differentiates it).
-    tracked : sequence of 2 str
-        Output names of :data:`TRACKABLE_OUTPUTS`; :data:`DRIFT_TRACKED` by default.
-
-    Returns
-    -------
-    ndarray (..., 2) or CasADi expression (2,)
-        The outputs in the order of ``tracked`` (rad for beta, rad/s for gamma, m/s for v_y, v_x).
-
-    Raises
-    ------
-    ValueError
-        Bad ``tracked`` (:func:`require_tracked`) or a NumPy ``x`` whose last axis is not 3.
-    DomainError
-        ``"beta"`` requested for a state with v_x <= 0 or a non-finite state, where beta is not defined.
+    x : array_like (..., 3) or casadi.SX or casadi.MX (3,)
+        Absolute states [v_y, gamma, v_x], vectorized over leading axes.
+    tracked : sequence of 2 str, default :data:`DRIFT_TRACKED`
     """
     names = require_tracked(tracked)
     if isinstance(x, (ca.SX, ca.MX)):

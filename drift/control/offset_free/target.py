@@ -1,16 +1,12 @@
-"""The steady-state target of offset-free MPC: 5 equations in (dx_s, du_s), solved by Newton's method.
+"""The steady-state target of offset-free MPC: 5 equations in (dx_s, du_s), solved by Newton's method::
 
-Given the estimated disturbance d, the target solves
+    dx_s = f(dx_s, du_s) + d         (a steady state of the prediction model, 3 equations)
+    h(x_ref + dx_s) = h(x_ref)       (the tracked outputs at their reference, 2 equations)
 
-    dx_s = f(dx_s, du_s) + d                       (3 equations: a steady state of the prediction model),
-    h(x_ref + dx_s) = h(x_ref)                    (2 equations: the tracked outputs at their reference),
-
-for the 3 + 2 unknowns, with f the prediction model (the NMPC's nonlinear (15) or the Koopman-MPC's linear
-(26)) and h the tracked outputs (:func:`~drift.control.offset_free.outputs.tracked_outputs`).  The Newton
-iteration (CasADi's exact Jacobian, backtracking on the row-scaled residual) starts from the previous
-target.  A target that does not converge, leaves Delta X or Delta U, or leaves the designer's
-:class:`~drift.control.offset_free.margin.TargetMargin` is not used: the previous target is kept and the
-result is flagged.
+with f the NMPC's (15) or the Koopman-MPC's (26) and h :func:`~drift.control.offset_free.outputs.tracked_outputs`.
+Newton's method (exact Jacobian, backtracking on the row-scaled residual) starts from the previous target; a target
+that does not converge or leaves Delta X, Delta U or the :class:`~drift.control.offset_free.margin.TargetMargin` is
+flagged and the previous one kept. Units: m/s, rad/s, m/s and N, d per sample; bad arguments raise ValueError.
 """
 
 from __future__ import annotations
@@ -33,28 +29,19 @@ from .outputs import DRIFT_TRACKED, require_tracked, tracked_outputs
 __all__ = ["TARGET_FLAGS", "TargetSettings", "TargetSolution", "SteadyStateTarget"]
 
 TARGET_FLAGS: tuple[str, ...] = ("not_converged", "outside_state_set", "outside_input_set", "outside_margin")
-"""Why a new target was rejected (the previous one kept): Newton did not converge, dx_s is outside Delta X,
-du_s is outside Delta U, or the target is outside the :class:`TargetMargin`."""
+"""Why a new target is rejected: no convergence, dx_s outside Delta X, du_s outside Delta U, outside the margin."""
 
 
 @dataclass(frozen=True)
 class TargetSettings:
-    """Settings of the steady-state target solver.
-
-    Attributes
-    ----------
-    tol : float
-        Largest accepted |residual| of the 5 equations, each in its own unit (m/s, rad/s, m/s per sample
-        for the steady state; rad or the state's unit for the outputs), > 0.  Default 1e-10.
-    max_iter : int
-        Newton iterations at most, >= 1.  Default 30.
-    margin : TargetMargin or None
-        Targets allowed only inside this box; None (default): anywhere in Delta X x Delta U.
-    """
+    """Settings of the steady-state target solver."""
 
     tol: float = 1e-10
+    """Largest accepted |residual| of the 5 equations, each in its own unit, > 0. Default: 1e-10."""
     max_iter: int = 30
+    """Newton iterations at most, >= 1. Default: 30."""
     margin: TargetMargin | None = None
+    """Targets allowed only inside this box; None: anywhere in Delta X x Delta U. Default: None."""
 
     def __post_init__(self) -> None:
         tol = self.tol
@@ -68,36 +55,24 @@ class TargetSettings:
 
 @dataclass(frozen=True)
 class TargetSolution:
-    """Outcome of one target computation.
-
-    Attributes
-    ----------
-    target : Target
-        The target to regulate to: the new one if accepted, else the previous one, unchanged (its own d).
-    candidate_dx : ndarray (3,)
-        dx_s where Newton stopped (m/s, rad/s, m/s).
-    candidate_du : ndarray (2,)
-        du_s where Newton stopped (N).
-    d : ndarray (3,)
-        The disturbance the target was computed for (m/s, rad/s, m/s per sample).
-    converged : bool
-        max |residual| <= ``tol`` within ``max_iter`` iterations.
-    residual : float
-        max |residual| of the 5 equations at the candidate (their units; ``inf`` if not finite).
-    iterations : int
-        Newton iterations spent.
-    flags : tuple of str
-        Reasons of :data:`TARGET_FLAGS` for rejecting the candidate; empty if accepted.
-    """
+    """Outcome of one target computation."""
 
     target: Target
+    """The target to regulate to: the new one if accepted, else the previous one unchanged."""
     candidate_dx: np.ndarray
+    """dx_s (3,) where Newton stopped."""
     candidate_du: np.ndarray
+    """du_s (2,) where Newton stopped."""
     d: np.ndarray
+    """The disturbance the target was computed for."""
     converged: bool
+    """max |residual| <= ``tol`` within ``max_iter`` iterations."""
     residual: float
+    """max |residual| of the 5 equations at the candidate (``inf`` if not finite)."""
     iterations: int
+    """Newton iterations spent."""
     flags: tuple[str, ...]
+    """Reasons of :data:`TARGET_FLAGS` for rejecting the candidate; empty if accepted."""
 
     @property
     def accepted(self) -> bool:
@@ -106,58 +81,33 @@ class TargetSolution:
 
     @property
     def text(self) -> str:
-        """What happened, in words (for status texts; the candidate itself is in ``candidate_dx``, ``candidate_du``
-        and :attr:`OffsetFreeMPC.history <drift.control.offset_free.OffsetFreeMPC.history>`)."""
+        """What happened, in words, for status texts."""
         if self.accepted:
             return f"target accepted (residual {self.residual:.1e}, {self.iterations} iterations)"
         return f"target kept: {', '.join(self.flags)}"
 
 
 def _well_conditioned(J: np.ndarray, limit: float) -> bool:
-    """Whether the 2-norm condition number of the finite square matrix J is below ``limit``.
-
-    The value of ``np.linalg.cond(J) < limit`` (the ratio of the extreme singular values, infinite for a
-    singular J), without its overhead of error states and NaN masks.
-    """
+    """``np.linalg.cond(J) < limit`` (infinite for a singular J) without its overhead."""
     s = np.linalg.svd(J, compute_uv=False)
     smin = float(s[-1])
     return smin > 0.0 and float(s[0]) / smin < limit
 
 
 class SteadyStateTarget:
-    """Newton solver of the steady-state target for a prediction model f and tracked outputs h.
-
-    The unknowns are scaled as z = [dx_s; du_s / 1000] (m/s, rad/s, m/s, kN).  At construction the Jacobian
-    of the 5 equations at the reference (z = 0, d = 0) must be nonsingular: otherwise the chosen outputs
-    cannot be held by the two inputs near the reference.
-
-    The vehicle model is not smooth everywhere: the front force saturates at mu F_zf (the inverse tire
-    (5a) holds the peak slip beyond it) and the ``"clip"`` reading of (4c) has a corner.  A target across
-    such a corner can stall Newton's line search; that target is flagged ``not_converged`` and the previous
-    one kept.  (Around an LQR on the plant with mu + 0.05 this happens while d^ is still settling: those
-    targets ask for F_yf beyond the nominal friction limit, outside Delta U anyway.)
+    """Newton solver of the steady-state target for a prediction model f and tracked outputs h; the Jacobian at the
+    reference must be nonsingular (ValueError), else the outputs cannot be held by the two inputs near it.
 
     Parameters
     ----------
     step : casadi.Function
-        f(dx[3], du[2]) -> dx+[3], the prediction model without disturbance in deviation coordinates
-        (e.g. :attr:`TransformedSystem.casadi_step`).
+        f(dx[3], du[2]) -> dx+[3], the model without disturbance (e.g. ``TransformedSystem.casadi_step``).
     x_ref : sequence of 3 floats
-        The design reference [v_y, gamma, v_x] (m/s, rad/s, m/s); the outputs are held at h(x_ref).
-    state_set : Box
-        Delta X (17b), the box a target state must lie in.
-    input_set : Box
-        Delta U (17a), the box a target input must lie in.
-    tracked : sequence of 2 str
-        Tracked outputs; :data:`~drift.control.offset_free.outputs.DRIFT_TRACKED` by default.
-    settings : TargetSettings, optional
-        Tolerance, iterations, margin; ``TargetSettings()`` by default.
-
-    Raises
-    ------
-    ValueError
-        Bad ``tracked``, ``x_ref``, sets of the wrong dimension, a ``step`` without the signature
-        (3, 2) -> 3, or a singular target problem at the reference.
+        The design reference [v_y, gamma, v_x]; the outputs are held at h(x_ref).
+    state_set, input_set : Box
+        Delta X (17b) and Delta U (17a), where a target must lie.
+    tracked : sequence of 2 str, default :data:`~drift.control.offset_free.outputs.DRIFT_TRACKED`
+    settings : TargetSettings, default TargetSettings()
     """
 
     def __init__(
@@ -200,23 +150,15 @@ class SteadyStateTarget:
         settings: TargetSettings | None = None,
         step: ca.Function | None = None,
     ) -> SteadyStateTarget:
-        """The target solver of the NMPC: f = ``system.casadi_step`` (15) or ``step``, Delta X, Delta U (17).
+        """The target solver of the NMPC on ``system``'s reference and sets (17).
 
         Parameters
         ----------
         system : TransformedSystem
-            The NMPC's design reference and sets.
-        tracked : sequence of 2 str
-            Tracked outputs.
-        settings : TargetSettings, optional
-            Tolerance, iterations, margin; ``TargetSettings()`` by default.
+        tracked, settings
+            As in :class:`SteadyStateTarget`.
         step : casadi.Function, optional
-            The map the MPC predicts with, e.g. :meth:`~drift.control.nmpc.NMPC.prediction_step` (the
-            smoothed rear clip); ``system.casadi_step`` by default.
-
-        Returns
-        -------
-        SteadyStateTarget
+            The map the MPC predicts with (:meth:`~drift.control.nmpc.NMPC.prediction_step`). Default: the system's.
         """
         step = system.casadi_step if step is None else step
         return cls(step, system.x_ref, system.state_set, system.input_set, tracked, settings)
@@ -236,24 +178,9 @@ class SteadyStateTarget:
 
         Parameters
         ----------
-        A : ndarray (3, 3)
-            State matrix.
-        B : ndarray (3, 2)
-            Input matrix (per N).
-        x_ref : sequence of 3 floats
-            The design reference (m/s, rad/s, m/s).
-        state_set : Box
-            Delta X (e.g. Delta X_D (44b)).
-        input_set : Box
-            Delta U (e.g. Delta U_D (44a)).
-        tracked : sequence of 2 str
-            Tracked outputs.
-        settings : TargetSettings, optional
-            Tolerance, iterations, margin; ``TargetSettings()`` by default.
-
-        Returns
-        -------
-        SteadyStateTarget
+        A, B : ndarray (3, 3), (3, 2)
+        x_ref, state_set, input_set, tracked, settings
+            As in :class:`SteadyStateTarget` (e.g. the sets Delta X_D (44b), Delta U_D (44a)).
         """
         A, B = require_matrix("A", A, (3, 3)), require_matrix("B", B, (3, 2))
         dx, du = ca.SX.sym("dx", 3), ca.SX.sym("du", 2)
@@ -261,33 +188,13 @@ class SteadyStateTarget:
         return cls(f, x_ref, state_set, input_set, tracked, settings)
 
     def reset(self) -> None:
-        """Back to the paper's problem: previous target ``Target()``, warm start at the reference."""
+        """Back to the paper's problem: previous target ``Target()``."""
         self._previous = Target()
 
     @property
     def previous(self) -> Target:
         """The target in use (the last accepted one, ``Target()`` after :meth:`reset`)."""
         return self._previous
-
-    def residuals(self, dx: np.ndarray, du: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """The 5 residuals [f(dx, du) + d - dx; h(x_ref + dx) - h(x_ref)] at a candidate target.
-
-        Parameters
-        ----------
-        dx : ndarray (3,)
-            Target state deviation (m/s, rad/s, m/s).
-        du : ndarray (2,)
-            Target input deviation (N).
-        d : ndarray (3,)
-            Disturbance (m/s, rad/s, m/s per sample).
-
-        Returns
-        -------
-        ndarray (5,)
-            Residuals in the units of the equations.
-        """
-        z = np.r_[np.asarray(dx, float), np.asarray(du, float) / INPUT_UNIT]
-        return self._evaluate(z, np.asarray(d, float))[0]
 
     def _evaluate(self, z: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, J = self._residual(z, d)  # reused buffers: copied
@@ -314,23 +221,12 @@ class SteadyStateTarget:
         return z, (float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else math.inf), it
 
     def solve(self, d: np.ndarray) -> TargetSolution:
-        """The target for disturbance ``d``, warm-started from the previous target.
+        """The target for the disturbance ``d`` (B_d d^ of the observer), warm-started from the previous target; an
+        accepted target becomes the previous one, a rejected one leaves it, with the reasons in ``flags``.
 
         Parameters
         ----------
         d : ndarray (3,)
-            Additive disturbance of the prediction model, B_d d^ of the observer (m/s, rad/s, m/s per sample).
-
-        Returns
-        -------
-        TargetSolution
-            Its ``target`` is the new target if accepted (and becomes the previous one), else the previous
-            target unchanged, with the reasons in ``flags``.
-
-        Raises
-        ------
-        ValueError
-            ``d`` is not a finite 3-vector.
         """
         d = np.asarray(finite_tuple(d, 3, "disturbance d"))
         prev = self._previous

@@ -1,13 +1,15 @@
-"""The families of readings the paper leaves open, their readings, the rules that fix their defaults, the settings."""
+"""The families of readings the paper leaves open, the rules that fix their defaults, and the scores' settings.
+
+Each rule is read from the paper's text and stated before, and independent of, any score
+(``docs/readings.md``).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ...scenarios import (
-    DMDC_RANK_PAPER,
-)
+from ...scenarios.paper import DMDC_RANK_PAPER
 from ...vehicle.model import VehicleModel
 from ...vehicle.transformed import TransformedSystem
 
@@ -33,7 +35,7 @@ REAR_LIMIT_RULE = (
     'Magic Formula (2b). "clip" saturates (2b) at that maximum and leaves it unchanged below; "none" does '
     'not use (4c), and "scale" replaces the peak factor D_sr of (2b) that Table 1 prints.'
 )
-"""The rule that fixes the default reading of (4c), stated before (and independent of) the scores."""
+"""The rule that fixes the default reading of (4c)."""
 
 DISCRETIZATION_RULE = (
     '"rk4": the paper says that the controlled system (11) is obtained from (6) "using the Runge-Kutta '
@@ -41,7 +43,7 @@ DISCRETIZATION_RULE = (
     'discretizing (14) with T_s"; (14) is (6) in the shifted coordinates (13), so the same method is read for '
     "(15), in its classical fourth-order form (the paper names no other), and (22) is the Jacobian of that map."
 )
-"""The rule that fixes the default discretization of (15) and (22), stated before (and independent of) the scores."""
+"""The rule that fixes the default discretization of (15) and (22)."""
 
 DMDC_RULE = (
     '"input_space": the paper says that "the truncation value of SVD is defined as p~ = 3, U~ in R^((3+2)x3), '
@@ -49,75 +51,50 @@ DMDC_RULE = (
     "5-row Psi_D, and (30)-(32) use X'_D without an output basis. Only the input-space reading makes that "
     "sentence consistent; the output-space reading (p = 5, r = 3) would make U~ 5 x 5 and Sigma~ 5 x 5."
 )
-"""The rule that fixes the default reading of "p~ = 3", stated before (and independent of) the scores."""
+"""The rule that fixes the default reading of "p~ = 3"."""
 
 DMDC_TRUNCATIONS: dict[str, tuple[int | None, int | None]] = {
     "input_space": (DMDC_RANK_PAPER, None),
     "output_space": (None, DMDC_RANK_PAPER),
 }
-"""(rank p, output_rank r) of :func:`drift.koopman.dmdc.fit_dmdc` per DMDc reading; None is no truncation
-(p = n + m = 5, r = n = 3; tests/test_dmdc.py shows that r = n equals no output truncation)."""
+"""(rank p, output_rank r) of :func:`drift.koopman.dmdc.fit_dmdc` of each DMDc reading; None: no truncation."""
 
 FIG2_STEERING_DEG: tuple[float, ...] = tuple(float(d) for d in range(-8, 9))
-"""Steering angles of the count claim of Fig. 2 (deg), as in notebook 02."""
+"""Steering angles of Fig. 2's count claim (deg), as in notebook 02."""
 
 _ALPHA = "terminal.alpha_certified"
 
 
 @dataclass(frozen=True)
 class Reading:
-    """One reading of a detail the paper leaves open.
-
-    Attributes
-    ----------
-    family : str
-        Name of its :class:`ReadingFamily`.
-    name : str
-        Short name, the key of its record (e.g. ``"rk4"``).
-    description : str
-        What the reading is, in words.
-    affects : tuple of (str, str)
-        The printed numbers it affects: (number, result key of the claim in ``paper/claims.json``); a number
-        printed component-wise (``<key>.0``, ``<key>.1``, ...) is assembled by :func:`printed_value`.
-    """
+    """One reading of a detail the paper leaves open."""
 
     family: str
+    """Name of its :class:`ReadingFamily`."""
     name: str
+    """Short name, the key of its record (e.g. ``"rk4"``)."""
     description: str
+    """What the reading is, in words."""
     affects: tuple[tuple[str, str], ...]
-
-    @property
-    def numbers(self) -> tuple[str, ...]:
-        """The names of the affected numbers, in order."""
-        return tuple(n for n, _ in self.affects)
+    """The printed numbers it affects: (number, result key of its claim in ``paper/claims.json``)."""
 
 
 @dataclass(frozen=True)
 class ReadingFamily:
-    """The readings of one open detail, its default and the rule that fixes it.
-
-    Attributes
-    ----------
-    name : str
-        ``"rear_limit"``, ``"discretization"`` or ``"dmdc"``.
-    question : str
-        The detail the paper leaves open.
-    readings : tuple of Reading
-        The readings scored.
-    default : str
-        The reading the rule picks.
-    rule : str
-        The rule, from the paper's text; the scores do not enter it.
-    library : str
-        The reading the library's own settings implement (may differ from ``default``).
-    """
+    """The readings of one open detail, its default and the rule that fixes it (both among the readings)."""
 
     name: str
+    """``"rear_limit"``, ``"discretization"`` or ``"dmdc"``."""
     question: str
+    """The detail the paper leaves open."""
     readings: tuple[Reading, ...]
+    """The readings scored."""
     default: str
+    """The reading the rule picks."""
     rule: str
+    """The rule, from the paper's text; no score enters it."""
     library: str
+    """The reading the library's settings implement (may differ from ``default``)."""
 
     def __post_init__(self) -> None:
         names = [r.name for r in self.readings]
@@ -136,16 +113,7 @@ class ReadingFamily:
         Parameters
         ----------
         name : str
-            One of :attr:`names`.
-
-        Returns
-        -------
-        Reading
-
-        Raises
-        ------
-        ValueError
-            ``name`` is not a reading of the family.
+            One of :attr:`names` (else ValueError).
         """
         for r in self.readings:
             if r.name == name:
@@ -177,7 +145,7 @@ REAR_LIMIT_FAMILY = _family(
     REAR_LIMIT_RULE,
     VehicleModel().rear_limit,
 )
-"""The readings of (4c), scored against (36), (43) and Fig. 2's count."""
+"""The readings of (4c) (:mod:`drift.vehicle.tire`), scored against (36), (43) and Fig. 2's count."""
 
 DISCRETIZATION_FAMILY = _family(
     "discretization",
@@ -203,7 +171,7 @@ DISCRETIZATION_FAMILY = _family(
     DISCRETIZATION_RULE,
     TransformedSystem.__dataclass_fields__["discretization"].default,
 )
-"""The discretizations of (15), scored against (40), (41), alpha, (45), (46) and (42)."""
+"""The discretizations of (15), scored against (40), (41), the level alpha of Section 4.1, (45), (46) and (42)."""
 
 DMDC_FAMILY = _family(
     "dmdc",
@@ -218,8 +186,8 @@ DMDC_FAMILY = _family(
     DMDC_RULE,
     "output_space",
 )
-"""The readings of "p~ = 3", scored against (42), (45) and (46); the library's design fits without truncation
-(:func:`drift.scenarios.paper_koopman_design`), which is the output-space reading."""
+"""The readings of "p~ = 3", scored against (42), (45) and (46); the library's design fits without truncation, the
+output-space reading."""
 
 FAMILIES: dict[str, ReadingFamily] = {f.name: f for f in (REAR_LIMIT_FAMILY, DISCRETIZATION_FAMILY, DMDC_FAMILY)}
 """Every family of readings, by name."""
@@ -227,42 +195,23 @@ FAMILIES: dict[str, ReadingFamily] = {f.name: f for f in (REAR_LIMIT_FAMILY, DIS
 
 @dataclass(frozen=True)
 class ReadingSettings:
-    """Effort and seeds of the scores (defaults: a few seconds per reading).
-
-    Attributes
-    ----------
-    data_seed : int
-        Seed of the DMDc data (:func:`drift.scenarios.paper_koopman_data`); 0 as in notebooks 06-07.
-    alpha_seed : int
-        Seed of the samples of the decrease level (:func:`drift.control.terminal_region.estimate_alpha`).
-    n_samples : int
-        Samples per level of the decrease check, >= 1.
-    alpha_rtol : float
-        Relative width at which the bisection on the decrease level stops, in (0, 1).  With the defaults
-        (200 samples, 0.05) the "rk4" level is a coarser estimate than notebook 04's (4000 samples,
-        rtol 1e-3), which is also proved there.
-    decrease : bool
-        Compute the decrease level (the slow part: SLSQP local searches inside
-        :func:`~drift.control.terminal_region.estimate_alpha`, whatever ``n_samples``); False records None
-        for it and for alpha.
-    deltas_deg : tuple of float
-        Steering angles of Fig. 2's count claim (deg).
-    vx_count : float
-        Longitudinal velocity of the count claim (m/s), > 0.
-
-    Raises
-    ------
-    ValueError
-        ``n_samples`` < 1, ``alpha_rtol`` outside (0, 1) or ``vx_count`` <= 0.
-    """
+    """Effort and seeds of the scores; ValueError for a field out of range."""
 
     data_seed: int = 0
+    """Seed of the DMDc data (:func:`drift.scenarios.paper_koopman_data`); 0 as in notebooks 06-07."""
     alpha_seed: int = 0
+    """Seed of the samples of the decrease level (:func:`drift.proof.sampled.estimate_alpha`)."""
     n_samples: int = 200
+    """Samples per level of the decrease check, >= 1."""
     alpha_rtol: float = 0.05
+    """Relative width at which the bisection on the decrease level stops, in (0, 1) (coarser than notebook 04's
+    proved level)."""
     decrease: bool = True
+    """Compute the decrease level (the slow part); False records None for it and for alpha."""
     deltas_deg: tuple[float, ...] = FIG2_STEERING_DEG
+    """Steering angles of Fig. 2's count claim (deg)."""
     vx_count: float = 20.0
+    """Longitudinal velocity of the count claim (m/s), > 0."""
 
     def __post_init__(self) -> None:
         if not int(self.n_samples) >= 1:

@@ -1,4 +1,7 @@
-"""The numbers each reading produces, and the scores of every family (``readings_record``)."""
+"""The numbers each reading produces, and the score of each family against the printed numbers. ``claims`` are those
+of :func:`drift.report.load_claims`, ``settings`` a :class:`~drift.studies.readings.families.ReadingSettings`,
+``readings`` a subset of a family's readings (default: all).
+"""
 
 from __future__ import annotations
 
@@ -9,11 +12,9 @@ from typing import Any
 import numpy as np
 
 from ...control.terminal import TerminalIngredients, alpha_input_set, alpha_state_set, lqr_terminal
-from ...control.terminal_region import decrease_margin, estimate_alpha, sample_ellipsoid
 from ...koopman.dmdc import fit_dmdc, validate
+from ...proof.sampled import decrease_margin, estimate_alpha, sample_ellipsoid
 from ...scenarios import (
-    DMDC_VALIDATION_DX0,
-    DMDC_VALIDATION_STEPS,
     KOOPMAN_REFERENCE,
     NMPC_REFERENCE,
     PAPER_KAPPA,
@@ -22,6 +23,7 @@ from ...scenarios import (
     paper_koopman_data,
     reference_system,
 )
+from ...scenarios.paper import DMDC_VALIDATION_DX0, DMDC_VALIDATION_STEPS
 from ...vehicle.constraints import Box
 from ...vehicle.model import VehicleModel
 from ...vehicle.transformed import TransformedSystem
@@ -36,14 +38,12 @@ from .families import (
 from .rear_limit import paper_references, score_reading
 from .scoring import FamilyScore, score_family
 
-# --------------------------------------------------------- discretization
 __all__ = [
     "discretization_numbers",
     "dmdc_numbers",
     "score_rear_limits",
     "score_discretizations",
     "score_dmdc",
-    "score_families",
     "readings_record",
 ]
 
@@ -78,28 +78,16 @@ def _decrease_level(
 
 
 def discretization_numbers(discretization: str, settings: ReadingSettings = ReadingSettings()) -> dict:
-    """Every number the discretization of (15) affects, under one reading.
+    """Every number the discretization of (15) affects: ``K``, ``P`` (40)-(41) at (36); ``alpha_state_set``,
+    ``alpha_input_set`` (on the symmetric sets (38)), ``alpha_decrease`` (sampled) and their minimum ``alpha``;
+    ``K_D``, ``P_bar`` (45)-(46) of the DMDc model of data from this map at (43); the RMSE (42) against this map and
+    against RK4 (``rmse_percent``, ``rmse_percent_rk4``).
 
     Parameters
     ----------
     discretization : {"rk4", "euler", "zoh"}
-        The reading (:class:`drift.vehicle.transformed.TransformedSystem`).
+        Else ValueError.
     settings : ReadingSettings
-        Seeds and effort.
-
-    Returns
-    -------
-    dict
-        ``"K"`` (2x3, N s/m, N s/rad) and ``"P"`` (3x3) of (40)-(41) at (36); ``"alpha_state_set"``,
-        ``"alpha_input_set"`` (closed forms on the symmetric sets (38)), ``"alpha_decrease"`` (sampled,
-        :func:`drift.control.terminal_region.estimate_alpha`) and ``"alpha"``, their minimum; ``"K_D"``,
-        ``"P_bar"`` of (45)-(46) from the DMDc model fitted to data drawn from this reading's map at (43);
-        ``"rmse_percent"`` (42) against this map and ``"rmse_percent_rk4"`` against the RK4 map.
-
-    Raises
-    ------
-    ValueError
-        ``discretization`` is not one of :data:`drift.vehicle.transformed.DISCRETIZATIONS`.
     """
     nmpc = replace(reference_system(NMPC_REFERENCE), discretization=discretization)
     kmpc = replace(reference_system(KOOPMAN_REFERENCE), discretization=discretization)
@@ -127,27 +115,16 @@ def discretization_numbers(discretization: str, settings: ReadingSettings = Read
 
 # ------------------------------------------------------------------- dmdc
 def dmdc_numbers(reading: str, settings: ReadingSettings = ReadingSettings(), data: Any = None) -> dict:
-    """RMSE (42), K_D (45) and P-bar (46) under one reading of "p~ = 3" (:data:`DMDC_TRUNCATIONS`).
+    """RMSE (42) (%), K_D (45), P-bar (46), the ranks ``p``, ``r`` and ``controllable`` under one reading of "p~ = 3"
+    (:data:`DMDC_TRUNCATIONS`); K_D and P_bar None, the reason in ``lqr_error``, if the LQR fails.
 
     Parameters
     ----------
     reading : {"input_space", "output_space"}
-        The reading.
+        Else ValueError.
     settings : ReadingSettings
-        ``data_seed`` is used.
     data : SnapshotData, optional
-        The data (27); by default :func:`drift.scenarios.paper_koopman_data` at (43) with ``data_seed``.
-
-    Returns
-    -------
-    dict
-        ``"p"``, ``"r"`` (the ranks used), ``"rmse_percent"`` (%), ``"K_D"`` (2x3), ``"P_bar"`` (3x3) and
-        ``"controllable"``; K_D and P_bar are None, with the reason in ``"lqr_error"``, if LQR fails.
-
-    Raises
-    ------
-    ValueError
-        ``reading`` is not one of :data:`DMDC_TRUNCATIONS`.
+        The data (27). Default: :func:`drift.scenarios.paper_koopman_data` at (43) with ``settings.data_seed``.
     """
     if reading not in DMDC_TRUNCATIONS:
         raise ValueError(f"reading must be one of {tuple(DMDC_TRUNCATIONS)}, got {reading!r}")
@@ -179,17 +156,8 @@ def score_rear_limits(
 
     Parameters
     ----------
-    claims : sequence of :class:`drift.report.Claim`
-        As loaded by :func:`drift.report.load_claims`.
-    settings : ReadingSettings
-        ``deltas_deg`` and ``vx_count`` of the count claim.
-    readings : sequence of str, optional
-        A subset of the family's readings.
-
-    Returns
-    -------
-    FamilyScore
-        Values per reading as :meth:`ReadingScore.as_dict`.
+    claims, settings, readings
+        As in the module docstring; ``deltas_deg`` and ``vx_count`` of the settings are used.
     """
     targets = paper_references(claims)
     compute = lambda r: score_reading(  # noqa: E731
@@ -205,16 +173,8 @@ def score_discretizations(
 
     Parameters
     ----------
-    claims : sequence of :class:`drift.report.Claim`
-        As loaded by :func:`drift.report.load_claims`.
-    settings : ReadingSettings
-        Seeds and effort.
-    readings : sequence of str, optional
-        A subset of the family's readings.
-
-    Returns
-    -------
-    FamilyScore
+    claims, settings, readings
+        As in the module docstring.
     """
     return score_family(DISCRETIZATION_FAMILY, lambda r: discretization_numbers(r, settings), claims, readings)
 
@@ -226,17 +186,8 @@ def score_dmdc(
 
     Parameters
     ----------
-    claims : sequence of :class:`drift.report.Claim`
-        As loaded by :func:`drift.report.load_claims`.
-    settings : ReadingSettings
-        ``data_seed`` is used.
-    readings : sequence of str, optional
-        A subset of the family's readings.
-
-    Returns
-    -------
-    FamilyScore
-        The time to draw the data is in the first reading's ``seconds``.
+    claims, settings, readings
+        As in the module docstring; ``data_seed`` of the settings is used.
     """
     data: list = []
 
@@ -251,69 +202,21 @@ def score_dmdc(
 _SCORERS = {"rear_limit": score_rear_limits, "discretization": score_discretizations, "dmdc": score_dmdc}
 
 
-def score_families(
+def readings_record(
     claims: Sequence, settings: ReadingSettings = ReadingSettings(), families: Sequence[str] | None = None
-) -> dict[str, FamilyScore]:
-    """:class:`FamilyScore` of each family in ``families`` (all of :data:`FAMILIES` by default).
+) -> dict:
+    """The JSON-ready record ``readings.<family>`` (:meth:`FamilyScore.record`) of every family.
 
     Parameters
     ----------
-    claims : sequence of :class:`drift.report.Claim`
-        As loaded by :func:`drift.report.load_claims`.
-    settings : ReadingSettings
-        Seeds and effort.
+    claims, settings
+        As in the module docstring.
     families : sequence of str, optional
-        Names of families of :data:`FAMILIES`.
-
-    Returns
-    -------
-    dict str -> FamilyScore
-
-    Raises
-    ------
-    ValueError
-        An unknown family.
+        Names of :data:`FAMILIES` (else ValueError). Default: all.
     """
     names = tuple(FAMILIES) if families is None else tuple(families)
     for name in names:
         if name not in FAMILIES:
             raise ValueError(f"family must be one of {tuple(FAMILIES)}, got {name!r}")
-    return {name: _SCORERS[name](claims, settings) for name in names}
-
-
-def readings_record(
-    claims: Sequence, settings: ReadingSettings = ReadingSettings(), families: Sequence[str] | None = None
-) -> dict:
-    """The JSON-ready record ``readings.<family>.<reading>`` of every family, with its default and rule.
-
-    ``readings.discretization.<rk4|euler|zoh>`` = {"K", "P", "alpha_state_set", "alpha_input_set",
-    "alpha_decrease", "alpha", "K_D", "P_bar", "rmse_percent", "rmse_percent_rk4", "relative_error"};
-    ``readings.dmdc.<input_space|output_space>`` = {"p", "r", "rmse_percent", "K_D", "P_bar", "controllable",
-    "relative_error"}; ``readings.rear_limit.<none|scale|clip>`` = {"vx20", "vx30", "count_claim_holds",
-    "mean_rel_error", "relative_error"}; each family also has "default", "rule", "library" and "paper"
-    (:meth:`FamilyScore.record`).  Every reading also has "relative_error_norm".
-
-    Runtime on the 2-core development machine, from a fresh process: about 18 s with the default
-    settings (rear_limit 3 s, dmdc 0.2-2 s, discretization 15 s, of which the three decrease levels
-    take about 12 s), about 6 s with ``ReadingSettings(decrease=False)``.
-
-    Parameters
-    ----------
-    claims : sequence of :class:`drift.report.Claim`
-        As loaded by :func:`drift.report.load_claims`.
-    settings : ReadingSettings
-        Seeds and effort.
-    families : sequence of str, optional
-        Names of families of :data:`FAMILIES`; all by default.
-
-    Returns
-    -------
-    dict
-        ``{family: FamilyScore.record()}``.
-
-    Raises
-    ------
-    ValueError
-        An unknown family.
-    """
-    return {name: score.record() for name, score in score_families(claims, settings, families).items()}
+    scores = {name: _SCORERS[name](claims, settings) for name in names}
+    return {name: score.record() for name, score in scores.items()}

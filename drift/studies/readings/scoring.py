@@ -1,4 +1,9 @@
-"""Scoring a family of readings: the printed value of each affected number against the reproduced one."""
+"""Scoring a family of readings: the printed value of each affected number against the reproduced one.
+
+The relative error of a number is |reproduced - paper| / |paper|, the largest element for a matrix (elements
+printed as 0 contribute their absolute error), or the ratio of Frobenius norms; ``claims`` are the
+:class:`drift.report.Claim` objects of :func:`drift.report.load_claims`.
+"""
 
 from __future__ import annotations
 
@@ -9,31 +14,20 @@ from typing import Any
 
 import numpy as np
 
+from ...results import jsonable
 from .families import ReadingFamily
 
-# ================================================================ the scores
 __all__ = ["printed_value", "relative_error", "NumberScore", "FamilyScore", "score_family"]
 
 
 def printed_value(claims: Sequence, key: str) -> Any:
-    """The printed value of result ``key`` in ``claims``, or the list of ``key.0``, ``key.1``, ... if printed by parts.
+    """The printed value of result ``key`` (e.g. ``"terminal.K"``) in ``claims``, or the list of ``key.0``,
+    ``key.1``, ... if printed by parts; KeyError if neither is there.
 
     Parameters
     ----------
-    claims : sequence of :class:`drift.report.Claim`
-        As loaded by :func:`drift.report.load_claims`.
+    claims : sequence of Claim
     key : str
-        Result key of a claim (``Claim.result``), e.g. ``"terminal.K"`` or ``"equilibrium.vx20.x_ref"``.
-
-    Returns
-    -------
-    float, bool or nested list
-        The claim's ``paper`` value.
-
-    Raises
-    ------
-    KeyError
-        Neither ``key`` nor ``key.0`` is a result key of ``claims``.
     """
     by_result = {c.result: c.paper for c in claims}
     if key in by_result:
@@ -47,30 +41,14 @@ def printed_value(claims: Sequence, key: str) -> Any:
 
 
 def relative_error(reproduced: Any, paper: Any, norm: bool = False) -> float | None:
-    """|reproduced - paper| / |paper|, the largest element for a matrix (the report's definition).
-
-    Elements printed as 0 contribute their absolute error.  With ``norm``, the
-    ratio of norms ||reproduced - paper|| / ||paper|| (Frobenius) instead, which
-    weighs the elements by their size.
+    """The relative error of ``reproduced`` (module docstring); None for a truth value or a missing reproduced value;
+    ValueError if the shapes differ.
 
     Parameters
     ----------
-    reproduced : float, array_like or None
-        Reproduced value (same shape as ``paper``).
-    paper : float, bool or array_like
-        Printed value.
+    reproduced, paper : float, bool, array_like or None
     norm : bool
-        Ratio of Frobenius norms instead of the largest elementwise ratio.  Default: False.
-
-    Returns
-    -------
-    float or None
-        None for a truth value or a missing reproduced value.
-
-    Raises
-    ------
-    ValueError
-        The shapes differ.
+        Ratio of Frobenius norms instead of the largest elementwise ratio.
     """
     if reproduced is None or isinstance(paper, bool) or isinstance(reproduced, bool):
         return None
@@ -81,20 +59,6 @@ def relative_error(reproduced: Any, paper: Any, norm: bool = False) -> float | N
     if norm:
         return float(np.linalg.norm(err) / np.linalg.norm(scale)) if np.any(scale > 0) else float(np.linalg.norm(err))
     return float(np.max(np.where(scale > 0, err / np.where(scale > 0, scale, 1.0), err)))
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value)
-    return value
 
 
 def _lookup(values: Mapping, dotted: str) -> Any:
@@ -112,18 +76,12 @@ class NumberScore:
 
     Attributes
     ----------
-    number : str
-        Its name in the reading's record (e.g. ``"K"``).
-    claim : str
-        Result key of the claim in ``paper/claims.json``.
-    paper : float, bool or nested list
-        The printed value.
-    reproduced : float, bool, nested list or None
-        The value under the reading (None: not computed).
-    relative_error : float or None
-        :func:`relative_error`, the largest element (None for a truth value).
-    relative_error_norm : float or None
-        :func:`relative_error` with ``norm=True``, ||reproduced - paper|| / ||paper|| (Frobenius).
+    number, claim : str
+        Its name in the reading's record (e.g. ``"K"``) and the result key of its claim.
+    paper, reproduced : float, bool or nested list
+        The printed value and the value under the reading (None: not computed).
+    relative_error, relative_error_norm : float or None
+        :func:`relative_error`, elementwise and of norms.
     """
 
     number: str
@@ -136,18 +94,16 @@ class NumberScore:
 
 @dataclass(frozen=True)
 class FamilyScore:
-    """The scores of every reading of a family.
+    """The scores of every reading of a family, by scored reading.
 
     Attributes
     ----------
     family : ReadingFamily
-        The family, with its default and rule.
     values : dict str -> dict
-        JSON-ready values per scored reading (every affected number, and more).
+        JSON-ready values (every affected number, and more).
     numbers : dict str -> tuple of NumberScore
-        Per scored reading, each affected number against the paper.
     seconds : dict str -> float
-        Wall time per reading (s); not part of :meth:`record`.
+        Wall time (s); not part of :meth:`record`.
     """
 
     family: ReadingFamily
@@ -156,43 +112,26 @@ class FamilyScore:
     seconds: dict = field(default_factory=dict)
 
     def relative_errors(self, reading: str, norm: bool = False) -> dict[str, float | None]:
-        """``{number: relative error}`` of one scored reading.
+        """``{number: relative error}`` of one scored reading (ValueError for another).
 
         Parameters
         ----------
         reading : str
-            One of the scored readings (the keys of :attr:`values`).
         norm : bool
-            The ratio of norms (:attr:`NumberScore.relative_error_norm`) instead of the largest element.
-
-        Returns
-        -------
-        dict str -> float or None
-
-        Raises
-        ------
-        ValueError
-            ``reading`` was not scored.
+            The ratio of norms instead of the largest element.
         """
         if reading not in self.numbers:
             raise ValueError(f"reading must be one of the scored {tuple(self.numbers)}, got {reading!r}")
         return {n.number: n.relative_error_norm if norm else n.relative_error for n in self.numbers[reading]}
 
     def record(self) -> dict:
-        """JSON-ready record ``{"default", "rule", "library", "paper", <reading>: {..., "relative_error"}}``.
-
-        Returns
-        -------
-        dict
-            The values of each scored reading with their ``"relative_error"`` (largest element) and
-            ``"relative_error_norm"`` (ratio of norms) per affected number, the printed values
-            (``"paper"``), the rule's default and the library's reading.
-        """
+        """JSON-ready record ``{"default", "rule", "library", "paper", <reading>: {..., "relative_error",
+        "relative_error_norm"}}``."""
         out: dict[str, Any] = {
             "default": self.family.default,
             "rule": self.family.rule,
             "library": self.family.library,
-            "paper": {num: _jsonable(paper) for num, paper in self.paper.items()},
+            "paper": {num: jsonable(paper, digits=None) for num, paper in self.paper.items()},
         }
         for name in self.numbers:
             out[name] = {
@@ -209,14 +148,8 @@ class FamilyScore:
         return {n.number: n.paper for n in first}
 
     def table(self) -> list[dict]:
-        """One row per reading and affected number, for a report table.
-
-        Returns
-        -------
-        list of dict
-            ``{"family", "reading", "default", "number", "claim", "paper", "reproduced", "relative_error",
-            "relative_error_norm"}``.
-        """
+        """One row ``{"family", "reading", "default", "number", "claim", "paper", "reproduced", "relative_error",
+        "relative_error_norm"}`` per reading and affected number, for a report table."""
         return [
             {
                 "family": self.family.name,
@@ -224,7 +157,7 @@ class FamilyScore:
                 "default": name == self.family.default,
                 "number": n.number,
                 "claim": n.claim,
-                "paper": _jsonable(n.paper),
+                "paper": jsonable(n.paper, digits=None),
                 "reproduced": n.reproduced,
                 "relative_error": n.relative_error,
                 "relative_error_norm": n.relative_error_norm,
@@ -237,37 +170,32 @@ class FamilyScore:
 def score_family(
     family: ReadingFamily, compute: Callable[[str], Mapping], claims: Sequence, readings: Sequence[str] | None = None
 ) -> FamilyScore:
-    """Score readings of ``family``: ``compute(name)`` gives the values, compared with the printed numbers.
+    """Score readings of ``family`` against the printed numbers.
 
     Parameters
     ----------
     family : ReadingFamily
-        The family scored.
     compute : callable
-        ``compute(reading_name) -> mapping`` of the reading's values; each affected number is looked up in it
-        by its (dotted) name.
-    claims : sequence of :class:`drift.report.Claim`
-        As loaded by :func:`drift.report.load_claims`.
+        ``compute(reading_name) -> mapping`` in which each affected number is looked up by its dotted name.
+    claims : sequence of Claim
     readings : sequence of str, optional
-        The readings to score; all of the family's by default.
-
-    Returns
-    -------
-    FamilyScore
+        Default: all of the family's.
 
     Raises
     ------
     ValueError
-        An unknown reading, or a reproduced value whose shape differs from the printed one.
+        An unknown reading, a shape unlike the printed one, or a non-finite value.
+    TypeError
+        A value with no JSON form (:func:`drift.results.jsonable`).
     KeyError
-        A printed value is missing from ``claims``.
+        A printed value missing from ``claims``.
     """
     names = family.names if readings is None else tuple(family.reading(r).name for r in readings)
     printed = {key: printed_value(claims, key) for _, key in family.readings[0].affects}
     values, numbers, seconds = {}, {}, {}
     for name in names:
         t0 = time.perf_counter()
-        v = _jsonable(dict(compute(name)))
+        v = jsonable(dict(compute(name)), digits=None)
         seconds[name] = time.perf_counter() - t0
         values[name] = v
         numbers[name] = tuple(

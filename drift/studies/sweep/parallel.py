@@ -1,11 +1,5 @@
-"""Sweeps: many closed loops of one controller, in parallel (joblib or Dask) and cached on disk.
-
-:func:`run_sweep` runs the cases of a sweep through joblib processes
-(``backend="loky"``) or on a Dask cluster (``backend="dask"``, a
-``dask.distributed.Client`` must be running) and caches every run on disk
-(:mod:`drift.studies.sweep.cache`), keyed by all its inputs and the source of
-the code it runs.  Runs are deterministic: serial, parallel and cached sweeps
-give equal :class:`~drift.studies.sweep.runs.RunResult` s (timings excepted).
+"""Sweeps: many closed loops of one controller, in joblib processes or on Dask, cached on disk
+(:mod:`drift.studies.sweep.cache`); serial, parallel and cached sweeps give equal results, timings excepted.
 """
 
 from __future__ import annotations
@@ -16,76 +10,36 @@ from typing import Literal
 
 import numpy as np
 
+from ...scenarios import ControllerSpec
 from .cache import RunCache, input_key
 from .cases import RunCase
-from .runs import ControllerSpec, RunResult, SuccessCriterion, nominal_system, run_case
+from .runs import RunResult, SuccessCriterion, nominal_system, run_case
 
 __all__ = ["SweepResult", "run_sweep"]
 
 
 @dataclass(frozen=True)
 class SweepResult:
-    """All runs of :func:`run_sweep`, in the order of the cases.
-
-    Attributes
-    ----------
-    controller : str
-        Name of the controller, ``spec.name`` of its :class:`~drift.studies.sweep.runs.ControllerSpec`.
-    runs : tuple of RunResult
-        One result per case, in the order of the cases.
-    n_cached : int
-        Runs read from the cache.
-    n_computed : int
-        Runs simulated (and stored in the cache if it is enabled).
-    """
+    """All runs of :func:`run_sweep`, in the order of the cases."""
 
     controller: str
+    """``spec.name`` of the controller's :class:`~drift.scenarios.ControllerSpec`."""
     runs: tuple[RunResult, ...]
+    """One result per case."""
     n_cached: int
+    """Runs read from the cache."""
     n_computed: int
+    """Runs simulated (and stored, if the cache is on)."""
 
     @property
     def success(self) -> np.ndarray:
-        """Success of each run."""
+        """Success of each run, ndarray of bool."""
         return np.array([r.success for r in self.runs], dtype=bool)
 
     @property
     def success_rate(self) -> float:
-        """Fraction of successful runs."""
+        """Fraction of successful runs (0 for no run)."""
         return float(np.mean(self.success)) if self.runs else 0.0
-
-    @property
-    def stabilized_rate(self) -> float:
-        """Fraction of stabilized runs (solver failures allowed)."""
-        return float(np.mean([r.stabilized for r in self.runs])) if self.runs else 0.0
-
-    def rate_by(self, attribute: str, outcome: str = "success") -> dict[float, float]:
-        """Rate of ``outcome`` ("success", "stabilized" or "settled") grouped by a :class:`RunCase` attribute
-        (e.g. ``"d_mu"``).
-
-        Parameters
-        ----------
-        attribute : str
-            Name of the :class:`RunCase` attribute whose values group the runs, e.g. ``"d_mu"`` or ``"d_Cx"``.
-        outcome : {"success", "stabilized", "settled"}
-            The :class:`~drift.studies.sweep.runs.RunResult` flag whose rate is computed.
-
-        Returns
-        -------
-        dict value -> float
-            Fraction of the runs with ``outcome`` true at each value of the attribute, sorted by value.
-
-        Raises
-        ------
-        ValueError
-            ``outcome`` is not one of the three outcomes.
-        """
-        if outcome not in ("success", "stabilized", "settled"):
-            raise ValueError(f"outcome must be 'success', 'stabilized' or 'settled', got {outcome!r}")
-        groups: dict[float, list[bool]] = {}
-        for r in self.runs:
-            groups.setdefault(getattr(r.case, attribute), []).append(getattr(r, outcome))
-        return {k: float(np.mean(v)) for k, v in sorted(groups.items())}
 
 
 def run_sweep(
@@ -97,37 +51,22 @@ def run_sweep(
     cache_dir: str | None | Literal[False] = None,
     progress: bool = True,
 ) -> SweepResult:
-    """Run every case with the controller of ``spec``, in parallel and cached.
+    """Run every case with the controller of ``spec``, in parallel and cached; ValueError for a case outside Delta X
+    (17b), a bad argument, or ``backend="dask"`` without ``dask.distributed`` and a running client.
 
     Parameters
     ----------
     spec : ControllerSpec
-        Controller and reference.
     cases : iterable of RunCase
-        The runs; see :mod:`drift.studies.sweep.cases` for grids and random samples.
     criterion : SuccessCriterion
-        Success test applied to every run.
     n_jobs : int
-        joblib workers (``1`` runs in this process; ``-1`` all cores).
+        joblib workers, >= 1 or -1 (all cores); 1 runs in this process.
     backend : {"loky", "dask", "sequential"}
-        joblib backend; ``"dask"`` needs a running ``dask.distributed.Client``
-        and runs the same code on its workers.
+        joblib backend; ``"dask"`` runs on the workers of a ``dask.distributed.Client``.
     cache_dir : path, None or False
-        Cache directory (None: ``<root>/.cache/sweeps``); False disables caching.
+        Cache directory (None: ``<root>/.cache/sweeps``); False turns the cache off.
     progress : bool
         Show a tqdm progress bar.
-
-    Returns
-    -------
-    SweepResult
-        The runs in the order of ``cases``, with how many were cached and how many computed.
-
-    Raises
-    ------
-    ValueError
-        A case is not a :class:`RunCase` or its initial deviation lies outside Delta X (17b),
-        ``backend`` is unknown, ``n_jobs`` is neither a positive integer nor -1, or runs are to be
-        computed with ``backend="dask"`` without ``dask.distributed`` or a running client.
     """
     cases = list(cases)
     for c in cases:

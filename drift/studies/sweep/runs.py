@@ -1,15 +1,6 @@
-"""One run of a sweep: the controller it uses, how it is judged, and its result (Section 4).
-
-A sweep runs one controller on many :class:`~drift.studies.sweep.cases.RunCase` s:
-the plant uses the perturbed parameters mu + d_mu, C_x + d_Cx, C_y + d_Cy,
-while the controller keeps the nominal model and reference (the setting of
-Figs. 9, 10, 16, 17).  :func:`run_case` simulates one case, :func:`evaluate`
-judges it with a :class:`SuccessCriterion` into a :class:`RunResult`.
-
-Controllers are described by a picklable :class:`ControllerSpec` (a factory
-named by its dotted path plus options), built inside each worker process and
-kept per process and thread (:func:`build_controller`), because CasADi and
-cvxpy objects do not pickle.
+"""One run of a sweep (Section 4): the controller keeps the nominal model and reference while the plant is perturbed
+as in Figs. 9, 10, 16, 17; a picklable :class:`~drift.scenarios.ControllerSpec` names the controller, built once per
+process and thread (:func:`build_controller`) because CasADi and cvxpy objects do not pickle.
 """
 
 from __future__ import annotations
@@ -19,16 +10,15 @@ import re
 import threading
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ...control.base import Controller, ControlResult
-from ...control.offset_free import require_tracked, tracked_outputs
+from ...control.offset_free.outputs import require_tracked, tracked_outputs
 from ...control.validation import finite_tuple
 from ...errors import DomainError
-from ...scenarios import NMPC_REFERENCE, reference_system
+from ...scenarios import ControllerSpec, reference_system
 from ...simulation import ClosedLoopResult, Plant, perturbed_plant, simulate
 from ...vehicle.constraints import state_box
 from ...vehicle.model import SAMPLE_TIME, VehicleModel
@@ -37,7 +27,6 @@ from ...vehicle.transformed import TransformedSystem
 from .cases import RunCase
 
 __all__ = [
-    "ControllerSpec",
     "SuccessCriterion",
     "RunResult",
     "nominal_system",
@@ -47,110 +36,27 @@ __all__ = [
 ]
 
 
-# --------------------------------------------------------------------------- specs
-@dataclass(frozen=True)
-class ControllerSpec:
-    """Picklable description of a controller and its reference, built in the worker.
-
-    Parameters
-    ----------
-    name : str
-        Label used in results (e.g. ``"nmpc"``).
-    factory : str
-        Dotted path ``"module:function"`` of ``f(system: TransformedSystem, **options) -> Controller``.
-    reference : (float, float)
-        Reference (delta_f^ref (rad), v_x^ref (m/s)) of the controller:
-        :data:`drift.scenarios.NMPC_REFERENCE` (36) or
-        :data:`~drift.scenarios.KOOPMAN_REFERENCE` (43).
-    rear_limit : str
-        Reading of the friction circle (4c) of the nominal model and of the plant.
-    options : tuple of (str, value) pairs
-        Keyword arguments of the factory; values must be numbers, strings,
-        booleans, tuples of them or frozen settings dataclasses (they enter
-        the cache key).
-
-    Raises
-    ------
-    ValueError
-        ``factory`` is not ``"module:function"`` or ``reference`` is not two numbers.
-    """
-
-    name: str
-    factory: str
-    reference: tuple[float, float] = NMPC_REFERENCE
-    rear_limit: str = "clip"
-    options: tuple[tuple[str, Any], ...] = ()
-
-    def __post_init__(self) -> None:
-        if ":" not in self.factory:
-            raise ValueError(f"factory must be 'module:function', got {self.factory!r}")
-        ref = tuple(float(v) for v in self.reference)
-        if len(ref) != 2 or not all(np.isfinite(ref)):
-            raise ValueError(f"reference must be (delta_f (rad), v_x (m/s)), got {self.reference!r}")
-        object.__setattr__(self, "reference", ref)
-        object.__setattr__(self, "options", tuple(sorted((str(k), v) for k, v in dict(self.options).items())))
-
-    def with_options(self, **options: Any) -> ControllerSpec:
-        """Copy with ``options`` merged over the current ones.
-
-        Parameters
-        ----------
-        **options
-            Keyword arguments of the factory.
-
-        Returns
-        -------
-        ControllerSpec
-        """
-        return replace(self, options=tuple({**dict(self.options), **options}.items()))
-
-
 @dataclass(frozen=True)
 class SuccessCriterion:
-    """When a run counts as a success.
+    """When a run counts as a success; ValueError for a field out of range.
 
-    A run succeeds if (i) it ran all steps (the plant never left its domain),
-    (ii) over the last ``window`` samples every |dx_i| <= rel_tol |x_ref_i|,
-    i.e. the state settled near the reference by t = (n_steps - window) T_s,
-    (iii) states stayed in Delta X (17b) and inputs in Delta U (17a) up to
-    ``constraint_tol`` (N or SI state units), and (iv) no solve failed.
-    A run is *stabilized* if (i)-(iii) hold: solver failures are allowed,
-    their documented fallback inputs being part of the controller.  A run
-    has *settled* if (i) and (iii) hold and each component varies by at most
-    rel_tol |x_ref_i| over the window: it came to rest, possibly at an offset.
-    The steady-state error is mean |dx| over the same window.
-
-    Attributes
-    ----------
-    rel_tol : float
-        Tolerance relative to |x_ref_i| of (ii) and of *settled* (-), > 0.
-    window : int
-        Number of last samples judged (samples of T_s), >= 1.
-    constraint_tol : float
-        Allowed violation of Delta X (17b) and Delta U (17a) (N or SI state units), >= 0.
-    abs_tol : (float, float, float)
-        Smallest tolerance of each component (m/s, rad/s, m/s), >= 0: the tolerance is
-        max(rel_tol |x_ref_i|, abs_tol_i).  With the default 0, a reference component equal
-        to 0 makes :meth:`tolerance` raise instead of demanding an exact 0.
-    tracked : tuple of str
-        Empty (the default): (ii) and *settled* are judged on the three states.  Two names of
-        :data:`drift.control.offset_free.TRACKABLE_OUTPUTS` (e.g. ``("beta", "gamma")``): they are judged
-        on those outputs of the absolute state instead, |y_j - y_ref,j| <= rel_tol |y_ref,j| -- the
-        criterion of an offset-free controller, which holds its tracked outputs and lets the third state
-        settle where the perturbed plant puts it.
-
-    Raises
-    ------
-    ValueError
-        ``rel_tol`` <= 0, ``window`` < 1, ``constraint_tol`` < 0, ``abs_tol`` not three numbers >= 0, or
-        ``tracked`` not empty and not two distinct trackable outputs.
+    A run succeeds if (i) it ran all steps, (ii) over the last ``window`` samples every |dx_i| <= max(rel_tol
+    |x_ref_i|, abs_tol_i), (iii) states stayed in Delta X (17b) and inputs in Delta U (17a) up to ``constraint_tol``,
+    and (iv) no solve failed. It is *stabilized* if (i)-(iii) hold (the fallback inputs are part of the controller),
+    and *settled* if (i) and (iii) hold and each component varies by at most its tolerance over the window.
     """
 
     rel_tol: float = 0.05
+    """Tolerance of (ii) and of *settled*, relative to |x_ref_i| (-), > 0."""
     window: int = 50
+    """Last samples judged, >= 1."""
     constraint_tol: float = 1e-6
+    """Allowed violation of (17a), (17b) (N or state units), >= 0."""
     abs_tol: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Smallest tolerance of each component (m/s, rad/s, m/s), >= 0; 0 makes a zero x_ref_i an error."""
     tracked: tuple[str, ...] = ()
+    """Two of :data:`drift.control.offset_free.outputs.TRACKABLE_OUTPUTS` to judge instead of the states (for an
+    offset-free controller); empty: the three states."""
 
     def __post_init__(self) -> None:
         if not self.rel_tol > 0:
@@ -167,22 +73,12 @@ class SuccessCriterion:
             object.__setattr__(self, "tracked", tuple(require_tracked(self.tracked)))
 
     def tolerance(self, x_ref: Sequence[float]) -> np.ndarray:
-        """Per-component tolerance rel_tol |x_ref| (m/s, rad/s, m/s).
+        """Tolerance max(rel_tol |x_ref_i|, abs_tol_i) of each component, ndarray (3,); ``ValueError`` if one is 0.
 
         Parameters
         ----------
         x_ref : 3 floats
             Reference state [v_y, gamma, v_x] (m/s, rad/s, m/s).
-
-        Returns
-        -------
-        ndarray (3,)
-            max(rel_tol |x_ref_i|, abs_tol_i) (m/s, rad/s, m/s).
-
-        Raises
-        ------
-        ValueError
-            A component's tolerance is 0 (a reference component 0 and no ``abs_tol`` for it).
         """
         tol = np.maximum(self.rel_tol * np.abs(np.asarray(x_ref, dtype=float)), self.abs_tol)
         zero = [name for name, t in zip(("v_y", "gamma", "v_x"), tol) if not t > 0]
@@ -193,137 +89,69 @@ class SuccessCriterion:
 
 @dataclass(frozen=True)
 class RunResult:
-    """Summary of one run; ``==`` compares the deterministic fields only (not timings).
-
-    ``dx``, ``du``, ``step_success`` and ``solve_time`` hold the trajectory; use
-    :meth:`closed_loop` for the plotting functions.
-
-    Attributes
-    ----------
-    controller : str
-        Name of the controller (``ControllerSpec.name``).
-    case : RunCase
-        The case run.
-    success : bool
-        (i)-(iv) of :class:`SuccessCriterion` hold: converged, constraints respected, no solver failure.
-    stabilized : bool
-        (i)-(iii) hold: converged and constraints respected (solver failures allowed).
-    settled : bool
-        (i) and (iii) hold and each component varied by at most rel_tol |x_ref_i| over the window.
-    converged : bool
-        (i) and (ii) hold: all steps ran, the trajectory is longer than the window, and every
-        |dx_i| <= rel_tol |x_ref_i| over the window.
-    constraints_ok : bool
-        ``max_constraint_violation`` <= ``constraint_tol``.
-    solver_failures : int
-        Steps whose solve failed (the controller's fallback input was applied).
-    reference_fallbacks : int
-        Steps where a fast path failed and its reference path answered.
-    failed_steps : int
-        ``solver_failures`` plus the step at which the plant left its domain (if it did).
-    clipped_steps : int
-        Steps whose commanded input the plant saturated at its friction limits (4a), (4b).
-    slack_steps : int
-        Steps whose plan used a soft constraint's slack (:attr:`~drift.simulation.ClosedLoopResult.slack_steps`).
-    fallbacks : tuple of (str, int)
-        How often each fallback input was applied (name, count), sorted by name.
-    statuses : tuple of (str, int)
-        How often each solver status occurred (status, count), sorted by status.
-    terminated : str
-        ``""`` if all steps ran, else why the run stopped (plant domain, stop rule of the case, or
-        controller error).
-    steady_state_error : (float, float, float)
-        Mean |dx| over the last ``window`` samples (m/s, rad/s, m/s).
-    max_constraint_violation : float
-        Largest violation of Delta X (17b) by the states or of Delta U (17a) by the inputs (SI units).
-    reason : str
-        Why the run is not a success, ``"; "``-joined (``""`` for a success).
-    dx : ndarray (n + 1, 3)
-        State deviations x - x_ref (m/s, rad/s, m/s), from dx(0); n <= ``case.n_steps``.
-    du : ndarray (n, 2)
-        Commanded input deviations u - u_ref (N).
-    du_applied : ndarray (n, 2)
-        Input deviations the plant received, saturated at its friction limits (N).
-    step_success : ndarray (n,) of bool
-        Whether each step's solve succeeded.
-    reference_fallback : ndarray (n,) of bool
-        Steps answered by the reference path.
-    solve_time : ndarray (n,)
-        Wall time of each controller call (s).
-    from_cache : bool
-        The result was read from the cache (:func:`~drift.studies.sweep.run_sweep`).
-    """
+    """The verdicts (:class:`SuccessCriterion`) and trajectory of n <= ``case.n_steps`` steps; ``==`` compares the
+    deterministic fields."""
 
     controller: str
+    """Name of the controller (``ControllerSpec.name``)."""
     case: RunCase
+    """The case run."""
     success: bool
+    """(i)-(iv) hold."""
     stabilized: bool
+    """(i)-(iii) hold: solver failures allowed."""
     settled: bool
+    """(i) and (iii) hold and each component came to rest over the window."""
     converged: bool
+    """(i) and (ii) hold, with more samples than the window."""
     constraints_ok: bool
+    """``max_constraint_violation`` <= ``constraint_tol``."""
     solver_failures: int
+    """Steps whose solve failed (the controller's fallback input was applied)."""
     reference_fallbacks: int
+    """Steps where a fast path failed and its reference path answered."""
     failed_steps: int
+    """``solver_failures`` plus the step at which the plant left its domain, if it did."""
     clipped_steps: int
+    """Steps whose input the plant saturated at its friction limits (4a), (4b)."""
     slack_steps: int
+    """Steps whose plan used a soft constraint's slack."""
     fallbacks: tuple[tuple[str, int], ...]
+    """(name, count) of each fallback input applied, sorted by name."""
     statuses: tuple[tuple[str, int], ...]
+    """(status, count) of each solver status, sorted by status."""
     terminated: str
+    """``""`` if all steps ran, else why the run stopped."""
     steady_state_error: tuple[float, float, float]
+    """Mean |dx| over the window (m/s, rad/s, m/s)."""
     max_constraint_violation: float
+    """Largest violation of Delta X (17b) or Delta U (17a) (SI units)."""
     reason: str
+    """Why the run is not a success, ``"; "``-joined (``""`` for a success)."""
     dx: np.ndarray = field(compare=False, repr=False)
+    """State deviations x - x_ref from dx(0), (n + 1, 3) (m/s, rad/s, m/s)."""
     du: np.ndarray = field(compare=False, repr=False)
+    """Commanded input deviations u - u_ref, (n, 2) (N)."""
     du_applied: np.ndarray = field(compare=False, repr=False)
+    """Input deviations the plant received, saturated at its friction limits, (n, 2) (N)."""
     step_success: np.ndarray = field(compare=False, repr=False)
+    """Whether each step's solve succeeded, (n,)."""
     reference_fallback: np.ndarray = field(compare=False, repr=False)
+    """Steps answered by the reference path, (n,)."""
     solve_time: np.ndarray = field(compare=False, repr=False)
+    """Wall time of each controller call, (n,) (s)."""
     from_cache: bool = field(default=False, compare=False)
-
-    @property
-    def solve_time_mean(self) -> float:
-        """Mean solve time per step (s)."""
-        return float(np.mean(self.solve_time)) if len(self.solve_time) else 0.0
-
-    @property
-    def solve_time_max(self) -> float:
-        """Largest solve time of a step (s)."""
-        return float(np.max(self.solve_time)) if len(self.solve_time) else 0.0
-
-    def same_trajectory(self, other: RunResult) -> bool:
-        """Whether ``other`` has the identical states, inputs and step successes.
-
-        Parameters
-        ----------
-        other : RunResult
-            The run to compare with.
-
-        Returns
-        -------
-        bool
-            ``dx``, ``du`` and ``step_success`` are equal element by element (solve times are not compared).
-        """
-        return (
-            np.array_equal(self.dx, other.dx)
-            and np.array_equal(self.du, other.du)
-            and np.array_equal(self.step_success, other.step_success)
-        )
+    """The result was read from the cache."""
 
     def closed_loop(self, system: TransformedSystem, Ts: float = SAMPLE_TIME) -> ClosedLoopResult:
-        """The run as a :class:`~drift.simulation.ClosedLoopResult` around ``system`` (for the plots).
+        """The run as a :class:`~drift.simulation.ClosedLoopResult` for the plots, with blank per-step ``status``,
+        ``fallback`` and ``iterations``.
 
         Parameters
         ----------
         system : TransformedSystem
-            The nominal system of the run (:func:`nominal_system`).
-        Ts : float
-            Sampling time (s).
-
-        Returns
-        -------
-        ClosedLoopResult
-            Per-step statuses, fallback names and iterations are not kept by a run (their counts are,
-            in :attr:`statuses` and :attr:`fallbacks`) and are blank.
+            The run's nominal system (:func:`nominal_system`).
+        Ts : float (s)
         """
         n = len(self.du)
         return ClosedLoopResult(
@@ -342,19 +170,7 @@ class RunResult:
         )
 
     def summary(self) -> dict:
-        """JSON-ready dict (the keys of ``robustness.*.cases``).
-
-        Solve times (:attr:`solve_time_mean`, :attr:`solve_time_max`) are left
-        out: they differ between reruns, and ``results.json`` must not.
-
-        Returns
-        -------
-        dict
-            ``steady_state_error`` (list of 3 floats), ``success``, ``stabilized``, ``settled``,
-            ``converged``, ``constraints_ok``, ``solver_failures``, ``reference_fallbacks``,
-            ``failed_steps``, ``clipped_steps``, ``slack_steps``, ``fallbacks`` (name -> count), ``terminated``,
-            ``max_constraint_violation`` and ``reason``.
-        """
+        """The JSON-ready row of ``robustness.*.cases``: every verdict and count, no trajectory or solve time."""
         return {
             "steady_state_error": list(self.steady_state_error),
             "success": self.success,
@@ -425,12 +241,6 @@ def nominal_system(spec: ControllerSpec) -> TransformedSystem:
     Parameters
     ----------
     spec : ControllerSpec
-        The controller's description.
-
-    Returns
-    -------
-    TransformedSystem
-        :func:`drift.scenarios.reference_system` (cached).
     """
     return reference_system(spec.reference, VehicleModel(PAPER_PARAMS, rear_limit=spec.rear_limit))
 
@@ -439,27 +249,12 @@ _LOCAL = threading.local()
 
 
 def build_controller(spec: ControllerSpec) -> tuple[TransformedSystem, Controller]:
-    """(nominal system, controller) of ``spec``, built once per process and thread.
+    """(nominal system, controller) of ``spec``, built once per process and thread and then reused.
 
     Parameters
     ----------
     spec : ControllerSpec
-        The controller's description; its factory is imported and called with the nominal system
-        and ``spec.options``.
-
-    Returns
-    -------
-    system : TransformedSystem
-        :func:`nominal_system` of ``spec``.
-    controller : Controller
-        The factory's controller (the same object on later calls with an equal ``spec`` in this thread).
-
-    Raises
-    ------
-    ImportError
-        The module of ``spec.factory`` cannot be imported.
-    AttributeError
-        The module has no such function.
+        Its factory is imported (ImportError, AttributeError if missing) and called with the system and options.
     """
     cache = getattr(_LOCAL, "controllers", None)
     if cache is None:
@@ -474,24 +269,16 @@ def build_controller(spec: ControllerSpec) -> tuple[TransformedSystem, Controlle
 
 # --------------------------------------------------------------------- runs
 def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion: SuccessCriterion) -> RunResult:
-    """Judge a closed loop with ``criterion`` (see :class:`SuccessCriterion`).
+    """Judge a closed loop with ``criterion`` into a :class:`RunResult` (a stop rule's ``terminated`` message
+    shortened to ``"stopped at step <k>: ..."``).
 
     Parameters
     ----------
     result : ClosedLoopResult
-        The closed loop, with its nominal ``system`` (reference and sets).
     case : RunCase
-        The case that was run (recorded).
     controller : str
-        Name of the controller (recorded).
+        Name recorded.
     criterion : SuccessCriterion
-        The success test.
-
-    Returns
-    -------
-    RunResult
-        The verdicts, ``reason`` and the trajectory of ``result``; a ``terminated`` message
-        ``"plant left its domain at step <k>: stopped ..."`` is shortened to ``"stopped at step <k>: ..."``.
     """
     dx = result.dx
     tail = np.abs(dx[-criterion.window :])
@@ -573,8 +360,7 @@ class _Watched:
 
 
 class _StopRule:
-    """Plant model that ends a run (by :class:`DomainError`, which :func:`simulate` records
-    as ``terminated``) after too many failures in a row or when the state leaves X (12b)."""
+    """Plant model that stops a run after too many solver failures in a row or when the state leaves X (12b)."""
 
     def __init__(self, model: VehicleModel, watched: _Watched, max_failures: int, stop_outside: bool) -> None:
         self.model, self.watched, self.max_failures, self.stop_outside = model, watched, max_failures, stop_outside
@@ -591,31 +377,14 @@ class _StopRule:
 
 
 def run_case(spec: ControllerSpec, case: RunCase, criterion: SuccessCriterion = SuccessCriterion()) -> RunResult:
-    """Simulate ``case`` with the controller of ``spec`` on the perturbed plant and judge it.
-
-    A controller that raises ``RuntimeError`` (e.g. a non-finite input) ends
-    the run as a failure with the message in ``reason``; nothing is silent.
+    """Simulate ``case`` with the controller of ``spec`` on the perturbed plant and judge it; a controller's
+    RuntimeError ends the run as a failure. ValueError for unphysical parameters or ``case.dx0`` outside Delta X.
 
     Parameters
     ----------
     spec : ControllerSpec
-        Controller and reference (:func:`build_controller`).
     case : RunCase
-        Plant perturbation, initial deviation, disturbance, length and stop rules.
     criterion : SuccessCriterion
-        Success test (:func:`evaluate`).
-
-    Returns
-    -------
-    RunResult
-
-    Raises
-    ------
-    ValueError
-        The perturbed parameters are not physical (:func:`drift.simulation.perturbed_plant`) or
-        ``case.dx0`` lies outside Delta X (17b).
-    ImportError, AttributeError
-        The factory of ``spec`` cannot be found (:func:`build_controller`).
     """
     system, controller = build_controller(spec)
     plant = perturbed_plant(system, case.d_mu, case.d_Cx, case.d_Cy)

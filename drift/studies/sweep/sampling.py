@@ -1,7 +1,6 @@
-"""Seeded random runs of a sweep: initial states, Monte-Carlo plant perturbations and disturbances.
-
-Random draws use one child of ``numpy.random.SeedSequence(seed).spawn(n)`` per run, so run i does not
-depend on how many runs are drawn or on the order in which they are executed.
+"""Seeded random runs of a sweep: run i draws from the i-th child of ``SeedSequence(seed).spawn(n)``, so it does not
+depend on how many runs are drawn or in which order they run. ``n`` and ``seed`` are integers >= 0 and ranges (low,
+high) with low <= high (else ValueError); steps are of T_s = 0.01 s.
 """
 
 from __future__ import annotations
@@ -14,7 +13,7 @@ from ...control.validation import finite_tuple
 from ...simulation import DisturbanceSpec
 from .cases import RunCase
 
-__all__ = ["random_initial_states", "random_cases", "monte_carlo_cases"]
+__all__ = ["random_cases", "monte_carlo_cases"]
 
 
 def _children(seed: int, n: int) -> list[np.random.SeedSequence]:
@@ -23,36 +22,6 @@ def _children(seed: int, n: int) -> list[np.random.SeedSequence]:
     if int(n) != n or n < 0:
         raise ValueError(f"number of draws must be a non-negative integer, got {n!r}")
     return np.random.SeedSequence(int(seed)).spawn(int(n))
-
-
-def random_initial_states(n: int, seed: int, half_width: Sequence[float] = (2.0, 0.3, 3.0)) -> np.ndarray:
-    """n initial deviations drawn uniformly in the box |dx_i| <= half_width_i (m/s, rad/s, m/s), shape (n, 3).
-
-    Deviation i is drawn from the i-th child of ``SeedSequence(seed)``.
-
-    Parameters
-    ----------
-    n : int
-        Number of deviations, >= 0.
-    seed : int
-        Base seed, >= 0.
-    half_width : 3 floats
-        Half widths of the box (m/s, rad/s, m/s), >= 0.
-
-    Returns
-    -------
-    ndarray (n, 3)
-        Initial deviations dx(0) (m/s, rad/s, m/s).
-
-    Raises
-    ------
-    ValueError
-        ``half_width`` is not 3 finite numbers >= 0, or ``n`` or ``seed`` is not a non-negative integer.
-    """
-    hw = np.asarray(finite_tuple(half_width, 3, "half_width"))
-    if np.any(hw < 0):
-        raise ValueError(f"half_width must be >= 0, got {half_width!r}")
-    return np.array([np.random.default_rng(c).uniform(-hw, hw) for c in _children(seed, n)]).reshape(n, 3)
 
 
 def random_cases(
@@ -65,38 +34,16 @@ def random_cases(
     n_steps: int = 300,
     noise_std: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> list[RunCase]:
-    """n Monte-Carlo cases: dx0, Delta mu, Delta C_x, Delta C_y uniform in the given ranges.
-
-    Run i uses the i-th child of ``SeedSequence(seed)`` for its draws and for
-    its disturbance noise (``noise_std`` per step, m/s, rad/s, m/s).
+    """n cases with dx0, Delta mu, Delta C_x and Delta C_y uniform in the given ranges, labelled ``"random#<i>"``.
 
     Parameters
     ----------
-    n : int
-        Number of cases, >= 0.
-    seed : int
-        Base seed, >= 0.
-    dx0_half_width : 3 floats
-        Half widths of the box of the initial deviations (m/s, rad/s, m/s).
+    n, seed : int
+    dx0_half_width : 3 floats (m/s, rad/s, m/s)
     d_mu, d_Cx, d_Cy : (float, float)
-        Ranges (low, high), low <= high, of Delta mu, Delta C_x and Delta C_y (-).
     n_steps : int
-        Closed-loop steps of T_s = 0.01 s of every case.
-    noise_std : 3 floats
-        Standard deviation of the white state noise of eq. (47) (m/s, rad/s, m/s per step), >= 0;
-        all zero: no disturbance.
-
-    Returns
-    -------
-    list of RunCase
-        Labelled ``"random#<i>"``, each with its own ``seed`` drawn from its child seed.
-
-    Raises
-    ------
-    ValueError
-        ``dx0_half_width`` is not 3 finite numbers, a range is not 2 finite numbers with low <= high,
-        ``n`` or ``seed`` is not a non-negative integer, ``noise_std`` is not 3 finite numbers >= 0,
-        or ``n_steps`` is not a positive integer.
+    noise_std : 3 floats (m/s, rad/s, m/s)
+        Standard deviation of the white state noise per step, >= 0.
     """
     hw = np.asarray(finite_tuple(dx0_half_width, 3, "dx0_half_width"))
     for name, rng_ in (("d_mu", d_mu), ("d_Cx", d_Cx), ("d_Cy", d_Cy)):
@@ -136,50 +83,26 @@ def monte_carlo_cases(
     pulse_length: int = 11,
     n_steps: int = 300,
 ) -> list[RunCase]:
-    """n Monte-Carlo closed loops over the plant's mu and C, the initial state and a disturbance pulse.
+    """n closed loops over the plant's mu and C, the initial state and a disturbance pulse, labelled ``"mc#<i>"``.
 
-    Run i draws from the i-th child of ``SeedSequence(seed)``, in this order: mu uniform in ``mu_range``
-    (absolute; the case stores Delta mu = mu - ``mu_nominal``); Delta C uniform in ``dC_range``, applied to
-    C_x and C_y alike as in the paper's cases; dx(0) uniform in the box |dx_i| <= ``dx0_half_width_i``; a
-    pulse of the form of eq. (47), each component uniform in +-``pulse_half_width_i`` per step, starting
-    at a step uniform in ``pulse_start`` (inclusive) and lasting ``pulse_length`` steps (eq. (47): 11).
+    Run i draws, in this order: mu in ``mu_range`` (stored as Delta mu), Delta C in ``dC_range`` applied to C_x and C_y
+    alike, dx(0) in the box ``dx0_half_width``, and a pulse of the form of (47) in +-``pulse_half_width`` starting at a
+    step in ``pulse_start``, all uniform.
 
     Parameters
     ----------
-    n : int
-        Number of runs, >= 0.
-    seed : int
-        Base seed, >= 0 (recorded by the caller).
+    n, seed : int
     mu_nominal : float
-        The nominal road friction mu of the controller's model (Table 1) (-), > 0.
-    mu_range : (float, float)
-        Range (low, high) of the plant's mu (-), 0 < low <= high.
-    dC_range : (float, float)
-        Range (low, high) of Delta C_x = Delta C_y (-), low <= high.
-    dx0_half_width : 3 floats
-        Half widths of the box of initial deviations (m/s, rad/s, m/s), >= 0.
-    pulse_half_width : 3 floats
-        Largest magnitude of each pulse component (m/s, rad/s, m/s per step), >= 0; the paper's (47) is
-        (0.01, 0.01, 0.01).
+        mu of the controller's model (-), > 0.
+    mu_range, dC_range : (float, float)
+        Ranges of the plant's mu (> 0) and of Delta C_x = Delta C_y (-).
+    dx0_half_width, pulse_half_width : 3 floats (m/s, rad/s, m/s)
+        >= 0; the pulse of (47) is 0.01.
     pulse_start : (int, int)
-        Range of the first step of the pulse, 0 <= low <= high.
+        Inclusive, 0 <= low <= high.
     pulse_length : int
-        Steps of the pulse, >= 1.
+        >= 1; (47) has 11.
     n_steps : int
-        Closed-loop steps of T_s = 0.01 s of every run.
-
-    Returns
-    -------
-    list of RunCase
-        Labelled ``"mc#<i>"``, with ``disturbance`` a :class:`~drift.simulation.DisturbanceSpec` pulse
-        and ``seed`` the run's own seed.
-
-    Raises
-    ------
-    ValueError
-        A range that is not (low, high) with low <= high, a mu range not > 0, ``mu_nominal`` <= 0, half
-        widths not 3 numbers >= 0, a pulse start or length out of range, ``n`` or ``seed`` not a
-        non-negative integer, or ``n_steps`` not a positive integer.
     """
     if not (np.isfinite(mu_nominal) and mu_nominal > 0):
         raise ValueError(f"mu_nominal must be > 0, got {mu_nominal!r}")

@@ -1,18 +1,10 @@
-"""The CasADi functions of one SQP iteration of Problem 1 (18)-(19), for :mod:`drift.control.sqp`.
+"""The CasADi functions of one SQP iteration of Problem 1 (18)-(19), for :mod:`drift.realtime.sqp`.
 
-:func:`problem_functions` builds, from an IPOPT :class:`drift.control.nmpc.NMPC`, the
-linearization and condensing of the multiple-shooting QP, the recovery of the
-state step and the dynamics multipliers, the merit terms of the line search,
-the rollout used by its second-order correction and the prediction map itself.
 Every function but ``step`` takes the parameter theta = [dx_s; dU_s; d] (8,) of a
-:class:`~drift.control.base.Target` (``Target.vector``, dU_s in N): the model is
-f~(dx, dU) + d, the costs and (18f) are centred on (dx_s, dU_s); theta = 0 is the
-paper's problem, with the same arithmetic (x - 0 and x + 0 are exact).
-The stage sensitivities are SX functions mapped over the horizon; the
-condensing is flat SX, so that its generated C code only touches structural
-nonzeros.  Inputs are in kN (:data:`~drift.control.base.INPUT_UNIT`), states
-as in (15).  Every function names its outputs; :class:`drift.control.codegen.NumericFunction`
-returns them as a named tuple.
+:class:`~drift.control.base.Target` (``Target.vector``, dU_s in N): the model is f~(dx, dU) + d, the costs and
+(18f) are centred on (dx_s, dU_s), and theta = 0 is the paper's problem with the same arithmetic.  Inputs are in kN
+(:data:`~drift.control.base.INPUT_UNIT`), states as in (15); every function names its outputs
+(:class:`drift.control.codegen.NumericFunction` returns them as a named tuple).
 """
 
 from __future__ import annotations
@@ -22,42 +14,31 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from .base import INPUT_UNIT
-from .daqp_solver import DAQP_INF
-from .nmpc import NMPC
-from .soft_constraints import box_centre_width
+from ..control.base import INPUT_UNIT
+from ..control.nmpc import NMPC
+from ..control.soft_constraints import box_centre_width
+from .dense_qp import DAQP_INF
 
-__all__ = ["SX_OPTIONS", "MERIT_TERMS", "MeritTerms", "cholesky_sx", "problem_functions"]
+__all__ = ["MeritTerms", "problem_functions"]
 
-SX_OPTIONS = {"cse": True}
-"""Options of the SX functions: common subexpressions eliminated (the stage Hessian shares most of its terms
-with f~ and its Jacobian; measured on the paper's N = 15: the stage function's 5408 instructions become 4071,
-and a compiled call of the linearization takes 33 instead of 48.6 us, with bit-identical outputs)."""
-
-MERIT_TERMS = ("cost", "defect_l1", "box_l1", "terminal_violation", "defect_max", "box_slack")
-"""Entries of the ``merit`` output of the functions of :func:`problem_functions`, in order."""
+_SX_OPTIONS = {"cse": True}  # common subexpressions: the stage Hessian shares most terms with f~ and its Jacobian
 
 
 class MeritTerms(NamedTuple):
-    """The terms of the l1 merit function of the SQP's line search at a point (X, U).
+    """The terms of the l1 merit function of the SQP's line search at a point (X, U), the ``merit`` output.
 
     Attributes
     ----------
     cost : float
         Cost J of (19) without the stage-0 state term (centred on the target).
-    defect_l1 : float
-        l1 norm of the defects of (18b) (m/s, rad/s).
+    defect_l1, defect_max : float
+        l1 norm and largest entry of the defects of (18b) (m/s, rad/s).
     box_l1 : float
         l1 violation of Delta X (18e) at tau = k+1..k+N-1.
     terminal_violation : float
-        max(0, V(dx_N - dx_s) - alpha) / alpha of (18f) (0 without terminal ingredients), the slack s_f
-        that a soft (18f) needs.
-    defect_max : float
-        Largest defect of (18b).
+        max(0, V(dx_N - dx_s) - alpha) / alpha of (18f), 0 without terminal ingredients: the slack s_f of a soft (18f).
     box_slack : float
-        l1 violation of Delta X at tau = k+1..k+N-1 in units of the half-widths, sum of
-        max(0, |dx_i - c_i| / h_i - 1): the slacks that a soft (18e) needs
-        (:mod:`drift.control.soft_constraints`).
+        Sum of max(0, |dx_i - c_i| / h_i - 1) at tau = k+1..k+N-1, the slacks of a soft (18e).
     """
 
     cost: float
@@ -68,25 +49,8 @@ class MeritTerms(NamedTuple):
     box_slack: float
 
 
-def cholesky_sx(H: ca.SX, floor: float) -> ca.SX:
-    """Lower Cholesky factor of the symmetric SX matrix H; NaN entries if a pivot is below ``floor``.
-
-    The factorization is unrolled symbolically (no pivoting); only the diagonal and the lower
-    triangle of H are read.
-
-    Parameters
-    ----------
-    H : casadi.SX (n, n)
-        Symmetric matrix, e.g. a stage block of the Hessian of the Lagrangian of Problem 1 (inputs in kN).
-    floor : float
-        Smallest admissible pivot d_j = H_jj - sum_{i<j} L_ji^2 (units of H); a smaller one makes
-        L_jj NaN, and with it every entry computed from it.
-
-    Returns
-    -------
-    casadi.SX (n, n)
-        Lower-triangular L with H = L L' when every pivot is >= ``floor``, NaN entries otherwise.
-    """
+def _cholesky_sx(H: ca.SX, floor: float) -> ca.SX:
+    """Lower Cholesky factor of the symmetric SX matrix H, unrolled; NaN from the first pivot below ``floor`` on."""
     n = H.shape[0]
     L = ca.SX.zeros(n, n)
     for j in range(n):
@@ -99,50 +63,30 @@ def cholesky_sx(H: ca.SX, floor: float) -> ca.SX:
 
 
 def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function]:
-    """CasADi functions of one SQP iteration of Problem 1 (inputs in kN, states as in (15)).
+    """CasADi functions of one SQP iteration of Problem 1, by name; LinAlgError if 2P is not positive definite.
 
-    X is 3 x (N+1) (dx_0..dx_N), U 2 x N, lam 3 x N (lam_k multiplies the
-    defect x_{k+1} - f~(x_k, u_k) - d), mu the multiplier of (18f) per unit of V,
-    theta the target [dx_s; dU_s; d] (8,) (module docstring).
+    X is 3 x (N+1) (dx_0..dx_N), U 2 x N (kN), lam 3 x N (lam_k multiplies the defect x_{k+1} - f~(x_k, u_k) - d),
+    mu the multiplier of (18f) per unit of V, theta the target (module docstring).
 
-    * ``linearize`` (X, U, lam, mu, theta): the condensing matrix G
-      (dx_1..dx_N = G [dU; 1]); the general rows of the condensed QP (Delta X
-      at tau = k+1..k+N-1, linearized (18f) scaled by 1/alpha) and their
-      bounds; the square root S of the condensed Hessian (H = S'S, rows
-      L_k' M_k from the Cholesky factor L_k of each stage block, NaN if a
-      pivot of a block's factorization is below ``hessian_floor``, see
-      :func:`cholesky_sx`); the condensed gradient;
-      the stage Jacobians [A_k B_k] and blocks; the merit terms at (X, U);
-    * ``recover`` (X, G, dU, nu, mu_t, mu, jac, blocks, theta): the state step and
-      the dynamics multipliers of the QP solution (backward recursion of its
-      KKT conditions);
-    * ``merit`` (X, U, theta): cost J, l1 norm of the defects of (18b), l1
-      violation of Delta X, terminal violation max(0, V - alpha)/alpha, the
-      largest defect and the relative l1 violation of Delta X (:class:`MeritTerms`);
+    * ``linearize`` (X, U, lam, mu, theta): the condensing matrix G (dx_1..dx_N = G [dU; 1]); the general rows of
+      the condensed QP (Delta X at tau = k+1..k+N-1, the linearized (18f) scaled by 1/alpha) and their bounds;
+      the square root S of the condensed Hessian (H = S'S from the stage blocks' Cholesky factors, NaN if a pivot
+      is below ``hessian_floor``); the condensed gradient; the stage Jacobians [A_k B_k] and blocks; the merit
+      terms at (X, U);
+    * ``recover`` (X, G, dU, nu, mu_t, mu, jac, blocks, theta): the state step and the dynamics multipliers of
+      the QP solution (backward recursion of its KKT conditions);
+    * ``merit`` (X, U, theta): the :class:`MeritTerms`;
     * ``step``: f~ itself (without d), for the shifted warm start;
-    * ``rollout`` (dx_0, U, theta): the states of U simulated from dx_0 and their
-      merit terms (the second-order correction of the line search).
+    * ``rollout`` (dx_0, U, theta): the states of U simulated from dx_0 and their merit terms (the line search's
+      second-order correction).
 
     Parameters
     ----------
     nmpc : NMPC
-        The IPOPT controller whose problem is taken: horizon N, weights Q and R of (19b), terminal
-        penalty P (19c) and level alpha of (18f) if any, Delta X (17b) (:attr:`NMPC.state_box`) and
-        prediction map f~ (:meth:`NMPC.prediction_step`).
+        The IPOPT controller whose problem is taken: N, Q and R of (19b), P (19c) and alpha of (18f) if any,
+        Delta X (:attr:`NMPC.state_box`) and f~ (:meth:`NMPC.prediction_step`).
     hessian_floor : float
-        Smallest admissible Cholesky pivot of a 5 x 5 stage block of the Hessian of the Lagrangian
-        (states as in (15), inputs in kN), passed to :func:`cholesky_sx`.
-
-    Returns
-    -------
-    dict of str to casadi.Function
-        The functions ``"linearize"``, ``"recover"``, ``"merit"``, ``"step"`` and ``"rollout"`` above
-        (``merit`` outputs in the order of :data:`MERIT_TERMS`).
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        With terminal ingredients, 2P is not positive definite (its Cholesky factor is needed).
+        Smallest admissible Cholesky pivot of a 5 x 5 stage block of the Hessian of the Lagrangian.
     """
     N, f = nmpc.N, nmpc.prediction_step()
     n = 2 * N
@@ -162,12 +106,12 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
     stage = ca.Function(
         "stage",
         [x, v, lam],
-        [fx, ca.densify(ca.jacobian(fx, z)), ca.densify(Hk), ca.densify(cholesky_sx(Hk, hessian_floor))],
-        SX_OPTIONS,
+        [fx, ca.densify(ca.jacobian(fx, z)), ca.densify(Hk), ca.densify(_cholesky_sx(Hk, hessian_floor))],
+        _SX_OPTIONS,
     )
     stage_map = stage.map("stage_map", "serial", N, [], [])
-    step = ca.Function("drift_nmpc_step", [x, v], [fx], ["dx", "du_kN"], ["dx_next"], SX_OPTIONS)
-    dyn_map = ca.Function("dyn", [x, v], [fx], SX_OPTIONS).map("dyn_map", "serial", N, [], [])
+    step = ca.Function("drift_nmpc_step", [x, v], [fx], ["dx", "du_kN"], ["dx_next"], _SX_OPTIONS)
+    dyn_map = ca.Function("dyn", [x, v], [fx], _SX_OPTIONS).map("dyn_map", "serial", N, [], [])
 
     # condensing, merit terms and recovery: SX (flat, sparse-aware C); the stage map stays a call
     Xs, Us, mu = ca.SX.sym("X", 3, N + 1), ca.SX.sym("U", 2, N), ca.SX.sym("mu")
@@ -233,7 +177,7 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
             d(qaug),
             merit_terms(Fd),
         ],
-        SX_OPTIONS,
+        _SX_OPTIONS,
     )
     Xm, Um, Lm, mum = ca.MX.sym("X", 3, N + 1), ca.MX.sym("U", 2, N), ca.MX.sym("lam", 3, N), ca.MX.sym("mu")
     thm = ca.MX.sym("theta", 8)
@@ -246,7 +190,7 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
         ["X", "U", "lam", "mu", "theta"],
         ["G", "A", "lo", "hi", "S", "q", "jac", "blocks", "merit"],
     )
-    merit_sx = ca.Function("merit_terms", [Fs, Xs, Us, th], [merit_terms(Fs)], SX_OPTIONS)  # Fs: f~ + d here
+    merit_sx = ca.Function("merit_terms", [Fs, Xs, Us, th], [merit_terms(Fs)], _SX_OPTIONS)  # Fs: f~ + d here
     dmap = dyn_map(Xm[:, :N], Um) + ca.repmat(thm[5:], 1, N)
     merit = ca.Function(
         "drift_nmpc_merit", [Xm, Um, thm], [merit_sx(dmap, Xm, Um, thm)], ["X", "U", "theta"], ["merit"]
@@ -286,7 +230,7 @@ def problem_functions(nmpc: NMPC, hessian_floor: float) -> dict[str, ca.Function
         [d(dX), d(ca.horzcat(*lam_out))],
         ["X", "G", "dU", "nu", "mu_trial", "mu", "jac", "blocks", "theta"],
         ["dX", "lam"],
-        SX_OPTIONS,
+        _SX_OPTIONS,
     )
     return {"linearize": linearize, "recover": recover, "merit": merit, "step": step, "rollout": rollout}
 

@@ -1,20 +1,14 @@
-"""The terminal region Omega = {dx : dx'P dx <= alpha} of (24): the decrease condition, sampled.
+"""The terminal region Omega = {dx : dx'P dx <= alpha} of (24), estimated on samples.
 
-The paper gives alpha = 13 433 without a derivation.  :func:`estimate_alpha` estimates alpha from the three
-conditions the theory requires:
+The paper gives alpha = 13 433 without a derivation. :func:`estimate_alpha` takes alpha = min(alpha_X, alpha_U,
+alpha_dec) of the three conditions of the quasi-infinite-horizon scheme (Chen and Allgoewer, discrete time): Omega in
+Delta X (38b) and K Omega in Delta U (38a) in closed form (:mod:`drift.control.terminal`), and the decrease condition
+V(f~(dx, K dx)) - V(dx) <= -dx'Q* dx on Omega by seeded samples, local maximization and bisection: evidence, not a
+proof (:func:`drift.proof.certificate.certify_alpha` starts from it). :func:`check_alpha` checks the three at any alpha.
 
-1. Omega inside the symmetric state set Delta X of (38b)  -> alpha_X (closed form,
-   :func:`drift.control.terminal.alpha_state_set`);
-2. K Omega inside the symmetric input set Delta U of (38a) -> alpha_U (closed form,
-   :func:`drift.control.terminal.alpha_input_set`);
-3. the decrease condition of the quasi-infinite-horizon scheme (Chen and
-   Allgoewer, discrete time) for the *nonlinear* map (15) under dU = K dx:
-   V(f~(dx, K dx)) - V(dx) <= -dx'Q* dx on Omega, V(dx) = dx'P dx
-   -> alpha_dec (seeded sampling plus local maximization, bisection).
-
-alpha = min(alpha_X, alpha_U, alpha_dec).  :func:`check_alpha` verifies the three conditions for any alpha.
-Condition 3 is checked here on samples and by a local search: evidence, not a proof.  The proof is
-:func:`drift.control.certificate.certify_alpha`, which starts from this estimate.
+Throughout, ``system`` is the map f~ (15) around the terminal equilibrium, ``ti`` its terminal ingredients K, P and
+Q* = Q + K'RK (23), P positive definite (else :class:`numpy.linalg.LinAlgError`), and ``state_set``, ``input_set`` the
+origin-symmetric sets (38b), (38a), by default ``system.state_set.symmetric()`` and ``system.input_set.symmetric()``.
 """
 
 from __future__ import annotations
@@ -24,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from ..control.terminal import TerminalIngredients, alpha_input_set, alpha_state_set
 from ..errors import DomainError
 from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
-from .terminal import TerminalIngredients, alpha_input_set, alpha_state_set
 
 __all__ = [
     "decrease_margin",
@@ -42,24 +36,14 @@ __all__ = [
 
 
 def decrease_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.ndarray) -> np.ndarray:
-    """m(dx) = V(f~(dx, K dx)) - V(dx) + dx'Q* dx; the decrease condition is m <= 0.
+    """m(dx) = V(f~(dx, K dx)) - V(dx) + dx'Q* dx of points dx (..., 3) (m/s, rad/s, m/s); the condition is m <= 0.
 
-    Vectorized over leading axes of ``dx`` (..., 3).  Points whose successor
-    leaves the model's domain (v_x <= 0, non-finite) get m = +inf.
+    Points whose successor leaves the model's domain (:class:`~drift.errors.DomainError`) get m = +inf.
 
     Parameters
     ----------
-    system : TransformedSystem
-        The map f~ of (15).
-    ti : TerminalIngredients
-        Terminal gain K, penalty P (V(dx) = dx'P dx) and Q* = Q + K'RK (23).
+    system, ti : TransformedSystem, TerminalIngredients
     dx : array_like (..., 3)
-        State deviations (m/s, rad/s, m/s).
-
-    Returns
-    -------
-    ndarray (...)
-        m(dx) of each point; +inf where the model raises :class:`~drift.errors.DomainError`.
     """
     dx = np.asarray(dx, dtype=float)
     q = np.einsum("...i,ij,...j->...", dx, ti.Q_star, dx)
@@ -78,7 +62,7 @@ def decrease_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.n
 
 
 def _rowwise_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.ndarray) -> np.ndarray:
-    """:func:`decrease_margin` of a stack of points (k, 3), each row bitwise equal to its own evaluation."""
+    """:func:`decrease_margin` of a stack (k, 3), each row bitwise equal to its own evaluation."""
     q = np.einsum("...i,ij,...j->...", dx, ti.Q_star, dx)
     du = np.array([ti.feedback(row) for row in dx])
     try:
@@ -90,34 +74,16 @@ def _rowwise_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.n
 def sample_ellipsoid(
     P: np.ndarray, alpha: float, n: int, rng: np.random.Generator, surface_fraction: float = 0.5
 ) -> np.ndarray:
-    """Random points of {dx'P dx <= alpha}: a fraction on the surface, the rest at uniform levels.
+    """``n`` random points (n, 3) of {dx'P dx <= alpha}: sqrt(alpha) r L^-T s, P = L L', s uniform on the sphere.
 
-    Points are sqrt(alpha) r L^-T s with s uniform on the unit sphere,
-    P = L L', and r = 1 (surface) or r^2 uniform in (0, 1] (levels).
+    The first round(``surface_fraction`` n) lie on the surface (r = 1), the others at levels r^2 uniform in (0, 1].
 
     Parameters
     ----------
-    P : ndarray (3, 3)
-        Symmetric positive-definite matrix of the ellipsoid, e.g. the terminal penalty (23).
-    alpha : float
-        Level of the ellipsoid, as in Omega (24).
+    P : ndarray (3, 3), symmetric positive definite, e.g. the terminal penalty (23)
+    alpha, surface_fraction : float
     n : int
-        Number of points.
     rng : numpy.random.Generator
-        Source of the random numbers.
-    surface_fraction : float
-        Fraction of the points on the surface dx'P dx = alpha (their number is rounded to an integer);
-        the first ones returned.  Default: 0.5.
-
-    Returns
-    -------
-    ndarray (n, 3)
-        The points, state deviations (m/s, rad/s, m/s): the surface ones first, then the others.
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        ``P`` is not positive definite (its Cholesky factorization fails).
     """
     s = rng.standard_normal((n, 3))
     s /= np.linalg.norm(s, axis=1, keepdims=True)
@@ -130,33 +96,22 @@ def sample_ellipsoid(
 
 @dataclass(frozen=True)
 class DecreaseCheck:
-    """Worst case of the decrease condition on one ellipsoid level.
-
-    Attributes
-    ----------
-    alpha : float
-        Level checked.
-    worst_margin : float
-        m(dx) at the worst point found (<= 0 means the condition holds at every
-        point tried).
-    worst_relative : float
-        Largest relative margin m / dx'Q* dx found, attained at ``worst_dx``
-        (-(kappa - 1) near the origin); same sign as ``worst_margin``.
-    worst_dx : ndarray (3,)
-        Where it was found.
-    holds : bool
-        worst_margin <= 0.
-    n_samples, seed : int
-        Sampling effort and seed.
-    """
+    """Worst case of the decrease condition found on one level (:func:`worst_decrease`)."""
 
     alpha: float
+    """Level checked."""
     worst_margin: float
+    """m(dx) at the worst point found."""
     worst_relative: float
+    """Largest relative margin m / dx'Q* dx found, at ``worst_dx`` (tends to -(kappa - 1) at the origin)."""
     worst_dx: np.ndarray
+    """Where it was found, (3,)."""
     holds: bool
+    """``worst_margin <= 0``."""
     n_samples: int
+    """Number of samples."""
     seed: int
+    """Seed of the samples."""
 
 
 def worst_decrease(
@@ -167,42 +122,20 @@ def worst_decrease(
     seed: int = 0,
     n_starts: int = 4,
 ) -> DecreaseCheck:
-    """Largest decrease margin m on Omega_alpha: seeded samples, then SLSQP from the worst ones.
+    """Largest relative decrease margin m / dx'Q* dx on Omega_alpha: seeded samples, then SLSQP from the worst.
 
-    Samples and the local search rank points by the relative margin
-    m(dx) / (dx'Q* dx) (the sign is that of m; near the origin it tends to
-    -(kappa - 1)); the local search maximizes it over dx = sqrt(alpha) L^-T y,
-    |y| <= 1.  The result is the worst point found, not a proven maximum.
+    The local search maximizes it over dx = sqrt(alpha) L^-T y, |y| <= 1; the result is the worst point found, not a
+    proven maximum. Raises :class:`ValueError` if ``alpha`` is not > 0.
 
     Parameters
     ----------
-    system : TransformedSystem
-        The map f~ of (15).
-    ti : TerminalIngredients
-        Terminal gain K, penalty P and Q* of (23).
+    system, ti : TransformedSystem, TerminalIngredients
     alpha : float
-        Level of Omega_alpha = {dx'P dx <= alpha} (24); must be > 0.
     n_samples : int
-        Number of random points of Omega_alpha (:func:`sample_ellipsoid`, half on the surface).
-        Default: 4000.
-    seed : int
-        Seed of :func:`numpy.random.default_rng` for the samples.  Default: 0.
+        Points of :func:`sample_ellipsoid`.
+    seed : int, of :func:`numpy.random.default_rng`
     n_starts : int
-        Number of SLSQP local searches, started from the samples with the largest relative margin
-        (none if that margin is not finite).  Default: 4.
-
-    Returns
-    -------
-    DecreaseCheck
-        The point of largest relative margin found, m(dx) there (``worst_margin``) and whether it is
-        <= 0 (``holds``).
-
-    Raises
-    ------
-    ValueError
-        ``alpha`` is not > 0.
-    numpy.linalg.LinAlgError
-        ``ti.P`` is not positive definite.
+        SLSQP searches, from the samples of largest relative margin (none if it is not finite).
     """
     if not alpha > 0:
         raise ValueError(f"alpha must be > 0, got {alpha!r}")
@@ -263,29 +196,20 @@ def worst_decrease(
 # ----------------------------------------------------------------- the sampled level
 @dataclass(frozen=True)
 class AlphaEstimate:
-    """Sampled estimate of the level alpha of the terminal region (24) (:func:`estimate_alpha`).
-
-    Attributes
-    ----------
-    alpha : float
-        min(alpha_state, alpha_input, alpha_decrease) (units of dx'P dx).
-    alpha_state, alpha_input : float
-        Largest levels with Omega in Delta X (38b) and K Omega in Delta U (38a) (closed forms).
-    alpha_decrease : float
-        Largest level at which the sampled decrease check held, from a bisection to relative accuracy
-        ``rtol``: an estimate (samples and local search), not a proved level.
-    decrease : DecreaseCheck
-        Decrease check at ``alpha_decrease``.
-    seed : int
-        Seed of the samples.
-    """
+    """Sampled estimate of the level alpha of the terminal region (24) (:func:`estimate_alpha`)."""
 
     alpha: float
+    """min(alpha_state, alpha_input, alpha_decrease) (units of dx'P dx)."""
     alpha_state: float
+    """Largest level with Omega in Delta X (38b) (closed form)."""
     alpha_input: float
+    """Largest level with K Omega in Delta U (38a) (closed form)."""
     alpha_decrease: float
+    """Largest level of the bisection at which the sampled decrease check held (an estimate)."""
     decrease: DecreaseCheck
+    """The check at ``alpha_decrease``."""
     seed: int
+    """Seed of the samples."""
 
     def components(self) -> dict[str, float]:
         """``{"state_set", "input_set", "decrease"}`` as recorded in results.json."""
@@ -304,41 +228,20 @@ def estimate_alpha(
 ) -> AlphaEstimate:
     """Sampled estimate of alpha of (24): the smallest of the three levels of the module docstring.
 
+    alpha_dec is bisected down from ``alpha_max`` (itself, if the check holds there). Raises :class:`ValueError` for
+    ``rtol`` outside (0, 1), ``alpha_max`` not > 0 or a set that is not origin-symmetric, and :class:`RuntimeError` if
+    the check fails down to 1e-9 ``alpha_max``.
+
     Parameters
     ----------
-    system : TransformedSystem
-        The map f~ of (15) whose reference is the terminal equilibrium.
-    ti : TerminalIngredients
-        From :func:`lqr_terminal`.
+    system, ti : TransformedSystem, TerminalIngredients
     state_set, input_set : Box, optional
-        Symmetric sets (38b), (38a); default ``system.state_set.symmetric()``
-        and ``system.input_set.symmetric()``.
-    seed : int
-        Seed of the samples of every bisection step.  Default: 0.
-    n_samples : int
-        Samples per level (:func:`worst_decrease`).  Default: 4000.
+    seed, n_samples : int
+        Seed and number of the samples of every level.
     rtol : float
-        Relative width at which the bisection on alpha_dec stops, in (0, 1).  Default: 1e-3.
+        Relative width at which the bisection stops.
     alpha_max : float, optional
-        Upper end of the bisection, > 0; default 100 max(alpha_X, alpha_U).
-
-    Returns
-    -------
-    AlphaEstimate
-        alpha = min(alpha_X, alpha_U, alpha_dec) with the three levels and the decrease check at
-        alpha_dec, the largest level of the bisection at which the check held.  If the check already
-        holds at the upper end of the bisection (``alpha_max`` or its default), alpha_dec is that upper end.
-
-    Raises
-    ------
-    ValueError
-        ``rtol`` outside (0, 1), ``alpha_max`` not > 0, or a set that is not origin-symmetric or has a
-        half-width <= 0.
-    RuntimeError
-        The decrease check fails on every level tried below the upper end (divided by 10 at each try,
-        down to about 1e-9 times it).
-    numpy.linalg.LinAlgError
-        ``ti.P`` is singular or not positive definite.
+        Upper end of the bisection. Default: 100 max(alpha_X, alpha_U).
     """
     if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
         raise ValueError(f"rtol must lie in (0, 1), got {rtol!r}")
@@ -375,27 +278,22 @@ def estimate_alpha(
 
 @dataclass(frozen=True)
 class ConditionCheck:
-    """Which conditions of (24) a given alpha satisfies.
-
-    Attributes
-    ----------
-    alpha : float
-        Level checked.
-    state_set, input_set, decrease : bool
-        Omega in Delta X (38b); K Omega in Delta U (38a); decrease condition.
-    state_violation, input_violation : float
-        Largest box violation by sampled points of Omega and K Omega (m/s, rad/s; N).
-    decrease_check : DecreaseCheck
-        Worst decrease margin found.
-    """
+    """Which conditions of (24) a given alpha satisfies (:func:`check_alpha`)."""
 
     alpha: float
+    """Level checked."""
     state_set: bool
+    """Omega in Delta X (38b)."""
     input_set: bool
+    """K Omega in Delta U (38a)."""
     decrease: bool
+    """The sampled decrease check held."""
     state_violation: float
+    """Largest violation of Delta X by sampled points of Omega (m/s, rad/s)."""
     input_violation: float
+    """Largest violation of Delta U by K times sampled points of Omega (N)."""
     decrease_check: DecreaseCheck
+    """The worst decrease margin found."""
 
     def as_dict(self) -> dict[str, bool]:
         """``{"state_set", "input_set", "decrease"}`` as recorded in results.json."""
@@ -411,40 +309,19 @@ def check_alpha(
     seed: int = 1,
     n_samples: int = 20000,
 ) -> ConditionCheck:
-    """Verify the three conditions for ``alpha``: closed forms, then samples and local search.
+    """Check the three conditions of (24) at ``alpha``: closed forms, then samples and a local search.
 
-    The set conditions use the exact support functions (as in
-    :func:`alpha_state_set`) with a relative slack of 1e-9 for rounding;
-    the sampled violations are reported beside them.  The decrease condition
-    is checked on samples and by a local search (:func:`worst_decrease`), not proved.
+    The set conditions use the closed forms with a relative slack of 1e-9 for rounding, the sampled violations reported
+    beside them; the decrease condition is checked by :func:`worst_decrease`, not proved. Raises :class:`ValueError` if
+    ``alpha`` is not > 0 or a set is not origin-symmetric.
 
     Parameters
     ----------
-    system : TransformedSystem
-        The map f~ of (15) whose reference is the terminal equilibrium.
-    ti : TerminalIngredients
-        Terminal gain K, penalty P and Q* of (23), from :func:`~drift.control.terminal.lqr_terminal`.
+    system, ti : TransformedSystem, TerminalIngredients
     alpha : float
-        Level of Omega (24) to check; must be > 0.
     state_set, input_set : Box, optional
-        Origin-symmetric sets (38b) (m/s, rad/s, m/s) and (38a) (N); default
-        ``system.state_set.symmetric()`` and ``system.input_set.symmetric()``.
-    seed : int
-        Seed of the samples of the set violations; the decrease check uses ``seed + 1``.  Default: 1.
-    n_samples : int
-        Number of samples of Omega, for the set violations and for the decrease check.  Default: 20000.
-
-    Returns
-    -------
-    ConditionCheck
-        The three conditions, the sampled set violations and the worst decrease margin found.
-
-    Raises
-    ------
-    ValueError
-        ``alpha`` is not > 0, or a set is not origin-symmetric or has a half-width <= 0.
-    numpy.linalg.LinAlgError
-        ``ti.P`` is not positive definite.
+    seed, n_samples : int
+        Seed of the set samples (the decrease check uses ``seed + 1``) and samples of Omega per check.
     """
     X = system.state_set.symmetric() if state_set is None else state_set
     U = system.input_set.symmetric() if input_set is None else input_set

@@ -1,48 +1,19 @@
 """Real-time iteration (RTI) of Problem 1, eqs. (18)-(19): one QP per sample with the measured state.
 
-:class:`RTINMPC` runs the SQP of :class:`drift.control.sqp.SQPNMPC` (same compiled functions, same
-condensed QP, same soft constraints) the way acados' ``SQP_RTI`` and ACADO's RTI scheme do (Diehl, Bock &
-Schloeder, 2005): one full QP step per sample with the measured state, no line search, split into
+:class:`RTINMPC` runs the QP of :class:`drift.realtime.sqp.SQPNMPC` (same compiled functions, convexification and soft
+constraints) in the two phases of acados' ``SQP_RTI`` and ACADO's RTI (Diehl, Bock & Schloeder, 2005).  The
+**preparation**, after the input of step k is returned, linearizes a plan whose first state is the predicted dx(k+1)
+and condenses the QP into DAQP's workspace with d0 = dx(k+1) - X[0] as a parameter, q(d0) = q_0 + H_ux d0 and
+lo - A_x d0 <= A dU <= hi - A_x d0 (:attr:`RTINMPC.preparation_times`).  The **feedback**, once dx(k+1) is measured,
+is two matrix-vector products and one DAQP update and solve, the step's latency (``ControlResult.solve_time``); the
+new plan is the linear prediction X + dX.  The preparation linearizes around the capped SQP's solution for the predicted
+state (``"advanced_step"``, Nurkanovic, Zanelli, Albin & Diehl, 2019, level D) or the shifted plan (``"shift"``).
 
-* a **preparation phase**, run after the input of step k has been returned and before dx(k+1) is measured:
-  a plan whose first state is the *predicted* dx(k+1) (the shifted plan, or the SQP's solution for the
-  predicted state: ``preparation`` below) is linearized; the QP is condensed onto the inputs
-  with the initial value as a parameter (initial-value embedding): with d0 = dx(k+1) - X[0],
-
-      q(d0) = q_0 + H_ux d0,    rows:  lo - A_x d0 <= A dU <= hi - A_x d0,
-
-  H_ux and A_x from the products of the stage Jacobians; DAQP's workspace is set up with the Hessian (its
-  factorization is part of the setup);
-* a **feedback phase**, when dx(k+1) is measured: two matrix-vector products, one DAQP update and solve,
-  and the input U[0] + dU[0].  Its wall time is the step's latency (``ControlResult.solve_time``); the
-  preparation's time is appended to :attr:`RTINMPC.preparation_times` (s) and reported beside it.
-
-The QP is the SQP's: with soft constraints the hard QP first when the iterate needs no slack, kept if its
-multipliers are priced below the weights (:meth:`~drift.control.sqp_slack_qp.SlackQP.is_exact`), else the
-soft QP; a Hessian with indefinite stage blocks is convexified as in the SQP
-(:attr:`~drift.control.sqp.SQPSettings.convexification`).  The new plan is the linear prediction
-X + dX (with the measured state as X[0]), the multipliers those of the QP (the SQP's recovery).
-
-Two preparations (``preparation``):
-
-* ``"advanced_step"`` (default; the advanced-step RTI of Nurkanovic, Zanelli, Albin & Diehl, 2019, its
-  level D): the preparation first solves Problem 1 for the *predicted* state dx(k+1) = f(dx(k), u(k)) + d
-  with the converged (capped) SQP, warm-started from the shifted plan, and linearizes and condenses around
-  that solution; the feedback phase is one QP in d0 = dx(k+1) - (predicted dx(k+1)), so that where the
-  model predicts the plant the feedback returns the converged SQP's input, and elsewhere its first-order
-  correction.  The preparation's work is bounded as the SQP's is (:class:`~drift.control.sqp.SQPSettings`).
-* ``"shift"`` (the classic RTI of Diehl, Bock & Schloeder): the preparation linearizes around the shifted
-  plan itself, one SQP iteration per sample in all.
-
-Initialization: :meth:`RTINMPC.initialize` (called by :func:`drift.simulation.simulate` with dx(0) before
-the first sample, as an RTI is initialized before its loop starts) solves Problem 1 at dx(0) with the
-converged SQP and prepares the first QP around it; its time is :attr:`RTINMPC.initialization_time`, not
-a step's latency.  Without it (and after a failure) a step has no prepared QP and is solved by the
-converged SQP (``status`` ``"rti:initial_sqp -> <SQP status>"``; its time is its latency).  Failure
-policy: a QP that DAQP does not solve, or a non-finite linearization, hands the step to the converged SQP
-(and with it, if needed, to the IPOPT reference), with ``reference_fallback=True`` and status
-``"rti:<reason> -> <SQP status>"``; a preparation whose SQP fails leaves no prepared QP
-(``"rti:preparation_<SQP status>"`` on the next step).
+:meth:`RTINMPC.initialize` (called by :func:`drift.simulation.simulate`) solves Problem 1 at dx(0) with the SQP and
+prepares the first QP, outside the steps' latency.  A step without a prepared QP is solved by the SQP (status
+``"rti:initial_sqp -> <SQP status>"``); a QP that DAQP does not solve or a non-finite linearization hands the step to
+the SQP (and with it, if needed, to IPOPT) with ``reference_fallback=True`` and status
+``"rti:<reason> -> <SQP status>"``; a failed preparation shows as ``"rti:preparation_<SQP status>"`` next step.
 """
 
 from __future__ import annotations
@@ -51,64 +22,39 @@ import time
 from dataclasses import replace
 from typing import Literal, get_args
 
-import daqp
 import numpy as np
 
-from .base import INPUT_UNIT, ControlResult, Target
-from .daqp_solver import DAQP_OPTIMAL, daqp_status
-from .nmpc import NMPC, require_target
-from .soft_constraints import box_slacks
+from ..control.base import INPUT_UNIT, ControlResult, Target
+from ..control.nmpc import NMPC, require_target
+from ..control.soft_constraints import box_slacks
+from ..control.validation import deviation_vector
+from .dense_qp import DAQP_OPTIMAL, DaqpWorkspace
 from .sqp import SQPNMPC, SQPSettings, _merit
-from .validation import deviation_vector
 
 __all__ = ["RTINMPC", "RTIPreparation", "RTI_PREPARATIONS"]
 
 RTIPreparation = Literal["advanced_step", "shift"]
+"""What the preparation of :class:`RTINMPC` linearizes around (module docstring)."""
+
 RTI_PREPARATIONS: tuple[str, ...] = get_args(RTIPreparation)
-"""The preparations of :class:`RTINMPC` (module docstring)."""
+"""The values of :data:`RTIPreparation`."""
 
 _KN = INPUT_UNIT
 
 
-class _Workspace:
-    """A persistent DAQP workspace for one QP form (set up in the preparation, updated in the feedback)."""
-
-    def __init__(self, settings: SQPSettings) -> None:
-        self.model = daqp.Model()
-        self._settings = {"primal_tol": settings.qp_primal_tol, "iter_limit": settings.qp_iter_limit}
-
-    def setup(self, H, f, A, bu, bl) -> bool:
-        self.f, self.bu, self.bl = np.array(f), np.array(bu), np.array(bl)
-        flag, _ = self.model.setup(np.ascontiguousarray(H), self.f, np.ascontiguousarray(A), self.bu, self.bl)
-        if flag < 0:
-            return False
-        self.model.settings = self._settings
-        return True
-
-    def solve(self, f, bu, bl):
-        self.f[:], self.bu[:], self.bl[:] = f, bu, bl
-        self.model.update(f=self.f, bupper=self.bu, blower=self.bl)
-        x, _, flag, info = self.model.solve()
-        return x, info["lam"], flag, info
-
-
 class RTINMPC:
-    """Problem 1 with one real-time SQP iteration per sample (module docstring).
+    """Problem 1 with one real-time SQP iteration per sample (module docstring); ValueError as
+    :class:`~drift.realtime.sqp.SQPNMPC` or for a ``preparation`` not in :data:`RTI_PREPARATIONS`.
 
     Parameters
     ----------
     reference : NMPC
-        The problem, as for :class:`~drift.control.sqp.SQPNMPC` (hard or soft constraints).
+        The problem, as for :class:`~drift.realtime.sqp.SQPNMPC`.
     settings : SQPSettings
-        Settings of the SQP that initializes the RTI, runs the advanced-step preparation and answers the
-        steps it cannot (its QP tolerances are the RTI's).
+        Of the SQP that initializes the RTI, runs the advanced-step preparation and answers the steps it cannot;
+        its QP tolerances are the RTI's.  Default: ``SQPSettings()``.
     preparation : {"advanced_step", "shift"}
-        What the preparation linearizes around (module docstring).
-
-    Raises
-    ------
-    ValueError
-        As :class:`~drift.control.sqp.SQPNMPC`, or ``preparation`` is not one of :data:`RTI_PREPARATIONS`.
+        What the preparation linearizes around (module docstring).  Default: "advanced_step".
     """
 
     def __init__(
@@ -122,8 +68,9 @@ class RTINMPC:
         self.settings = settings
         self.N = reference.N
         self.soft = self.sqp.soft
-        self._hard_ws = _Workspace(settings)
-        self._soft_ws = _Workspace(settings) if self.soft else None
+        qp_settings = {"primal_tol": settings.qp_primal_tol, "iter_limit": settings.qp_iter_limit}
+        self._hard_ws = DaqpWorkspace(qp_settings)  # set up in the preparation, updated in the feedback
+        self._soft_ws = DaqpWorkspace(qp_settings) if self.soft else None
         self.preparation_times: list[float] = []
         """Wall time of each preparation phase since the last :meth:`reset` (s)."""
         self.preparation_status: list[str] = []
@@ -149,26 +96,13 @@ class RTINMPC:
         self.initialization_time = None
 
     def initialize(self, dx0: np.ndarray, target: Target | None = None) -> ControlResult:
-        """Before the first sample: solve Problem 1 at dx(0) with the converged SQP and prepare the first QP.
+        """Before the first sample: the SQP's answer at dx(0), with the first QP prepared around it (both timed in
+        :attr:`initialization_time`).
 
         Parameters
         ----------
-        dx0 : ndarray (3,)
-            Initial deviation x(0) - x_ref (m/s, rad/s, m/s), known before the loop starts.
-        target : Target, optional
-            Steady-state target and model disturbance of the first sample.
-
-        Returns
-        -------
-        ControlResult
-            The SQP's answer at dx0.  If it converged, the first feedback at a measured dx0 returns its
-            input; if a cap stopped it, that feedback takes one more full QP step from its best iterate.
-            Its wall time, with the preparation, is :attr:`initialization_time`.
-
-        Raises
-        ------
-        ValueError
-            dx0 is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
+        dx0, target : ndarray (3,), Target or None
+            Initial deviation x(0) - x_ref and the target of the first sample, as for :meth:`solve`.
         """
         t0 = time.perf_counter()
         self.reset()
@@ -183,7 +117,7 @@ class RTINMPC:
 
     # ---------------------------------------------------------------- preparation
     def _prepare(self, dx: np.ndarray, du: np.ndarray, target: Target) -> None:
-        """After the input du (kN) for dx(k): prepare the QP of the next sample (module docstring); sets ``_prep``."""
+        """After the input du (kN) for dx(k): prepare the QP of the next sample (module docstring)."""
         t0 = time.perf_counter()
         s = self.sqp
         self._prepared_by = None
@@ -243,7 +177,7 @@ class RTINMPC:
         H = hessian(blocks)
         Uf = U.ravel()
         if indefinite:  # convexified as in the SQP: on the saturated inputs, else block by block
-            Hc = s.convexify_inputs(0.5 * (H[:n, :n] + H[:n, :n].T), Uf)
+            Hc = s._convexify_inputs(0.5 * (H[:n, :n] + H[:n, :n].T), Uf)
             if Hc is None:
                 _, blocks = s._clipped_square_root(lin.G, blocks)
                 blocks = blocks.ravel()
@@ -262,7 +196,9 @@ class RTINMPC:
             X=X, U=U, G=G, Gx=Gx.reshape(3 * N, 3), Hux=H[:n, n : n + 3].copy(), q0=q0, Ax=Ax,
             lo=lin.lo.copy(), hi=lin.hi.copy(), lbu=lbu, ubu=ubu, jac=lin.jac.copy(), blocks=blocks,
         )  # fmt: skip
-        ok = self._hard_ws.setup(Huu, q0, A, np.concatenate([ubu, prep["hi"]]), np.concatenate([lbu, prep["lo"]]))
+        ok = self._hard_ws.setup(
+            Huu, q0.copy(), A, np.concatenate([ubu, prep["hi"]]), np.concatenate([lbu, prep["lo"]])
+        )  # the workspace keeps f, bupper, blower as DAQP's buffers: q0 stays the prepared QP's
         prep["hard_ok"] = ok
         if self.soft:
             m0 = _merit(lin.merit)
@@ -272,7 +208,7 @@ class RTINMPC:
             prep["s_k"] = s_k
             Hs, fs, As, bus, bls = s._slack_qp.assemble(Huu, q0, A, prep["lo"], prep["hi"], lbu, ubu, s_k)
             prep["soft_f0"], prep["soft_bu0"], prep["soft_bl0"] = fs.copy(), bus.copy(), bls.copy()
-            if not self._soft_ws.setup(Hs, fs, As, bus, bls):
+            if not self._soft_ws.setup(Hs, fs, As, bus, bls):  # fs, bus, bls: new arrays, kept as DAQP's buffers
                 return None
         elif not ok:
             return None
@@ -289,12 +225,14 @@ class RTINMPC:
         hi, lo = p["hi"] - shift, p["lo"] - shift
         if not self.soft or (s.settings.hard_qp_first and not p["s_k"].any()):
             if p["hard_ok"]:
-                x, lam, flag, _ = self._hard_ws.solve(q, np.concatenate([p["ubu"], hi]), np.concatenate([p["lbu"], lo]))
-                if flag == DAQP_OPTIMAL and (not self.soft or s._slack_qp.is_exact(lam[n:])):
+                self._hard_ws.update(q, np.concatenate([p["ubu"], hi]), np.concatenate([p["lbu"], lo]))
+                sol = self._hard_ws.solve()
+                lam = sol.lam
+                if sol.flag == DAQP_OPTIMAL and (not self.soft or s._slack_qp.is_exact(lam[n:])):
                     lt = float(lam[-1]) if s.has_terminal else 0.0
                     slacks = np.zeros(s._slack_qp.m) if self.soft else np.zeros(0)
-                    return x, d0, lam[n : n + ns], lt, slacks, "optimal"
-                self._status = daqp_status(flag)
+                    return sol.x, d0, lam[n : n + ns], lt, slacks, "optimal"
+                self._status = sol.status
             if not self.soft:
                 return None
         qp = s._slack_qp
@@ -304,38 +242,26 @@ class RTINMPC:
         r = n + qp.m
         bu[r : r + ns], bu[r + 2 * ns :] = hi[:ns], hi[ns:]
         bl[r + ns : r + 2 * ns], bl[r + 2 * ns :] = lo[:ns], lo[ns:]
-        x, lam, flag, _ = self._soft_ws.solve(f, bu, bl)
-        if flag != DAQP_OPTIMAL:
-            self._status = daqp_status(flag)
+        self._soft_ws.update(f, bu, bl)
+        sol = self._soft_ws.solve()
+        if sol.flag != DAQP_OPTIMAL:
+            self._status = sol.status
             return None
-        dU, nu, lt, slacks = qp.split(x, lam)
+        dU, nu, lt, slacks = qp.split(sol.x, sol.lam)
         return dU, d0, nu, lt, slacks, "optimal"
 
     # ---------------------------------------------------------------- interface
     def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
         """Input for the measured deviation dx(k): the feedback phase on the prepared QP, then the next preparation.
 
+        Status ``"rti:feedback"``, ``"rti:feedback <- <SQP status>"`` when the SQP that prepared the QP did not
+        converge (``reference_fallback`` True if IPOPT answered it), or one of the module docstring; ``solve_time``
+        and ``solver_time`` are the feedback phase's wall time (s), ``iterations`` 1.
+
         Parameters
         ----------
-        dx : ndarray (3,)
-            Measured deviation x - x_ref (m/s, rad/s, m/s).
-        target : Target, optional
-            Steady-state target and model disturbance, as in :meth:`drift.control.sqp.SQPNMPC.solve`.
-
-        Returns
-        -------
-        ControlResult
-            ``status`` ``"rti:feedback"``, or ``"rti:feedback <- <SQP status>"`` when the SQP that
-            prepared the QP (advanced step, initialization) did not converge (a cap, or IPOPT answered it:
-            then ``reference_fallback`` is True); or the initialization / fallback statuses of the module
-            docstring.  ``solve_time`` is the feedback phase's wall time (s), the latency of the step;
-            ``solver_time`` DAQP's part of it; ``iterations`` 1.  The preparation that follows is timed
-            into :attr:`preparation_times`, its status into :attr:`preparation_status`.
-
-        Raises
-        ------
-        ValueError
-            dx is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
+        dx, target
+            As for :meth:`drift.control.nmpc.NMPC.solve`.
         """
         t0 = time.perf_counter()
         dx = deviation_vector(dx)

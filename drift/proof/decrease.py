@@ -1,12 +1,8 @@
-"""The function m of the decrease condition in ball arithmetic, and the rigorous bounds on boxes.
+"""The function m of the decrease condition in ball arithmetic, and its rigorous bounds on boxes.
 
-The pieces of :func:`drift.control.certificate.prove_decrease` (its module docstring has the method):
-
-* :class:`DecreaseFunctions` builds, once per system and terminal ingredients, m(dx) = V(f~(dx, K dx)) -
-  V(dx) + dx'Q* dx of the decrease condition on (24), in the coordinates z of dx = V z (V'PV ~ I, V'Q*V
-  diagonal), with its gradient and Hessian, as :class:`~drift.control.arb_function.ArbFunction`;
-* :func:`taylor_box_bound` bounds m over a box from m and grad m at the centre and the Hessian over the box;
-* :func:`origin_cube` proves the Hessian negative definite on a cube around the origin.
+The pieces of :func:`drift.proof.certificate.prove_decrease`: :class:`DecreaseFunctions` (m = V(f~(dx, K dx)) - V(dx) +
+dx'Q* dx in the coordinates z of dx = V z, with its gradient and Hessian), :func:`taylor_box_bound` (m over a box) and
+:func:`origin_cube` (a negative-definite Hessian around the origin).
 """
 
 from __future__ import annotations
@@ -18,50 +14,36 @@ import casadi as ca
 import numpy as np
 import scipy.linalg as sla
 
-from .arb_function import ArbEvaluation, ArbFunction, import_flint, lower_double, upper_double
+from .arb import ArbEvaluation, ArbFunction, import_flint, lower_double, upper_double
 
 __all__ = ["DecreaseFunctions", "taylor_box_bound", "origin_cube"]
 
 
 class DecreaseFunctions:
-    """m, its gradient and Hessian in the coordinates z of dx = V z, as :class:`ArbFunction` (built once).
+    """m, its gradient and Hessian in the coordinates z of dx = V z, as :class:`~drift.proof.arb.ArbFunction`.
+
+    ValueError for shapes that do not fit, non-finite entries, a ``P`` (or V'PV) not provably positive definite or
+    ``precision`` < 53; TypeError if ``system.casadi_step`` is not a :class:`casadi.Function`;
+    :class:`~drift.proof.arb.UnsupportedOperation` if f~ has an operation without an interval rule.
 
     Parameters
     ----------
     system : TransformedSystem or object
-        Anything with a ``casadi_step`` attribute: a :class:`casadi.Function` ``f~(dx[n], du[nu]) -> dx+[n]``
-        of (15) that accepts SX arguments (:attr:`drift.vehicle.transformed.TransformedSystem.casadi_step`).
+        Has ``casadi_step``, a :class:`casadi.Function` f~(dx[n], du[nu]) -> dx+[n] of (15) that accepts SX.
     terminal : TerminalIngredients or object
-        Anything with ``P`` (n, n) symmetric positive definite, ``K`` (nu, n) and ``Q_star`` (n, n)
-        (:class:`drift.control.terminal.TerminalIngredients`, eq. (23)); only these three are used.
-    precision : int
-        Working precision of the arb balls (bits), >= 53.  Default: 53.
+        Has ``P`` (n, n), ``K`` (nu, n) and ``Q_star`` (n, n) of (23).
+    precision : int (bits), >= 53
 
     Attributes
     ----------
     n : int
-        Dimension of the state.
     V : ndarray (n, n)
-        dx = V z: generalized eigenvectors of (Q*, P), V'PV ~ I, V'Q*V ~ diagonal (doubles, used exactly).
+        Generalized eigenvectors of (Q*, P), used exactly: V'PV ~ I, V'Q*V ~ diagonal.
     P, K, Q_star : ndarray
-        The terminal ingredients used (doubles, exactly as given).
-    point : ArbFunction
-        z -> (m, grad m), evaluated at box centres.
-    box : ArbFunction
-        z -> (m, lower triangle of the Hessian of m, row by row), enclosed over boxes.
+    point, box : ArbFunction
+        z -> (m, grad m) at box centres; z -> (m, lower triangle of the Hessian, row by row) over boxes.
     M_bounds : (float, float)
-        Rigorous lower and upper bounds of the eigenvalues of M = V'PV (z'Mz = dx'P dx), by Gershgorin discs.
-
-    Raises
-    ------
-    ValueError
-        Shapes that do not match, non-finite entries, a ``P`` that is not symmetric positive definite (or
-        whose V'PV is not provably so), a ``casadi_step`` whose sizes do not match ``K``, or ``precision``
-        below 53.
-    TypeError
-        ``system.casadi_step`` is not a :class:`casadi.Function`.
-    UnsupportedOperation
-        f~ contains an operation without an interval rule.
+        Rigorous eigenvalue bounds of M = V'PV (z'Mz = dx'P dx), by Gershgorin discs.
     """
 
     def __init__(self, system: Any, terminal: Any, precision: int = 53) -> None:
@@ -101,7 +83,7 @@ class DecreaseFunctions:
         g = ca.gradient(m, z)
         H = ca.hessian(m, z)[0]
         tril = ca.vertcat(*[H[i, j] for i in range(n) for j in range(i + 1)])
-        # common subexpressions merged (an exact rewriting): about 10 % fewer instructions
+        # common subexpressions merged (an exact rewriting): fewer instructions to evaluate
         self.point = ArbFunction(ca.Function("m_grad", [z], ca.cse([m, g]), ["z"], ["m", "g"]), precision)
         self.box = ArbFunction(ca.Function("m_hess", [z], ca.cse([m, tril]), ["z"], ["m", "H"]), precision)
         self.precision = int(precision)
@@ -128,19 +110,12 @@ class DecreaseFunctions:
         return lo, hi
 
     def hessian(self, ev: ArbEvaluation, k: int) -> list[list[Any]]:
-        """The symmetric Hessian of m over box ``k`` of an evaluation of :attr:`box`.
+        """The symmetric (n, n) Hessian enclosure of m over box ``k`` of ``ev``, a result of ``self.box.evaluate``.
 
         Parameters
         ----------
         ev : ArbEvaluation
-            Result of ``self.box.evaluate``.
         k : int
-            Box index.
-
-        Returns
-        -------
-        list of lists of flint.arb
-            (n, n) enclosure of d^2 m / dz^2 over the box (from the lower triangle that :attr:`box` returns).
         """
         tri = [row[0] for row in ev.dense(1, k)]
         H: list[list[Any]] = [[None] * self.n for _ in range(self.n)]
@@ -152,17 +127,11 @@ class DecreaseFunctions:
         return H
 
     def level_ball(self, z: np.ndarray) -> Any:
-        """Enclosure of dx'P dx at dx = V z, in exact arithmetic (V, P and z as doubles).
+        """Ball enclosing dx'P dx at dx = V z, exactly for the doubles V, P and z.
 
         Parameters
         ----------
         z : ndarray (n,)
-            Point in the coordinates z of dx = V z.
-
-        Returns
-        -------
-        flint.arb
-            Ball containing dx'P dx (units of alpha).
         """
         flint = import_flint()
         arb = flint.arb
@@ -175,12 +144,7 @@ class DecreaseFunctions:
 
 # ---------------------------------------------------------------------------- the bound on one box
 def _choose_mu(m: Any, g: list, H: list, c: np.ndarray, r: np.ndarray, R2: float) -> float:
-    """Multiplier mu >= 0 of the ball constraint that about minimizes the bound of :func:`taylor_box_bound`.
-
-    Only a choice: the bound is rigorous for every mu >= 0, and it is evaluated in arb at the mu returned.
-    The float estimate below is convex in mu (a sum of maxima of affine functions), so a golden-section
-    search on [0, 2 mu0] finds its minimum, mu0 = g.c / (2 |c|^2) cancelling the radial part of g.
-    """
+    """Multiplier mu >= 0 of the ball constraint about minimizing a float estimate of :func:`taylor_box_bound`."""
     n = len(g)
     gm = [float(v.mid()) for v in g]
     gr = [float(v.rad()) for v in g]
@@ -216,37 +180,23 @@ def _choose_mu(m: Any, g: list, H: list, c: np.ndarray, r: np.ndarray, R2: float
 
 
 def taylor_box_bound(m: Any, g: list, H: list, c: np.ndarray, r: np.ndarray, R2: float) -> tuple[Any, np.ndarray]:
-    """Upper bound of m over the box c +- r intersected with the ball |z|^2 <= R2 (step 2).
+    """Upper bound of m over the box c +- r intersected with the ball |z|^2 <= R2, and each coordinate's share.
 
-    m(c) and g = grad m(c) are balls at the point, H the Hessian enclosed over the box.  For a multiplier
-    mu >= 0, m(c + h) <= m(c) + g.h + 1/2 h'Hh + mu (R2 - |c + h|^2) on the intersection, and the right side
-    is bounded over the box coordinate by coordinate: the diagonal d_i - 2 mu and the gradient g - 2 mu c
-    exactly (a concave term when d_i - 2 mu < 0), the off-diagonal terms by r_i r_j max|H_ij|.  mu = 0 is the
-    plain Taylor form; a positive mu removes the part of a boundary box outside the ball.
-
-    Valid only if m is twice continuously differentiable on the box (every branch decided there,
-    :attr:`~drift.control.arb_function.ArbEvaluation.regular`), and for any H that encloses the Hessian over
-    the box (e.g. that of a larger box containing it).
+    For mu >= 0, m(c + h) <= m(c) + g.h + h'Hh / 2 + mu (R2 - |c + h|^2) on the intersection, bounded coordinate by
+    coordinate: the diagonal and the gradient exactly (a concave term where H_ii - 2 mu < 0), the off-diagonal terms by
+    r_i r_j max|H_ij|. Valid only if m is C^2 on the box (:attr:`~drift.proof.arb.ArbEvaluation.regular`) and ``H``
+    encloses its Hessian there. The bound is nan, and the shares inf, when not finite.
 
     Parameters
     ----------
-    m : flint.arb
-        Enclosure of m(c).
-    g : list of flint.arb
-        Enclosure of grad m(c), length n.
+    m, g : flint.arb, list of flint.arb
+        Enclosures of m(c) and grad m(c).
     H : list of lists of flint.arb
-        (n, n) enclosure of the Hessian of m over the box.
+        (n, n) enclosure of the Hessian over the box.
     c, r : ndarray (n,)
-        Centre and half-widths of the box (z units).
+        Centre and half-widths of the box.
     R2 : float
-        Squared radius of a ball that contains the set of interest (z units squared).
-
-    Returns
-    -------
-    bound : flint.arb
-        An exact upper bound (nan when not finite): m(z) <= bound for every z in the box and the ball.
-    shares : ndarray (n,)
-        Each coordinate's share of the bound (floats; +inf when not finite), to choose the bisected one.
+        Squared radius of a ball containing the set.
     """
     arb = import_flint().arb
     n = len(g)
@@ -280,26 +230,17 @@ def taylor_box_bound(m: Any, g: list, H: list, c: np.ndarray, r: np.ndarray, R2:
 
 
 def origin_cube(functions: DecreaseFunctions, R: float, max_halvings: int) -> tuple[float, Any] | None:
-    """Largest cube [-rho, rho]^n around the origin on which the Hessian of m is proved negative definite.
+    """The cube [-rho, rho]^n, rho = R / 2^k, on which the Hessian of m is proved <= -tau I, as (rho, tau), or None.
 
-    rho = R / 2^k for the smallest k = 1, ..., ``max_halvings`` at which every branch of the graph is decided
-    on the cube and the Gershgorin discs of the enclosed Hessian H lie left of -tau < 0:
-    sup H_ii + sum_{j != i} max|H_ij| <= -tau for every row, so that h'Hh <= -tau |h|^2 for every symmetric H
-    in the enclosure (step 4 of :mod:`drift.control.certificate`).
+    The smallest k = 1, ..., ``max_halvings`` at which every branch is decided on the cube and every Gershgorin disc of
+    the enclosed Hessian lies left of -tau < 0.
 
     Parameters
     ----------
     functions : DecreaseFunctions
-        m and its derivatives.
     R : float
-        Half-width of the first cube tried is R / 2, in the coordinates z (> 0).
-    max_halvings : int
-        Largest k tried (>= 1).
-
-    Returns
-    -------
-    (rho, tau) or None
-        rho (float, z units) and tau (an exact flint.arb, > 0), or None if no cube qualifies.
+        Twice the half-width of the first cube tried, > 0.
+    max_halvings : int, the largest k, >= 1
     """
     fn, k_max = functions, max_halvings
     n = fn.n

@@ -1,70 +1,18 @@
-"""Real-time path of Problem 1, eqs. (18)-(19): condensed exact-Hessian SQP with DAQP.
+"""Real-time path of Problem 1, eqs. (18)-(19): a condensed exact-Hessian SQP with DAQP.
 
-:class:`SQPNMPC` solves the same nonlinear program as the IPOPT reference
-:class:`drift.control.nmpc.NMPC` it is built from (same prediction map f~ of
-(15), horizon, weights Q, R, P, sets Delta U, Delta X, terminal constraint
-(18f)) and falls back to that reference, visibly, whenever it cannot certify
-its own answer.  Each SQP iteration
-
-1. evaluates, in one compiled CasADi function mapped over the N stages
-   (:mod:`drift.control.codegen`, :mod:`drift.control.sqp_functions`), the
-   prediction f~(dx_k, dU_k), its Jacobians A_k, B_k and the Hessian of
-   lambda_{k+1}' f~ with respect to (dx_k, dU_k);
-2. builds the exact Hessian of the Lagrangian stage by stage (2Q, 2R, 2P and
-   the terminal multiplier times 2P).  When a stage block is not positive
-   definite the QP's Hessian is convexified (a convex QP; the converged point
-   is a KKT point of Problem 1 whatever the modification, only the convergence
-   rate changes), by :attr:`SQPSettings.convexification`:
-   ``"saturated"`` (default) condenses the exact Hessian and modifies it only
-   in the inputs that sit at a bound of (18d) (:func:`convexify_saturated`),
-   so that while those bounds stay active the QP's step is the exact Newton
-   step on the free inputs and the convergence stays quadratic; when the
-   exact Hessian is not positive definite on the free inputs, or with
-   ``"blockwise"``, each stage block has its eigenvalues w replaced by
-   max(|w|, ``hessian_floor``);
-3. condenses the multiple-shooting QP onto the inputs (2N variables, in kN):
-   the input box (18d) as simple bounds, the state box (18e) at
-   tau = k+1..k+N-1 and the linearized terminal constraint (18f) as general
-   rows;
-4. solves it with DAQP (dense dual active set), recovers the state steps and
-   the dynamics multipliers by the backward recursion of the QP's KKT
-   conditions;
-5. takes the step with a backtracking line search on the l1 merit function
-   J + rho (|defects|_1 + state-box and terminal violations); if the full
-   step is rejected, a second-order correction is tried first: the trial
-   inputs simulated from dx(k) (no defects), which avoids the short steps
-   that a defect-dominated merit function forces on a curved constraint.
-
-It stops when the step is below ``step_tol`` (kN on inputs, m/s and rad/s on
-states) and the new point satisfies the dynamics, Delta X and (18f) to
-``feasibility_tol`` (soft constraints: the dynamics only).  Each solve is
-warm-started from the previous solution shifted by one step (the last input
-K (dx(N) - dx_s) + dU_s saturated, K dx(N) for the paper's zero target, as the
-reference does), with the previous multipliers.  Every constant of the method
-is a field of :class:`SQPSettings`.
-
-The SQP follows its reference's extensions (:mod:`drift.control.nmpc`):
-
-* a :class:`~drift.control.base.Target` (``solve(dx, target)``) enters the
-  compiled functions as their parameter theta (:mod:`drift.control.sqp_functions`);
-  theta = 0 is the paper's problem with the same arithmetic;
-* with soft constraints (the reference's ``constraints="soft"``) the QP gets the
-  slack variables, y = [dU; s], rows a'dU - h s <= hi and a'dU + h s >= lo, and
-  the penalty weights as linear term (:class:`~drift.control.sqp_slack_qp.SlackQP`,
-  which also says why its small slack regularization keeps the penalty exact);
-  the l1 merit function is then the soft objective: J + w_x (relative box
-  violations) + w_f (terminal violation) + rho |defects|_1, the box and
-  terminal terms priced at the penalty weights, the defects at the adaptive
-  rho; a measured state outside Delta X is solved like any other.
-
-Failure policy: if the SQP does not converge in ``max_iter`` iterations, a QP
-is infeasible, the line search fails, or a value is not finite, the step is
-solved by the reference IPOPT NMPC, warm-started from the last plan; the
-result has ``reference_fallback=True`` and the status says why
-(``"sqp:<reason> -> ipopt:<status>"``).  If IPOPT fails too, the reference's
-documented fallback input is applied (``success=False``).  With hard
-constraints a measured state outside Delta X goes to the reference directly
-(it reports the failure).
+:class:`SQPNMPC` solves the program of the IPOPT :class:`drift.control.nmpc.NMPC` it is built from, and falls back to
+it, visibly, whenever it cannot certify its own answer.  Each iteration evaluates f~ (15), its Jacobians and the stage
+Hessians of the Lagrangian in one compiled function (:mod:`drift.realtime.functions`), convexifies an indefinite
+Hessian (:attr:`SQPSettings.convexification`), condenses the QP onto the 2N inputs (kN; (18d) as bounds, (18e) at
+tau = k+1..k+N-1 and the linearized (18f) as rows, the slacks of :class:`~drift.realtime.slack_qp.SlackQP` if soft),
+solves it with DAQP (:mod:`drift.realtime.dense_qp`) and steps by a backtracking line search on the l1 merit function
+J + rho (|defects|_1 + Delta X and (18f) violations), a second-order correction (the trial inputs simulated from
+dx(k)) tried first.  It stops when the step is below ``step_tol`` and the point is feasible to ``feasibility_tol``;
+each solve starts from the plan shifted by one step and the previous multipliers.  A step the SQP does not finish
+(``max_iter``, an infeasible QP, a failed line search, a non-finite value) is solved by the reference, warm-started
+from the last plan (``reference_fallback=True``, status ``"sqp:<reason> -> ipopt:<status>"``), or with
+``cap_policy="best_iterate"`` answered by the SQP's best iterate; with hard constraints a measured state outside
+Delta X goes to the reference directly.
 """
 
 from __future__ import annotations
@@ -76,33 +24,16 @@ from typing import Literal
 
 import numpy as np
 
-from .base import INPUT_UNIT, ControlResult, Target
-from .codegen import NumericFunction, compile_function
-from .daqp_solver import DenseQPSolution, solve_dense_qp
-from .nmpc import NMPC, require_target
-from .soft_constraints import box_centre_width
-from .sqp_functions import MeritTerms, problem_functions
-from .sqp_slack_qp import SlackQP
-from .validation import deviation_vector
+from ..control.base import INPUT_UNIT, ControlResult, Target
+from ..control.codegen import NumericFunction, compile_function
+from ..control.nmpc import NMPC, require_target
+from ..control.soft_constraints import box_centre_width
+from ..control.validation import deviation_vector
+from .dense_qp import DenseQPSolution, solve_dense_qp
+from .functions import MeritTerms, problem_functions
+from .slack_qp import SlackQP
 
-__all__ = [
-    "CAP_POLICIES",
-    "CAP_STATUS",
-    "CONVEXIFICATIONS",
-    "PROBLEM1_SOLVERS",
-    "Problem1Solver",
-    "SQPSettings",
-    "SQPNMPC",
-    "SQPOutcome",
-    "convexify_saturated",
-    "problem1_controller",
-]
-
-Problem1Solver = Literal["ipopt", "sqp"]
-"""Solvers of Problem 1: IPOPT (:class:`~drift.control.nmpc.NMPC`) or the SQP (:class:`SQPNMPC`)."""
-
-PROBLEM1_SOLVERS: tuple[str, ...] = ("ipopt", "sqp")
-"""The values of :data:`Problem1Solver`."""
+__all__ = ["CAP_POLICIES", "CAP_STATUS", "CONVEXIFICATIONS", "SQPSettings", "SQPNMPC"]
 
 _KN = INPUT_UNIT
 
@@ -116,57 +47,10 @@ CONVEXIFICATIONS: tuple[str, ...] = ("saturated", "blockwise")
 """The values of :attr:`SQPSettings.convexification`."""
 
 
-def convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> np.ndarray | None:
-    """H made positive definite by a change of its block on the saturated variables alone; None if it cannot be.
-
-    With F the free and B the saturated variables, H_FF positive definite and the Schur complement
-    S = H_BB - H_BF H_FF^-1 H_FB = V diag(w) V', the result is H with H_BB replaced by
-    H_BF H_FF^-1 H_FB + V diag(max(|w|, floor)) V' (S reflected).  It is positive definite (its Schur
-    complement has eigenvalues >= floor), equal to H in the rows and columns of F, and equal to H (to
-    rounding) when every w >= floor.  A QP whose solution keeps every saturated variable at its bound has
-    the same solution with either Hessian: the SQP's step is then the Newton step on the free inputs.
-
-    Parameters
-    ----------
-    H : ndarray (n, n)
-        Symmetric matrix, the condensed Hessian of the Lagrangian (inputs in kN).
-    saturated : ndarray (n,) of bool
-        The variables at a bound (B).
-    floor : float
-        Smallest eigenvalue kept in the Schur complement, > 0 (units of H).
-
-    Returns
-    -------
-    ndarray (n, n) or None
-        The modified matrix (a new array), or None if H_FF is not positive definite (its Cholesky
-        factorization fails); with no saturated variable, H itself (a copy) if it is positive definite.
-
-    Raises
-    ------
-    ValueError
-        H is not a finite square matrix, ``saturated`` is not a boolean vector of its size, or ``floor``
-        is not > 0.
-    """
-    H = np.asarray(H, dtype=float)
-    saturated = np.asarray(saturated)
-    if H.ndim != 2 or H.shape[0] != H.shape[1] or not np.isfinite(H).all():
-        raise ValueError(f"H must be a finite square matrix, got shape {H.shape}")
-    if saturated.dtype != bool or saturated.shape != (H.shape[0],):
-        raise ValueError(
-            f"saturated must be a boolean vector of size {H.shape[0]}, got {saturated.dtype} {saturated.shape}"
-        )
-    if not floor > 0:
-        raise ValueError(f"floor must be > 0, got {floor!r}")
-    return _convexify_saturated(H, saturated, floor)
-
-
 def _convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> np.ndarray | None:
-    """:func:`convexify_saturated` without the checks of its arguments (the SQP's inner loop).
-
-    NumPy's LAPACK alone: SciPy's, called between NumPy's, made the two libraries' OpenBLAS threads contend
-    (measured on 3000 captured Hessians with two threads: 307 us per call on average and 8 ms at the 99th
-    percentile, against 51 us and 0.24 ms with NumPy alone).
-    """
+    """H (n, n) made positive definite on its ``saturated`` block alone: with F free, B saturated and the Schur
+    complement H_BB - H_BF H_FF^-1 H_FB = V diag(w) V', H_BB := H_BF H_FF^-1 H_FB + V diag(max(|w|, floor)) V'.
+    A new array, or None if H_FF (H when nothing is saturated) is not positive definite."""
     sat = np.flatnonzero(saturated)
     if sat.size == 0:
         try:
@@ -195,103 +79,72 @@ def _convexify_saturated(H: np.ndarray, saturated: np.ndarray, floor: float) -> 
 
 @dataclass(frozen=True)
 class SQPSettings:
-    """Every constant of the SQP of :class:`SQPNMPC`, one validated field each.
-
-    Frozen: make variants with :func:`dataclasses.replace`, e.g.
-    ``replace(SQPSettings(), max_iter=10)``.  A bad value raises
-    :class:`ValueError` naming the field.
-    """
+    """Every constant of the SQP of :class:`SQPNMPC`, one validated field each (ValueError naming it); variants by
+    :func:`dataclasses.replace`, e.g. ``replace(SQPSettings(), max_iter=10)``."""
 
     max_iter: int = 30
-    """SQP iterations before the step is handed to the reference, an integer >= 1.  Default: 30."""
+    """SQP iterations of a step before it goes to the reference (or to ``cap_policy``), >= 1.  Default: 30."""
     step_tol: float = 1e-5
     """Convergence: largest |step| of the inputs (kN) and of the states (m/s, rad/s), > 0.  Default: 1e-5
-    (0.01 N; the convergence is quadratic near the solution, so the returned point is far closer)."""
+    (0.01 N; near the solution the convergence is quadratic, so the returned point is far closer)."""
     feasibility_tol: float = 1e-8
     """Largest accepted defect of (18b) (m/s, rad/s) and violation of Delta X and of (18f) (relative to alpha)
     at the returned point, > 0.  Default: 1e-8."""
     hessian_floor: float = 1e-6
-    """Smallest eigenvalue kept in each stage block (dx_k, dU_k) of the Lagrangian Hessian (units of m/s,
-    rad/s, kN), and in the Schur complement of :func:`convexify_saturated`, > 0; indefinite blocks are
-    convexified (``convexification``) so that every QP is strictly convex.  Default: 1e-6."""
+    """Smallest eigenvalue kept in each stage block (dx_k, dU_k) of the Lagrangian Hessian and in the Schur
+    complement of the ``"saturated"`` convexification (units of m/s, rad/s, kN), > 0.  Default: 1e-6."""
     convexification: Literal["saturated", "blockwise"] = "saturated"
-    """How an iteration whose stage blocks are not all positive definite gets a convex QP: ``"saturated"``
-    modifies the condensed exact Hessian only on the inputs at a bound (within ``saturation_tol``) of
-    (18d) (:func:`convexify_saturated`), and falls back to ``"blockwise"`` when the Hessian on the other
-    inputs is not positive definite; ``"blockwise"`` reflects the eigenvalues of every stage block.
-    Default: ``"saturated"``.  Measured, with :data:`~drift.scenarios.DEPENDABLE_SQP`: on a transient step
-    of the offset-free NMPC of notebook 08 the blockwise reflection converges linearly (each step about 0.27
-    times the last, 11 iterations), the saturated convexification in 5 (its last two steps 2.5e-2 and
-    2.2e-5); on the benchmark's six cases (300 steps each) the steps capped at 8 iterations fall from 250 to
-    92 (the slowest step moves with the machine's noise more than with the method: 5.7 against 4.7 ms in one
-    paired run); the cold start from the paper's Delta x_0 takes 29
-    iterations instead of 42.  On the first 40 Monte-Carlo runs of notebook 08's offset-free NMPC (one BLAS
-    thread), where the Hessian on the free inputs is often indefinite too (40 % of the modified iterations fall
-    back to the blockwise reflection), it saves 0.6 % of the iterations (61 589 against 61 980) and 10 % of the
-    capped steps (3 390 against 3 747), and costs about 25 % more solve time (20.8-21.7 against 16.9 s): the condensed
-    Hessian, its factorizations and the eigenvalues of the Schur complement cost more than the blockwise
-    reflection, and a fallback pays for both."""
+    """How an indefinite Hessian is made positive definite: ``"saturated"`` changes the condensed exact Hessian only on
+    the inputs at a bound of (18d), so that the step stays the Newton step on the free inputs (``"blockwise"`` where
+    that fails), ``"blockwise"`` reflects the eigenvalues of every stage block.  One of ("saturated", "blockwise").
+    Default: "saturated", which caps fewer transient steps: bench key ``nmpc.capped_steps`` (notebook 09, cell "The
+    real-time iteration and the capped SQP")."""
     saturation_tol: float = 1e-9
-    """An input within this distance (kN) of its bound of (18d) counts as saturated for ``"saturated"``
-    convexification, >= 0.  Default: 1e-9 (a QP step onto a bound lands there to rounding, about 1e-15)."""
+    """Distance (kN) within which an input counts as at its bound of (18d), >= 0.  Default: 1e-9, far above the
+    rounding with which a QP step lands on a bound."""
     max_backtracks: int = 12
-    """Line-search trials per iteration (each halves the step) before the line search fails, >= 1.  Default: 12."""
+    """Line-search trials per iteration before the line search fails, >= 1.  Default: 12."""
     backtrack_factor: float = 0.5
     """Factor by which a rejected step is shortened, in (0, 1).  Default: 0.5."""
     armijo: float = 1e-4
     """Sufficient-decrease constant of the line search, phi(t) <= phi(0) + armijo t D, in (0, 0.5).  Default: 1e-4."""
     merit_slack: float = 1e-12
-    """Slack on the merit comparison for the rounding of phi(0): ``merit_slack * max(|phi(0)|, 1)`` (cost
-    units), >= 0.  The floor of 1 matters at an equilibrium, where phi(0) is tiny and the rounding of the
-    two evaluations of the merit (linearization and trial point) would otherwise reject converged steps.
-    Default: 1e-12."""
+    """Slack ``merit_slack * max(|phi(0)|, 1)`` (cost units) on the merit comparison, >= 0; the floor of 1 keeps the
+    rounding of two evaluations of a tiny phi(0) at an equilibrium from rejecting converged steps.  Default: 1e-12."""
     penalty_growth: float = 1.5
-    """Penalty parameters rho of the merit function are at least ``penalty_growth`` times the largest
-    multiplier of their constraints plus ``penalty_offset``, > 1.  Default: 1.5."""
+    """The merit function's penalties rho are at least ``penalty_growth`` times the largest multiplier of their
+    constraints plus ``penalty_offset``, > 1.  Default: 1.5."""
     penalty_offset: float = 1.0
     """See ``penalty_growth``, > 0.  Default: 1.0."""
     qp_primal_tol: float = 1e-9
     """DAQP's primal feasibility tolerance for each QP, > 0.  Default: 1e-9."""
     qp_iter_limit: int = 200
-    """DAQP's iteration limit for each QP, >= 1; a QP of the SQP that reaches it is solved once more, Jacobi-scaled
-    (:func:`~drift.control.daqp_solver.solve_dense_qp`; the feedback QP of :class:`~drift.control.rti.RTINMPC`
-    has the same limit, without the second solve).  Default: 200 (measured: in 30 Monte-Carlo runs of notebook
-    08 and four runs of notebook 10, every QP whose Hessian diagonal spans less than 1e10 took at most 76
-    iterations; badly scaled QPs of the soft NMPC far from its reference ran to 2000 iterations, 2.6 ms, and
-    the scaled QP then took about 20)."""
+    """DAQP's iteration limit for each QP, >= 1.  An SQP QP that reaches it is solved once more, Jacobi-scaled
+    (:func:`~drift.realtime.dense_qp.solve_dense_qp`; the step's status counts it); the RTI's feedback QP has the
+    same limit without the second solve.  Default: 200."""
     compiled: bool = True
-    """Evaluate the iteration's functions as compiled C (:mod:`drift.control.codegen`); False uses CasADi's
-    interpreter (same answers, slower).  Default: True."""
+    """Evaluate the functions as compiled C (:mod:`drift.control.codegen`); False: CasADi's interpreter, with the
+    same answers.  Default: True."""
     slack_regularization: float = 1e-2
     """Soft constraints only: diagonal of the slack block of the QP's Hessian (cost units per squared unit of
-    relative slack), > 0; DAQP needs a positive definite Hessian (:mod:`drift.control.sqp_slack_qp`).
-    Default: 1e-2 (measured: 1e-6 makes DAQP report cycling on some QPs of the paper's scenario, 1e-4 to 1 do not)."""
+    relative slack), > 0, which DAQP needs (:mod:`drift.realtime.slack_qp`).  Default: 1e-2."""
 
     cap_policy: Literal["reference", "best_iterate"] = "reference"
-    """What a step does when the SQP hits ``max_iter`` or ``max_backtracks`` (the caps of its work per step):
-    ``"reference"`` hands it to the IPOPT reference (the paper path); ``"best_iterate"`` keeps the best
-    iterate instead: the inputs of each iterate (the warm start included) simulated from dx(k), a feasible
-    plan of the soft problem, and the one of least soft objective is returned with status
-    ``"sqp:iteration_cap"`` or ``"sqp:backtrack_cap"`` (``success=True``: a feasible, not a converged plan;
-    counted by the benchmark).  With hard constraints a plan that violates Delta X or (18f) is not kept, and
-    the step goes to the reference.  Default: ``"reference"``."""
+    """What a step does when a cap (``max_iter``, ``max_backtracks``, ``time_budget``) stops the SQP: ``"reference"``
+    hands it to IPOPT (the paper's path); ``"best_iterate"`` returns the iterate whose inputs, simulated from dx(k),
+    give the least soft objective (when hard, only a plan inside Delta X and (18f); else the reference answers), with
+    ``success=True`` and a status of :data:`CAP_STATUS`.  One of ("reference", "best_iterate").  Default:
+    "reference"."""
     hard_qp_first: bool = True
-    """Soft constraints only: at an iterate that needs no slack, solve the QP without slacks first (30
-    variables instead of 73 for the paper's N = 15) and keep its solution when its multipliers are priced
-    below the penalty weights (:meth:`~drift.control.sqp_slack_qp.SlackQP.is_exact`): it is then the soft
-    QP's solution, with zero slacks.  Otherwise, at an iterate that needs no slack of Delta X (the terminal
-    slack alone, as in the transient from outside Omega), solve the QP with the terminal slack alone (31
-    variables) and keep it when its state rows are priced below the state weight
-    (:meth:`~drift.control.sqp_slack_qp.SlackQP.boxes_exact`).  Otherwise, or if a smaller QP is infeasible,
-    the soft QP is solved.  Default: True."""
+    """Soft constraints only: at an iterate that needs no slack, solve the QP without slacks first, and keep its
+    solution when its multipliers are priced below the penalty weights (it is then the soft QP's,
+    :meth:`~drift.realtime.slack_qp.SlackQP.is_exact`); at one that needs the terminal slack alone, the QP with that
+    slack alone (:meth:`~drift.realtime.slack_qp.SlackQP.boxes_exact`).  Otherwise the soft QP.  Default: True."""
 
     time_budget: float | None = None
-    """Wall time of a step (s) after which the SQP starts no further iteration: the step then ends as at the
-    iteration cap, with its best iterate and the status ``"sqp:time_cap"`` (counted like the other caps), so that
-    the slowest step is bounded in time as well as in work.  Needs ``cap_policy="best_iterate"`` (a step handed
-    to IPOPT would not be bounded).  At least one iteration runs: 0 stops after the first, as ``max_iter=1``
-    does.  A step's plan then depends on the machine's speed, so the notebooks and the benchmark leave it unset.
-    None (the default): no budget."""
+    """Wall time of a step (s) after which no further SQP iteration starts (at least one runs); the step then
+    ends as at a cap, status ``"sqp:time_cap"``.  Needs ``cap_policy="best_iterate"``.  A plan then depends on
+    the machine's speed, so the notebooks and the bench leave it unset.  Default: None, no budget."""
 
     def __post_init__(self) -> None:
         ints = {"max_iter": 1, "max_backtracks": 1, "qp_iter_limit": 1}
@@ -345,28 +198,8 @@ class SQPSettings:
 
 
 @dataclass(frozen=True)
-class SQPOutcome:
-    """Result of the SQP iterations of one step.
-
-    Attributes
-    ----------
-    converged : bool
-        The stopping test of the module docstring passed.
-    reason : str
-        ``"converged"``, or why not (``"max_iter"``, ``"line_search_failed"``, ``"time_cap"``,
-        ``"qp_<DAQP status>"``, ``"non_finite_model"``).
-    iterations : int
-        SQP iterations run.
-    X : ndarray (N+1, 3)
-        States of the last iterate (m/s, rad/s, m/s).
-    U : ndarray (N, 2)
-        Inputs of the last iterate (kN).
-    iterates : tuple of ndarray (N, 2)
-        Inputs (kN) of the warm start and of every accepted iterate, in order (filled when a cap stops
-        the SQP, for :attr:`SQPSettings.cap_policy` ``"best_iterate"``).
-    merit : MeritTerms or None
-        The merit terms at (X, U), evaluated by the ``merit`` function (set for a converged outcome).
-    """
+class _SQPOutcome:
+    """One step's SQP: converged or why not, the last iterate (X, U in kN), the inputs of every iterate, the merit."""
 
     converged: bool
     reason: str
@@ -382,23 +215,14 @@ def _merit(m: np.ndarray) -> MeritTerms:
 
 
 class SQPNMPC:
-    """Fast solver of Problem 1 with the IPOPT NMPC as reference and fallback.
+    """Problem 1 solved by the SQP of the module docstring, with the IPOPT NMPC as reference and fallback; ValueError
+    for arguments of another type.
 
     Parameters
     ----------
     reference : NMPC
-        The problem (and the fallback solver).  Its prediction model, horizon,
-        weights, terminal ingredients, alpha, the input margin of its NLP and
-        its constraint mode (hard, or soft with its penalty) are used as they
-        are.
-    settings : SQPSettings
-        The constants of the method (iterations, tolerances, line search, QP).
-
-    Raises
-    ------
-    ValueError
-        ``reference`` is not an :class:`~drift.control.nmpc.NMPC`, or
-        ``settings`` is not :class:`SQPSettings`.
+        The problem (model, horizon, weights, terminal ingredients, input margin, constraint mode) and the fallback.
+    settings : SQPSettings, default SQPSettings()
     """
 
     def __init__(self, reference: NMPC, settings: SQPSettings = SQPSettings()) -> None:
@@ -485,23 +309,8 @@ class SQPNMPC:
         M[1:, :3, :] = G[: 3 * (N - 1)].reshape(N - 1, 3, n + 1)
         return G, M
 
-    def convexify_inputs(self, H: np.ndarray, Uf: np.ndarray) -> np.ndarray | None:
-        """The condensed Hessian convexified on the inputs at a bound of (18d) (:func:`convexify_saturated`).
-
-        Parameters
-        ----------
-        H : ndarray (2N, 2N)
-            Symmetric condensed Hessian of the Lagrangian in the input steps (kN), from the exact stage blocks.
-        Uf : ndarray (2N,)
-            The iterate's inputs (kN), stage by stage; those within :attr:`SQPSettings.saturation_tol` of
-            their bounds are the saturated set.
-
-        Returns
-        -------
-        ndarray (2N, 2N) or None
-            The convexified Hessian; None with ``convexification="blockwise"`` or when the Hessian on the
-            other inputs is not positive definite (the caller then reflects the stage blocks).
-        """
+    def _convexify_inputs(self, H: np.ndarray, Uf: np.ndarray) -> np.ndarray | None:
+        """H (2N, 2N) convexified on the inputs within ``saturation_tol`` of a bound; None if "blockwise" or failed."""
         st = self.settings
         if st.convexification != "saturated":
             return None
@@ -509,8 +318,7 @@ class SQPNMPC:
         return _convexify_saturated(H, saturated, st.hessian_floor)
 
     def _convexified(self, Gf: np.ndarray, blocks: np.ndarray, Uf: np.ndarray) -> np.ndarray | None:
-        """The augmented condensed Hessian (2N+1, 2N+1) with the exact stage blocks, convexified on the saturated
-        inputs (:meth:`convexify_inputs`); None with ``convexification="blockwise"`` or when that fails."""
+        """The augmented condensed Hessian (2N+1, 2N+1), convexified by :meth:`_convexify_inputs`, or None."""
         if self.settings.convexification != "saturated":
             return None
         N, n = self.N, 2 * self.N
@@ -521,18 +329,14 @@ class SQPNMPC:
             GN = G[3 * (N - 1) :]
             H += (1.0 + self._mu) * (GN.T @ self._P2 @ GN)
         H = 0.5 * (H + H.T)
-        Hc = self.convexify_inputs(H[:n, :n], Uf)
+        Hc = self._convexify_inputs(H[:n, :n], Uf)
         if Hc is None:
             return None
         H[:n, :n] = Hc
         return H
 
     def _clipped_square_root(self, Gf: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """S with H = S'S from the stage blocks with their eigenvalues reflected, |w| >= ``hessian_floor``.
-
-        Used when a block is not positive definite enough for the compiled
-        Cholesky factor; returns S and the clipped blocks (N, 5, 5).
-        """
+        """(S, blocks (N, 5, 5)): H = S'S from the stage blocks, eigenvalues reflected to |w| >= ``hessian_floor``."""
         N, n = self.N, 2 * self.N
         G, M = self._stage_rows(Gf)
         w, V = np.linalg.eigh(blocks.reshape(N, 5, 5))
@@ -547,9 +351,8 @@ class SQPNMPC:
         box = m.box_slack if self.soft else m.box_l1
         return m.cost + rho[0] * m.defect_l1 + rho[1] * box + rho[2] * m.terminal_violation
 
-    def _iterate(self, X: np.ndarray, U: np.ndarray, deadline: float = math.inf) -> SQPOutcome:
-        """Run the SQP from (X (N+1, 3), U (N, 2) in kN); no iteration after the first starts past ``deadline``
-        (a :func:`time.perf_counter` value)."""
+    def _iterate(self, X: np.ndarray, U: np.ndarray, deadline: float = math.inf) -> _SQPOutcome:
+        """Run the SQP from (X (N+1, 3), U (N, 2) in kN); no iteration after the first starts past ``deadline``."""
         N, n, ns, st, soft, th = self.N, 2 * self.N, self._n_state_rows, self.settings, self.soft, self._theta
         rho = np.ones(3)
         if soft:  # the box and terminal terms of the soft objective, priced at the penalty weights
@@ -557,12 +360,12 @@ class SQPNMPC:
         lin, seen = None, [U]
         for it in range(1, st.max_iter + 1):
             if it > 1 and time.perf_counter() >= deadline:
-                return SQPOutcome(False, "time_cap", it - 1, X, U, tuple(seen))
+                return _SQPOutcome(False, "time_cap", it - 1, X, U, tuple(seen))
             if lin is None:
                 lin = self._lin(X.ravel(), U.ravel(), self._lam.ravel(), float(self._mu), th)
             blocks = lin.blocks
             if not math.isfinite(lin.G.sum() + blocks.sum() + lin.hi.sum()):  # a NaN or inf in any of them
-                return SQPOutcome(False, "non_finite_model", it, X, U)
+                return _SQPOutcome(False, "non_finite_model", it, X, U)
             S = lin.S.reshape(n + 1, -1).T
             Uf = U.ravel()
             if math.isfinite(S.sum()):
@@ -612,7 +415,7 @@ class SQPNMPC:
                         *self._slack_qp.assemble(Hc, q, A, lin.lo, lin.hi, self._lbU - Uf, self._ubU - Uf, s_k)
                     )
                     if not qp.optimal:
-                        return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
+                        return _SQPOutcome(False, f"qp_{qp.status}", it, X, U)
                     dU, nu, lam_t, slacks = self._slack_qp.split(qp.x, qp.lam)
             else:
                 qp = self._solve_qp(
@@ -623,7 +426,7 @@ class SQPNMPC:
                     np.concatenate([self._lbU - Uf, lin.lo]),
                 )
                 if not qp.optimal:
-                    return SQPOutcome(False, f"qp_{qp.status}", it, X, U)
+                    return _SQPOutcome(False, f"qp_{qp.status}", it, X, U)
                 dU, nu, lam_t = qp.x, qp.lam[n : n + ns], float(qp.lam[-1])
             mu_new = max(0.0, lam_t) / self._alpha if self.has_terminal else 0.0
             rec = self._recover(X.ravel(), lin.G, dU, nu, float(mu_new), float(self._mu), lin.jac, blocks, th)
@@ -675,44 +478,25 @@ class SQPNMPC:
                 step *= st.backtrack_factor
                 small = False
             else:
-                return SQPOutcome(False, "line_search_failed", it, X, U, tuple(seen))
+                return _SQPOutcome(False, "line_search_failed", it, X, U, tuple(seen))
             X, U = Xt, Ut
             seen.append(U)
             m, tol = _merit(mt), st.feasibility_tol
             feasible = soft or (m.box_l1 <= tol and m.terminal_violation <= tol)
             if small and step == 1.0 and m.defect_max <= tol and feasible:
-                return SQPOutcome(True, "converged", it, X, U, merit=m)
-        return SQPOutcome(False, "max_iter", st.max_iter, X, U, tuple(seen))
+                return _SQPOutcome(True, "converged", it, X, U, merit=m)
+        return _SQPOutcome(False, "max_iter", st.max_iter, X, U, tuple(seen))
 
     # ------------------------------------------------------------ interface
     def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
-        """Solve Problem 1 for the measured deviation dx(k) (m/s, rad/s, m/s).
+        """Solve Problem 1 for the measured deviation dx(k), as :meth:`drift.control.nmpc.NMPC.solve` does; but
+        ``iterations`` are SQP iterations, ``solver_time`` their time, ``reference_fallback`` True if IPOPT answered,
+        and ``status`` ends with ``"; <n> QP(s) rescaled"`` when n of the step's QPs were answered Jacobi-scaled.
 
         Parameters
         ----------
-        dx : ndarray (3,)
-            Measured deviation x - x_ref (m/s, rad/s, m/s).
-        target : Target, optional
-            Steady-state target and model disturbance, as in :meth:`drift.control.nmpc.NMPC.solve`;
-            ``None`` is ``Target()``, the paper's problem.
-
-        Returns
-        -------
-        ControlResult
-            As :meth:`drift.control.nmpc.NMPC.solve`; ``iterations`` counts SQP
-            iterations, ``solver_time`` is the time of the SQP iterations
-            (function evaluations, condensing, DAQP) and ``solve_time`` the
-            wall time of the call.  ``reference_fallback`` is True if the
-            reference IPOPT answered (see the module docstring).  ``cost``
-            includes the penalty of soft constraints and ``slack`` is the
-            reference's :meth:`~drift.control.nmpc.NMPC.plan_slack` of the plan.
-            ``status`` ends with ``"; <n> QP(s) rescaled"`` when DAQP failed on n of the step's QPs as
-            given and answered them Jacobi-scaled (:func:`~drift.control.daqp_solver.solve_dense_qp`).
-
-        Raises
-        ------
-        ValueError
-            dx is not a finite 3-vector, or ``target`` is not a :class:`~drift.control.base.Target`.
+        dx, target
+            As for :meth:`drift.control.nmpc.NMPC.solve`.
         """
         t_start = time.perf_counter()
         self._rescaled = 0
@@ -737,7 +521,7 @@ class SQPNMPC:
         if not out.converged and out.reason in CAP_STATUS and self.settings.cap_policy == "best_iterate":
             best = self._best_iterate(dx, out.iterates)
             if best is not None:
-                out = SQPOutcome(False, out.reason, out.iterations, *best)
+                out = _SQPOutcome(False, out.reason, out.iterations, *best)
                 status = CAP_STATUS[out.reason]
                 t_sqp = time.perf_counter() - t0
         if not out.converged and status == "sqp:converged":
@@ -767,11 +551,7 @@ class SQPNMPC:
         )
 
     def _best_iterate(self, dx: np.ndarray, iterates: tuple) -> tuple[np.ndarray, np.ndarray] | None:
-        """The iterate whose inputs, simulated from dx, give the least (soft) objective; None if none is usable.
-
-        Returns (X (N+1, 3), U (N, 2) in kN), a plan without defects; with hard constraints only plans
-        inside Delta X and (18f) (to ``feasibility_tol``) count.
-        """
+        """(X, U) of the iterate whose inputs, simulated from dx, give the least objective (cap_policy), or None."""
         ref, tol, best, best_phi = self.reference, self.settings.feasibility_tol, None, math.inf
         for U in iterates:
             roll = self._rollout(dx, U.ravel(), self._theta)
@@ -819,32 +599,3 @@ class SQPNMPC:
 
     def __repr__(self) -> str:
         return f"SQPNMPC(N={self.N}, reference={self.reference!r}, compiled={self.compiled})"
-
-
-def problem1_controller(
-    reference: NMPC, solver: Problem1Solver = "ipopt", sqp: SQPSettings = SQPSettings()
-) -> NMPC | SQPNMPC:
-    """Problem 1 of ``reference`` with the chosen solver.
-
-    Parameters
-    ----------
-    reference : NMPC
-        The problem, solved by IPOPT.
-    solver : {"ipopt", "sqp"}
-        ``"ipopt"`` returns ``reference`` itself; ``"sqp"`` the real-time path
-        :class:`SQPNMPC` around it.
-    sqp : SQPSettings
-        Settings of the SQP (``"sqp"`` only).
-
-    Returns
-    -------
-    NMPC or SQPNMPC
-
-    Raises
-    ------
-    ValueError
-        ``solver`` is not one of :data:`PROBLEM1_SOLVERS`.
-    """
-    if solver not in PROBLEM1_SOLVERS:
-        raise ValueError(f"solver must be one of {PROBLEM1_SOLVERS}, got {solver!r}")
-    return reference if solver == "ipopt" else SQPNMPC(reference, sqp)

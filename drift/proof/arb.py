@@ -1,26 +1,10 @@
-"""CasADi SX functions evaluated in outward-rounded ball arithmetic (python-flint's ``arb``).
+"""CasADi SX functions evaluated in outward-rounded ball arithmetic (python-flint's ``arb``, imported on first use).
 
-:class:`ArbFunction` reads the algorithm of a :class:`casadi.Function` in SX (its
-instruction list: ``n_instructions``, ``instruction_id``, ``instruction_input``,
-``instruction_output``, ``instruction_constant``) once, and then evaluates it on
-a batch of points or boxes, one instruction at a time, each instruction applied
-to the whole batch (``map`` over the batch: the interpreter's dispatch is paid
-once per instruction, not once per box).  Every value is an ``arb`` ball, so the
-result encloses the exact real value of the expression graph, its constants
-being the doubles stored in the graph, at every point of the input boxes.
-
-Every operation met has its own interval rule (:data:`SUPPORTED_OPERATIONS`);
-an operation without one raises :class:`UnsupportedOperation` naming it when the
-function is read, never later and never silently.  Branching operations (fmin,
-fmax, fabs, sign, comparisons, if_else, floor, ceil, atan2) whose choice is not
-decided on a box return the hull of both branches and mark that box
-*irregular*: the function may have a kink or a jump there, so a Taylor form that
-needs derivatives must not be trusted on it (:attr:`ArbEvaluation.regular`).
-A singular smooth operation (sqrt or asin at the end of its domain, division by
-a ball containing 0, tan at a pole) gives a non-finite ball, which propagates.
-
-python-flint is imported when the first :class:`ArbFunction` is built, so that
-``import drift`` does not need it.
+:class:`ArbFunction` reads the instruction list of an SX :class:`casadi.Function` once and runs it on a batch of points
+or boxes; every value is an ``arb`` ball, so the result encloses the exact real value of the expression graph (its
+constants the graph's doubles) over every input box. A branching operation (fmin, fmax, fabs, sign, comparisons,
+if_else, floor, ceil, atan2) not decided on a box returns the hull of both branches and marks the box irregular
+(:attr:`ArbEvaluation.regular`); a singular smooth operation gives a non-finite ball.
 """
 
 from __future__ import annotations
@@ -52,23 +36,12 @@ class UnsupportedOperation(NotImplementedError):
 
 
 def import_flint() -> Any:
-    """python-flint, or an :class:`ImportError` that says how to install it.
-
-    Returns
-    -------
-    module
-        The ``flint`` module.
-
-    Raises
-    ------
-    ImportError
-        python-flint is not installed.
-    """
+    """The ``flint`` module, or an :class:`ImportError` that says how to install python-flint."""
     try:
         import flint
     except ImportError as err:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "drift.control.arb_function needs python-flint (ball arithmetic): pip install 'python-flint>=0.6'"
+            "drift.proof.arb needs python-flint (ball arithmetic): pip install 'python-flint>=0.6'"
         ) from err
     return flint
 
@@ -79,12 +52,6 @@ def upper_double(x: Any) -> float:
     Parameters
     ----------
     x : flint.arb
-        A ball.
-
-    Returns
-    -------
-    float
-        Its upper end rounded up to a double.
     """
     u = x.upper()
     return float(np.nextafter(float(u), np.inf)) if u.is_finite() else math.inf
@@ -96,12 +63,6 @@ def lower_double(x: Any) -> float:
     Parameters
     ----------
     x : flint.arb
-        A ball.
-
-    Returns
-    -------
-    float
-        Its lower end rounded down to a double.
     """
     lo = x.lower()
     return float(np.nextafter(float(lo), -np.inf)) if lo.is_finite() else -math.inf
@@ -109,15 +70,11 @@ def lower_double(x: Any) -> float:
 
 # ------------------------------------------------------------------ interval rules
 _RULES: dict[int, tuple[int, Callable]] | None = None
-"""op -> (arity, vector rule); built on first use (python-flint imported then)."""
+"""op -> (arity, vector rule); built on first use."""
 
 
 def _rules() -> dict[int, tuple[int, Callable]]:
-    """The interval rule of every supported operation, as ``op -> (arity, rule)``.
-
-    A rule maps the batch lists of its arguments to ``(values, undecided)``, with
-    ``undecided`` None or a list of bools (the branch is not decided on that box).
-    """
+    """``op -> (arity, rule)``; a rule maps batch lists of arguments to (values, None or per-box "undecided" bools)."""
     global _RULES
     if _RULES is not None:
         return _RULES
@@ -276,31 +233,21 @@ SUPPORTED_OPERATIONS: tuple[str, ...] = (
     "OP_COSH OP_TANH OP_ASINH OP_ACOSH OP_ATANH OP_ERF OP_FMIN OP_FMAX OP_FABS OP_SIGN OP_FLOOR OP_CEIL OP_ATAN2 "
     "OP_IF_ELSE_ZERO OP_LT OP_LE OP_EQ OP_NE OP_NOT OP_AND OP_OR"
 ).split()
-"""Names of the CasADi operations (``casadi.OP_*``) that :class:`ArbFunction` evaluates; any other raises
-:class:`UnsupportedOperation`."""
+"""Names of the CasADi operations (``casadi.OP_*``) that :class:`ArbFunction` evaluates."""
 
 _CONST, _INPUT, _OUTPUT, _OP = 0, 1, 2, 3
 
 
 @dataclass(frozen=True)
 class ArbEvaluation:
-    """Result of :meth:`ArbFunction.evaluate` on a batch of N points or boxes.
-
-    Attributes
-    ----------
-    values : tuple of lists
-        ``values[i][j][k]``: the ``arb`` ball enclosing nonzero ``j`` (column-major, CasADi's order) of output
-        ``i`` over box ``k``; structural zeros are not stored (see :meth:`dense`).
-    regular : ndarray (N,) of bool
-        False where a branching operation (fmin, fmax, fabs, sign, comparison, if_else, floor, ceil, atan2)
-        was not decided on the box: there the function may have a kink or a jump.
-    sparsity : tuple of casadi.Sparsity
-        Sparsity of each output.
-    """
+    """Result of :meth:`ArbFunction.evaluate` on a batch of N points or boxes."""
 
     values: tuple
+    """``values[i][j][k]``: ball enclosing nonzero ``j`` (column-major) of output ``i`` over box ``k``."""
     regular: np.ndarray
+    """(N,) bool: False where a branching operation was not decided (a kink or jump may lie in the box)."""
     sparsity: tuple
+    """Sparsity of each output (structural zeros are not stored, see :meth:`dense`)."""
 
     @property
     def n(self) -> int:
@@ -308,19 +255,11 @@ class ArbEvaluation:
         return len(self.regular)
 
     def dense(self, i: int, k: int) -> list[list[Any]]:
-        """Output ``i`` on box ``k`` as a dense nested list of ``arb`` (rows of the output matrix).
+        """Output ``i`` on box ``k`` as a dense nested list (rows, columns) of ``arb``, structural zeros exact.
 
         Parameters
         ----------
-        i : int
-            Output index.
-        k : int
-            Box index, 0 <= k < N.
-
-        Returns
-        -------
-        list of lists of arb
-            Shape (rows, columns) of output ``i``; structural zeros are exact zeros.
+        i, k : int, the output and the box
         """
         arb = import_flint().arb
         sp = self.sparsity[i]
@@ -330,17 +269,11 @@ class ArbEvaluation:
         return out
 
     def bounds(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """Float lower and upper bounds of the nonzeros of output ``i``, rounded outward.
+        """Outward-rounded double bounds (lower, upper), each (N, nnz), of output ``i``'s nonzeros (+-inf if unbounded).
 
         Parameters
         ----------
         i : int
-            Output index.
-
-        Returns
-        -------
-        lower, upper : ndarray (N, nnz)
-            Every exact value lies in [lower, upper]; -inf and +inf where the ball is not finite.
         """
         vals = self.values[i]
         lo = np.array([[lower_double(v) for v in col] for col in vals]).T.reshape(self.n, len(vals))
@@ -349,51 +282,30 @@ class ArbEvaluation:
 
 
 class ArbFunction:
-    """A CasADi SX function evaluated in ``arb`` ball arithmetic, on points or boxes.
+    """A CasADi SX function evaluated in ``arb`` ball arithmetic on points or boxes.
+
+    Inputs are given by their nonzeros. TypeError if ``function`` is not an SX function, ValueError if ``precision`` is
+    not an integer >= 53, :class:`UnsupportedOperation` for an operation not in :data:`SUPPORTED_OPERATIONS` (when the
+    function is read), ImportError without python-flint.
 
     Parameters
     ----------
     function : casadi.Function
-        An SX function (``casadi.Function`` of SX expressions; MX functions have no instruction list of scalar
-        operations: build the expression in SX, or call ``function.expand()``).  Every input and output may be
-        a sparse matrix; inputs are given by their nonzeros.
+        An SX function (an MX one has no list of scalar instructions: ``function.expand()`` it).
     precision : int
-        Working precision of the balls' midpoints (bits), >= 53.  Default: 53 (a double's mantissa; the
-        balls stay rigorous at any precision, a higher one only makes them tighter).
+        Working precision of the balls' midpoints (bits), >= 53; a higher one makes the balls tighter, never less
+        rigorous.
 
     Attributes
     ----------
-    function : casadi.Function
-        The function read.
-    precision : int
-        Working precision (bits).
+    function, precision
+        As given.
     n_in, n_out : int
-        Numbers of inputs and outputs.
     nnz_in : tuple of int
         Nonzeros of each input (the columns of :meth:`evaluate`'s arrays).
-    sparsity : tuple of casadi.Sparsity
-        Sparsity of each output.
+    sparsity : tuple of casadi.Sparsity, one per output
     operations : frozenset of str
-        Names (``OP_...``) of the operations the function contains, every one in
-        :data:`SUPPORTED_OPERATIONS`.
-
-    Raises
-    ------
-    TypeError
-        ``function`` is not a :class:`casadi.Function` in SX.
-    ValueError
-        ``precision`` is not an integer >= 53.
-    UnsupportedOperation
-        The function contains an operation without an interval rule; the message names it (``OP_...``) and
-        its instruction.
-    ImportError
-        python-flint is not installed.
-
-    Notes
-    -----
-    The algorithm is read once (the instruction list is cached as a list of Python tuples); each
-    :meth:`evaluate` then runs it on a whole batch.  Constants are the doubles stored in the graph, taken
-    exactly; inputs are exact doubles (points) or balls mid +- rad (boxes).
+        Names (``OP_...``) of the operations the function contains.
     """
 
     def __init__(self, function: ca.Function, precision: int = 53) -> None:
@@ -434,32 +346,17 @@ class ArbFunction:
         self._program = program
         self.operations = frozenset(met)
 
-    @property
-    def n_instructions(self) -> int:
-        """Number of instructions of the algorithm."""
-        return len(self._program)
-
     def evaluate(self, mid: Sequence[Any], rad: Sequence[Any] | None = None) -> ArbEvaluation:
         """Enclose every output over a batch of N points (``rad`` None) or boxes mid +- rad.
+
+        ValueError for a wrong number of inputs, shapes that do not fit, non-finite values or a negative half-width.
 
         Parameters
         ----------
         mid : sequence of array_like
-            One array per input of the function, of shape (N, nnz_i), or (nnz_i,) for N = 1: the points, or
-            the centres of the boxes (the units of the function's inputs).
+            One array (N, nnz_i), or (nnz_i,) for N = 1, per input: the points, or the centres of the boxes.
         rad : sequence of array_like, optional
-            Half-widths of the boxes, same shapes as ``mid``, >= 0; None for points (exact inputs).
-
-        Returns
-        -------
-        ArbEvaluation
-            Balls enclosing each nonzero of each output over each box, and which boxes are regular.
-
-        Raises
-        ------
-        ValueError
-            Wrong number of inputs, shapes that do not match the function or each other, values that are not
-            finite, or a negative half-width.
+            Half-widths >= 0, shaped as ``mid``; None for exact points.
         """
         flint = import_flint()
         arb = flint.arb
@@ -515,22 +412,12 @@ class ArbFunction:
         return tuple(outs), ~undecided
 
     def __call__(self, *args: Any) -> list[list[list[Any]]]:
-        """Enclose the outputs at one point: ``f(x1, x2, ...)`` with float arrays (dense inputs).
+        """Enclose the outputs at one point, each as a dense nested list of balls; raises as :meth:`evaluate`.
 
         Parameters
         ----------
         *args : array_like
-            One array per input, the nonzeros of that input (a dense column vector: its entries).
-
-        Returns
-        -------
-        list of nested lists of arb
-            Each output as a dense (rows, columns) nested list of balls.
-
-        Raises
-        ------
-        ValueError
-            As :meth:`evaluate`.
+            One array per input, its nonzeros.
         """
         ev = self.evaluate([np.ravel(np.asarray(a, dtype=float)) for a in args])
         return [ev.dense(i, 0) for i in range(self.n_out)]

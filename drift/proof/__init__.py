@@ -1,0 +1,14 @@
+"""The terminal region Omega (24) of Section 3.1, proved in ball arithmetic (:func:`certify_alpha`,
+:func:`prove_decrease`) or estimated on samples (:func:`estimate_alpha`); the paper's own alpha is an input."""
+
+from .certificate import AlphaCertificate, CertificateSettings, certify_alpha, prove_decrease
+from .sampled import AlphaEstimate, estimate_alpha
+
+__all__ = [
+    "AlphaCertificate",
+    "CertificateSettings",
+    "certify_alpha",
+    "prove_decrease",
+    "AlphaEstimate",
+    "estimate_alpha",
+]
