@@ -4,10 +4,11 @@
 value and precision and the dotted key (:mod:`drift.results`) of the reproduced value in ``figures/results.json``;
 ``python -m drift.report`` compares them and writes ``paper/REPRODUCTION.md``. The verdicts (:data:`STATUSES`) are
 computed, never typed: ``matches`` within half a unit of the last printed decimal (every element of a matrix) or with
-the paper's truth value; ``differs`` otherwise, with the claim's known reason and where it is computed; ``derived`` for
-arithmetic on inputs or other rows (compared, not counted as reproduced); ``inconclusive`` where the computation decides
-neither way (recorded as ``{"holds": null, "shown": ...}``); ``input`` and ``input_differs`` for values the paper gives
-as inputs; ``missing`` without a recorded result.
+the paper's truth value; ``by_construction`` for a claim that matches under a reading chosen with it (``chosen_with``);
+``differs`` otherwise, with the claim's known reason and where it is computed; ``derived`` for arithmetic on inputs or
+other rows, or the conjunction of other rows (compared, not counted as reproduced); ``inconclusive`` where the
+computation decides neither way (recorded as ``{"holds": null, "shown": ...}``); ``input`` and ``input_differs`` for
+values the paper gives as inputs; ``missing`` without a recorded result. Only ``matches`` counts as reproduced.
 """
 
 from __future__ import annotations
@@ -37,7 +38,16 @@ __all__ = [
     "main",
 ]
 
-STATUSES: tuple[str, ...] = ("matches", "differs", "inconclusive", "derived", "input", "input_differs", "missing")
+STATUSES: tuple[str, ...] = (
+    "matches",
+    "by_construction",
+    "differs",
+    "inconclusive",
+    "derived",
+    "input",
+    "input_differs",
+    "missing",
+)
 """The verdict statuses, in the order of the summary line."""
 
 KINDS: tuple[str, ...] = ("number", "matrix", "bool", "input")
@@ -72,7 +82,8 @@ class Claim:
     Raises :class:`ValueError` for an empty ``id``, a ``kind`` not in :data:`KINDS`, an empty ``result``, a ``paper``
     value that does not fit ``kind`` (a bool for "bool", else finite numbers: a scalar for "number", a rectangular
     nested list for "matrix"), or, except for "bool", ``decimals`` that are not non-negative integers of the shape of
-    ``paper``.
+    ``paper``; for a ``derived_from`` list that is not of other claims' ids or not on a "bool" claim, and for a
+    ``chosen_with`` without its ``reading`` or beside ``derived_from``.
     """
 
     id: str
@@ -97,10 +108,14 @@ class Claim:
     """Known reason, shown when the verdict is ``differs``."""
     hardware_dependent: bool = False
     """The value depends on the machine (timings)."""
-    derived_from: str = ""
-    """What the value is arithmetic on (e.g. ``"Table 1: -mu F_zf"``); the verdict is then ``derived``."""
+    derived_from: str | tuple[str, ...] = ""
+    """What the value is arithmetic on (e.g. ``"Table 1: -mu F_zf"``), or the ids of the "bool" claims whose
+    conjunction a "bool" claim is (a JSON list, checked by :func:`render`); the verdict is then ``derived``."""
     reading: str = ""
-    """The reading of the paper, chosen with this claim, that the verdict depends on."""
+    """The reading of the paper that the verdict depends on, and what chose it."""
+    chosen_with: str = ""
+    """How this claim took part in choosing ``reading``; the claim then matches by construction, and an agreeing
+    verdict is ``by_construction`` (not counted as reproduced)."""
     evidence: str = ""
     """Where the reason of a differing or inconclusive verdict or input is computed (notebook and cell, or test)."""
     if_inconclusive: str = ""
@@ -111,6 +126,17 @@ class Claim:
             raise ValueError("claim without an id")
         if self.derived_from and self.kind == "input":
             raise ValueError(f"claim {self.id!r}: an input is not derived; drop derived_from or change the kind")
+        if isinstance(self.derived_from, (list, tuple)):
+            rows = tuple(self.derived_from)
+            if not rows or not all(isinstance(r, str) and r for r in rows) or self.id in rows:
+                raise ValueError(f"claim {self.id!r}: derived_from must list other claims' ids, got {rows!r}")
+            if self.kind != "bool":
+                raise ValueError(f"claim {self.id!r}: a list derived_from is a conjunction of bool claims; kind bool")
+            object.__setattr__(self, "derived_from", rows)
+        elif not isinstance(self.derived_from, str):
+            raise ValueError(f"claim {self.id!r}: derived_from must be a text or a list of ids")
+        if self.chosen_with and (not self.reading or self.derived_from or self.kind == "input"):
+            raise ValueError(f"claim {self.id!r}: chosen_with needs its reading, and no derived_from or input kind")
         if self.kind not in KINDS:
             raise ValueError(f"claim {self.id!r}: kind must be one of {KINDS}, got {self.kind!r}")
         if not isinstance(self.result, str) or not self.result:
@@ -201,7 +227,22 @@ def load_claims(path: Path | str | None = None) -> list[Claim]:
         if c.id in seen:
             raise ValueError(f"{path}: duplicated claim id {c.id!r}")
         seen.add(c.id)
+    _conjunctions(claims)
     return claims
+
+
+def _conjunctions(claims: Sequence[Claim]) -> dict[str, list[Claim]]:
+    """Claim id -> the claims of its ``derived_from`` list; ValueError for an id that is no "bool" claim."""
+    by_id = {c.id: c for c in claims}
+    out = {}
+    for c in claims:
+        if isinstance(c.derived_from, tuple):
+            rows = [by_id.get(r) for r in c.derived_from]
+            bad = [r for r, row in zip(c.derived_from, rows) if row is None or row.kind != "bool"]
+            if bad:
+                raise ValueError(f"claim {c.id!r}: derived_from names no bool claim {bad}")
+            out[c.id] = rows
+    return out
 
 
 def lookup(results: dict, key: str) -> Any:
@@ -302,10 +343,20 @@ def verdict(claim: Claim, value: Any = MISSING) -> Verdict:
 
 
 def _finish(claim: Claim, ok: bool, reason: str, note: str, shown: str, rel: float | None) -> Verdict:
-    """``matches``/``differs``, or ``derived`` with the comparison in its text."""
+    """``matches``/``differs``, ``by_construction``, or ``derived`` with the comparison in its text."""
     if claim.derived_from:
-        outcome = "rounds to the printed value" if ok else reason
-        return Verdict("derived", f"derived (from {claim.derived_from}) — {outcome}{note}", shown, rel)
+        agrees = "comes out as the paper says" if claim.kind == "bool" else "rounds to the printed value"
+        outcome = agrees if ok else reason
+        if isinstance(claim.derived_from, tuple):
+            rows = ", ".join(claim.derived_from[:-1])
+            rows = f"{rows} and {claim.derived_from[-1]}" if rows else claim.derived_from[-1]
+            source = f"{rows}: their conjunction" if len(claim.derived_from) > 1 else f"{rows}: a restatement"
+        else:
+            source = claim.derived_from
+        return Verdict("derived", f"derived (from {source}) — {outcome}{note}", shown, rel)
+    if ok and claim.chosen_with:
+        text = _with_evidence(f"consistent by construction — {claim.chosen_with}", claim)
+        return Verdict("by_construction", text + note, shown, rel)
     return Verdict("matches", "matches" + note, shown, rel) if ok else Verdict("differs", reason + note, shown, rel)
 
 
@@ -352,17 +403,20 @@ element for a matrix). The verdict is computed:
 
 - **matches**: a reproduced result — the value rounds to the printed one (within half a unit of the
   last printed decimal, for every element), or a qualitative claim comes out as the paper says;
+- **consistent by construction**: it matches, but under a reading of the paper that was chosen with this
+  same claim, so it is no independent evidence; the reason follows, and it is not counted as reproduced;
 - **differs**: it does not; the known reason follows, with where it is computed;
-- **derived (from …)**: arithmetic on inputs or on other rows (e.g. D_sf = −μF_zf, x₀ = x_ref + Δx₀);
-  compared like the others but not counted as a reproduced result;
+- **derived (from …)**: arithmetic on inputs or on other rows (e.g. D_sf = −μF_zf, x₀ = x_ref + Δx₀), or
+  the conjunction of other rows (a figure's claim over the cases that have their own rows); compared like
+  the others but not counted as a reproduced result, so that each piece of evidence counts once;
 - **inconclusive**: the computation decides neither way (e.g. a timing whose spread over repeated runs
   contains the threshold);
 - **input (from the paper)**: a value the paper gives and the code uses, shown so that it can be checked;
   **input differs from the paper**: the code uses another value, for the reason given;
 - **not reproduced yet**: no notebook has recorded the result key.
 
-Rows marked *(hardware-dependent)* are timings. A verdict that depends on a reading of the paper chosen
-with that same claim says so.
+Rows marked *(hardware-dependent)* are timings. A verdict that depends on a reading of the paper names
+the reading.
 """
 
 
@@ -409,6 +463,12 @@ def render_readings(results: dict) -> str:
             "",
             f"The rule's reading: `{fam.get('default')}`; the library uses: `{fam.get('library')}`.",
             "",
+        ]
+        methods = {r["alpha_method"] for r in fam.values() if isinstance(r, dict) and r.get("alpha_method")}
+        if methods:  # the readings' sampled decrease level, and alpha = min(alpha_state_set, alpha_input_set, it)
+            out += [f"alpha_decrease (alpha is the smallest of the three levels): {m}." for m in sorted(methods)]
+            out.append("")
+        out += [
             "| reading | number | paper | reproduced | relative error (largest) | (norm) |",
             "|---|---|---|---|---|---|",
         ]
@@ -441,8 +501,23 @@ def render_readings(results: dict) -> str:
     return "\n".join(out)
 
 
+def _check_conjunction(claim: Claim, value: Any, rows: Sequence[Claim], results: dict) -> None:
+    """ValueError if ``value`` and every row's value are decided and ``value`` is not the rows' conjunction."""
+    values = [lookup(results, r.result) for r in rows]
+    if value is MISSING or any(v is MISSING for v in values):
+        return
+    holds = _bool_value(claim, value)[0]
+    decided = [_bool_value(r, v)[0] for r, v in zip(rows, values)]
+    if holds is not None and None not in decided and holds != all(decided):
+        raise ValueError(
+            f"claim {claim.id!r}: result {claim.result} is {holds}, but the conjunction of "
+            f"{', '.join(claim.derived_from)} is {all(decided)}"
+        )
+
+
 def render(claims: Sequence[Claim], results: dict) -> str:
-    """The Markdown of ``paper/REPRODUCTION.md`` (no dates), a table per section; raises as :func:`verdict`.
+    """The Markdown of ``paper/REPRODUCTION.md`` (no dates), a table per section; raises as :func:`verdict`, and
+    ValueError for a conjunction (a ``derived_from`` list) whose recorded truth value is not that of its rows.
 
     Parameters
     ----------
@@ -451,8 +526,12 @@ def render(claims: Sequence[Claim], results: dict) -> str:
     """
     rows: dict[str, list[str]] = {}
     counts = dict.fromkeys(STATUSES, 0)
+    conjunctions = _conjunctions(claims)
     for claim in claims:
-        v = verdict(claim, lookup(results, claim.result))
+        value = lookup(results, claim.result)
+        if claim.id in conjunctions:
+            _check_conjunction(claim, value, conjunctions[claim.id], results)
+        v = verdict(claim, value)
         counts[v.status] += 1
         label = f"{claim.source}: {claim.description}"
         if claim.unit:
@@ -471,8 +550,9 @@ def render(claims: Sequence[Claim], results: dict) -> str:
     lines = [_HEADER]
     lines.append(
         f"**Summary:** {len(claims)} claims — {counts['matches']} reproduced (match the paper), "
-        f"{counts['differs']} differ, {counts['inconclusive']} inconclusive, {counts['derived']} derived from "
-        f"inputs or other rows (not counted as reproduced), {counts['input'] + counts['input_differs']} inputs "
+        f"{counts['by_construction']} consistent by construction (a reading was chosen with them; not counted as "
+        f"reproduced), {counts['differs']} differ, {counts['inconclusive']} inconclusive, {counts['derived']} derived "
+        f"from inputs or other rows (not counted as reproduced), {counts['input'] + counts['input_differs']} inputs "
         f"({counts['input_differs']} of them differ from the paper), {counts['missing']} not reproduced yet."
     )
     lines.append("")

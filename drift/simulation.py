@@ -65,6 +65,9 @@ class ClosedLoopResult:
     """Input deviations the plant received (n, 2) (N). Default: ``du``."""
     slack: np.ndarray | None = None
     """Each step's :attr:`~drift.control.base.ControlResult.slack` (n,). Default: zeros."""
+    capped: np.ndarray | None = None
+    """Steps (n,) answered by a solver's best iterate after a work cap
+    (:attr:`~drift.control.base.ControlResult.capped`; solved steps of ``step_success``). Default: none."""
     trace: Any = field(default=None, repr=False)
     """What the plant recorded beyond dx (:meth:`ClosedLoopPlant.trace`); None for the 3-DOF plant."""
 
@@ -78,6 +81,8 @@ class ClosedLoopResult:
             self.du_applied = np.asarray(self.du, dtype=float).copy()
         if self.slack is None:
             self.slack = np.zeros(n)
+        if self.capped is None:
+            self.capped = np.zeros(n, dtype=bool)
 
     @property
     def slack_steps(self) -> int:
@@ -108,6 +113,11 @@ class ClosedLoopResult:
     def reference_fallbacks(self) -> int:
         """Number of steps the reference path answered."""
         return int(np.sum(self.reference_fallback))
+
+    @property
+    def capped_steps(self) -> int:
+        """Number of steps a solver's best iterate answered after a work cap."""
+        return int(np.sum(self.capped))
 
     @property
     def t(self) -> np.ndarray:
@@ -170,6 +180,7 @@ class ClosedLoopResult:
             "max_constraint_violation": self.max_constraint_violation(),
             "solver_failures": self.solver_failures,
             "reference_fallbacks": self.reference_fallbacks,
+            "capped_steps": self.capped_steps,
             "failed_steps": self.failed_steps,
             "clipped_steps": self.clipped_steps,
             "slack_steps": self.slack_steps,
@@ -437,7 +448,7 @@ def simulate(
     if callable(initialize):  # a controller prepared before the first sample (the RTI's initialization)
         initialize(dx0)
     states, dxs, dus, ok, status, fallback, times, iters = [state], [dx0], [], [], [], [], [], []
-    inner, ref_fb, applied, slack, records = [], [], [], [], []
+    inner, ref_fb, capped, applied, slack, records = [], [], [], [], [], []
     terminated = ""
     for k in range(int(n_steps)):
         res = controller.solve(dxs[-1])
@@ -458,6 +469,7 @@ def simulate(
         times.append(res.solve_time)
         inner.append(res.solve_time if res.solver_time is None else res.solver_time)
         ref_fb.append(bool(res.reference_fallback))
+        capped.append(bool(res.capped))
         slack.append(float(res.slack))
         iters.append(res.iterations)
         records.append(out.record)
@@ -478,5 +490,6 @@ def simulate(
         reference_fallback=np.array(ref_fb, dtype=bool),
         du_applied=np.array(applied).reshape(-1, 2),
         slack=np.array(slack, dtype=float),
+        capped=np.array(capped, dtype=bool),
         trace=plant.trace(states, records),
     )

@@ -70,6 +70,22 @@ def random_inputs(rng: np.random.Generator, n: int, p=PAPER_PARAMS) -> np.ndarra
     return np.column_stack([rng.uniform(-0.95, 0.95, n) * p.Fyf_max, rng.uniform(-0.95, 0.95, n) * p.Fxr_max])
 
 
+def propagated_input_tolerance(
+    system: TransformedSystem, terminal: TerminalIngredients, input_tol: float, steps: int
+) -> np.ndarray:
+    """(steps + 1, 3) bound on |dx_a(k) - dx_b(k)| (m/s, rad/s, m/s) of two closed loops from one state whose
+    controllers answer one state with inputs at most ``input_tol`` (N) apart: sum_{j<k} |Phi^j| |B| input_tol, with B
+    of (22) and Phi = A + B K the loop linearized at the reference, the LQR gain (21) standing for the feedback."""
+    A, B = system.linearize()
+    phi, power = A + B @ terminal.K, np.eye(A.shape[0])
+    step = np.abs(B) @ np.full(B.shape[1], float(input_tol))
+    out = np.zeros((steps + 1, A.shape[0]))
+    for k in range(1, steps + 1):
+        out[k] = out[k - 1] + np.abs(power) @ step
+        power = phi @ power
+    return out
+
+
 @pytest.fixture(scope="session")
 def nmpc_system() -> TransformedSystem:
     """Transformed system (15) at the NMPC reference (36): delta_f = -10 deg, v_x = 20 m/s."""

@@ -1,8 +1,9 @@
 """The solve-time benchmark machinery (drift.bench) on tiny settings.
 
-Only the bookkeeping is checked: keys, finiteness, ratios as quotients,
-interleaving, scenarios, CLI and argument errors.  No timing value is
-asserted anywhere.
+Only the bookkeeping is checked: keys, finiteness, ratios as quotients of the
+steps both cases timed on one problem, the targets' verdicts (on synthetic
+timings), interleaving, scenarios, CLI and argument errors; and the RTI's
+closed-loop cost against its target.  No timing value is asserted anywhere.
 """
 
 from __future__ import annotations
@@ -23,11 +24,21 @@ from drift.bench.cases import (
     QUICK_PEER_STEPS,
     QUICK_SCENARIO_STEPS,
     BenchmarkCase,
+    Problem,
     Scenario,
     paper_scenarios,
+    problem_label,
 )
 from drift.bench.peers import CASADI_PEERS
-from drift.bench.timing import MEAN_RATIOS, RATIOS, agreement, repeat_floor
+from drift.bench.ratios import CONTROLLER_RATIOS, RATIOS
+from drift.bench.timing import (
+    RTI_COST_TOLERANCE,
+    TARGET_RATIOS,
+    TARGETS_MAX_MS,
+    TARGETS_MS,
+    agreement,
+    repeat_floor,
+)
 from drift.results import record
 from drift.scenarios import PAPER_CASE_LABELS
 from drift.simulation import ClosedLoopResult
@@ -77,7 +88,7 @@ def _finite_numbers(node, path=""):
         yield path, node
 
 
-def test_json_has_the_required_keys_and_finite_numbers(run):
+def test_json_has_the_required_keys_and_finite_numbers(run, cases):
     result, _ = run
     d = json.loads(json.dumps(result.as_dict()))
     for key in ("nmpc", "kmpc", "peers", "ratios", "targets", "agreement", "machine", "mode", "repeats", "steps"):
@@ -87,10 +98,8 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
     assert {"median_ms", "p95_ms", "p99_ms", "max_ms", "by_scenario", "capped_steps"} <= set(d["nmpc"])
     assert {"median_ms", "p99_ms", "max_ms", "preparation_median_ms", "cost_ratio"} <= set(d["nmpc_rti"])
     assert {"median_ms", "p99_ms", "max_ms"} <= set(d["kmpc"])
-    assert d["nmpc_rti"]["cost_ratio"] > 0
     # quick mode: the RTI's cost ratio on all six cases, from runs kept out of the pooled statistics
     assert list(d["nmpc_rti"]["by_scenario"]) == [*PAPER_CASE_LABELS, "disturbance (47)"]
-    assert all(v["cost_ratio"] > 0 for v in d["nmpc_rti"]["by_scenario"].values())
     assert d["steps_per_run"] == {n: STEPS for n in result.repeats}  # min(STEPS, QUICK_PEER_STEPS[peer])
     # a peer that refuses the problem would be recorded with its error, never dropped; given the NLP in
     # stage order, hpipm and fatrop set up and run, each CasADi peer under the watchdog: a step that does not
@@ -105,6 +114,7 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
         entry = _case(d, name)
         assert all(k in entry for k in STAT_KEYS), (name, set(STAT_KEYS) - set(entry))
         assert entry["paper_ms"] == (512.0 if name in NMPC_CASES else 4.5)
+        assert entry["problem"] == cases[name].problem.as_dict()
         assert entry["p95_ms"] <= entry["max_ms"] and entry["median_ms"] <= entry["max_ms"]
         assert entry["n_solves"] == STEPS * result.repeats[name]
         assert 0 <= entry["failures"] <= entry["n_solves"] and 0 <= entry["reference_fallbacks"] <= entry["n_solves"]
@@ -140,7 +150,8 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
     assert kmpc["repeat_min_max_ms"] <= kmpc["max_ms"]
     assert d["nmpc"]["repeat_min_max_ms"] is None and d["nmpc"]["repeat_min_worst_step"] is None  # one run
     assert "slowest step timed as the fastest of its 2 identical repeats" in format_table(result)
-    assert set(d["ratios"]) >= {*RATIOS, *MEAN_RATIOS, "paper_nmpc_over_kmpc"}
+    assert set(d["ratios"]) >= set(RATIOS) and set(d["controller_ratios"]) == set(CONTROLLER_RATIOS)
+    assert d["paper_nmpc_over_kmpc"] == pytest.approx(512 / 4.5, rel=1e-12)
     assert d["targets"]["nmpc_median_ms"] == 0.5 and d["targets"]["kmpc_median_ms"] == 0.02
     assert d["targets"]["nmpc_rti_median_ms"] == 0.1 and d["targets"]["nmpc_max_ms"] == 10.0
     assert d["mode"] == "quick" and d["steps"] == STEPS
@@ -153,27 +164,98 @@ def test_json_has_the_required_keys_and_finite_numbers(run):
     record("timing.benchmark", d)  # results.json accepts it (finite, serializable)
 
 
-def test_ratios_are_quotients_of_the_medians_and_targets_follow_them(run):
+def test_ratios_are_quotients_over_the_steps_both_timed_and_name_their_problem(run, cases):
     result, _ = run
     d = result.as_dict()
-    for key, (a, b) in RATIOS.items():
-        assert d["ratios"][key] == pytest.approx(_case(d, a)["median_ms"] / _case(d, b)["median_ms"], rel=1e-12)
-    for key, (a, b) in MEAN_RATIOS.items():
-        assert d["ratios"][key] == pytest.approx(_case(d, a)["mean_ms"] / _case(d, b)["mean_ms"], rel=1e-12)
-    assert d["ratios"]["paper_nmpc_over_kmpc"] == pytest.approx(512 / 4.5, rel=1e-12)
-    from drift.bench.timing import TARGETS_MAX_MS, TARGETS_MS
+    for key, (a, b) in RATIOS.items():  # every case ran STEPS steps: the matched steps are all of them
+        r = d["ratios"][key]
+        assert r["value"] == pytest.approx(_case(d, a)["median_ms"] / _case(d, b)["median_ms"], rel=1e-12)
+        assert (r["numerator"], r["denominator"], r["statistic"]) == (a, b, "median")
+        assert r["steps"] == {"nominal": STEPS} and r["runs"] == {a: result.repeats[a], b: result.repeats[b]}
+        assert "problems" not in r and r["problem"]["constraints"] == cases[b].problem.constraints
+    for key, (a, b, statistic) in CONTROLLER_RATIOS.items():  # the paper's NMPC over its Koopman-MPC
+        r = d["controller_ratios"][key]
+        field = f"{statistic}_ms"
+        assert r["value"] == pytest.approx(_case(d, a)[field] / _case(d, b)[field], rel=1e-12)
+        assert r["problems"] == {a: cases[a].problem.as_dict(), b: cases[b].problem.as_dict()} and "problem" not in r
+        assert r["steps"] == {"nominal": STEPS}
+    # the problems that make a ratio: do-mpc poses the paper's hard problem, timed against the SQP on it
+    hard, soft = cases["nmpc_hard"].problem, cases["nmpc"].problem
+    assert (hard.constraints, hard.alpha, hard.horizon) == ("hard", 13433.0, 15)
+    assert hard.same_as(cases["peers.do_mpc"].problem)
+    assert soft.constraints == "soft" and not soft.same_as(hard)
+    assert soft.same_as(cases["peers.ipopt_reference"].problem)
+    # Problem 3 (35) is Problem 2 (33)-(34) condensed into a QP: one program
+    assert d["ratios"]["cvxpy_clarabel_over_kmpc"]["problem"]["problem"] == "Problems 2-3"
+    assert d["ratios"]["clarabel_problem3_over_kmpc"]["problem"]["problem"] == "Problem 3"
+    assert not any(k.startswith("do_mpc_over_nmpc_rti") or k == "do_mpc_over_nmpc" for k in d["ratios"])
+    text = format_table(result)
+    assert "ratio targets: do_mpc_over_nmpc_hard" in text
+    value = d["ratios"]["do_mpc_over_nmpc_hard"]["value"]
+    assert f"do_mpc_over_nmpc_hard: {value:.1f} = peers.do_mpc / nmpc_hard" in text
+    assert f"steps per run: nominal first {STEPS}" in text and problem_label(d["nmpc_hard"]["problem"]) in text
 
+
+def test_a_ratio_between_different_problems_is_not_computed(run):
+    result, _ = run
+    hard = result.problems["nmpc_hard"]
+    other = replace(result, problems={**result.problems, "peers.ipopt_reference": hard})  # no longer nmpc's problem
+    ratios = other.ratios()
+    assert "ipopt_reference_over_nmpc" not in ratios and "ipopt_reference_over_nmpc_rti" not in ratios
+    assert "do_mpc_over_nmpc_hard" in ratios
+    assert "ipopt_reference_over_nmpc" not in other.as_dict()["ratios"]
+    p3 = result.problems["kmpc"]
+    assert Problem("Problem 2", "hard", 15).same_as(p3) and not Problem("Problem 2", "hard", 10).same_as(p3)
+    assert not Problem("Problem 1", "hard", 15, alpha=13433.0).same_as(Problem("Problem 1", "hard", 15, alpha=150.0))
+    with pytest.raises(ValueError, match="penalty is given with soft constraints only"):
+        Problem("Problem 1", "soft", 15)
+    with pytest.raises(ValueError, match="Problem.name"):
+        Problem("Problem 4", "hard", 15)
+
+
+def _synthetic(result: BenchmarkResult, median: float, most: float, peer: float, cost_ratio: float) -> BenchmarkResult:
+    """``result`` with every fast path's steps at ``median`` ms but one at ``most`` ms, each peer's at ``peer`` ms,
+    and the RTI's closed-loop cost ``cost_ratio`` times the SQP's."""
+    fast = np.array([median, median, median, median, most])
+    walls = {n: {"nominal": (fast if n in TARGETS_MS or n == "nmpc_hard" else np.full(5, peer),)} for n in result.stats}
+    stats = {
+        n: replace(s, median_ms=float(np.median(w["nominal"][0])), max_ms=float(np.max(w["nominal"][0])))
+        for (n, s), w in zip(result.stats.items(), walls.values())
+    }
+    extras = {**result.extras, "nmpc_rti": {**result.extras["nmpc_rti"], "cost_ratio": cost_ratio}}
+    return replace(result, stats=stats, run_wall_ms=walls, extras=extras)
+
+
+@pytest.mark.parametrize("met", [True, False])
+def test_targets_say_which_are_met_on_synthetic_timings(run, met):
+    """The verdicts of targets() (and of the table) from timings chosen to meet every target, or to miss each."""
+    result, _ = run
+    if met:
+        synth = _synthetic(result, median=0.001, most=0.5, peer=200 * 0.001, cost_ratio=1 + 0.5 * RTI_COST_TOLERANCE)
+    else:
+        synth = _synthetic(result, median=20.0, most=50.0, peer=20.0, cost_ratio=1 - 2 * RTI_COST_TOLERANCE)
+    t = synth.targets()
     for case, target in TARGETS_MS.items():
-        assert d["targets"][f"{case}_met"] == (d[case]["median_ms"] <= target)
-        assert d["targets"][f"{case}_max_met"] == (d[case]["max_ms"] <= TARGETS_MAX_MS[case])
-    # the peer-ratio targets of the issue: do-mpc over the SQP, cvxpy + Clarabel over the Koopman-MPC
-    for key, least, (a, b) in (
-        ("do_mpc_over_nmpc", 20.0, RATIOS["do_mpc_over_nmpc"]),
-        ("cvxpy_clarabel_over_kmpc", 150.0, RATIOS["cvxpy_clarabel_over_kmpc"]),
-    ):
-        quotient = _case(d, a)["median_ms"] / _case(d, b)["median_ms"]
-        assert d["targets"][f"{key}_target"] == least and d["targets"][f"{key}_met"] == (quotient >= least)
-    assert "ratio targets: do_mpc_over_nmpc" in format_table(result)
+        assert t[f"{case}_median_ms"] == target and t[f"{case}_met"] is met
+        assert t[f"{case}_max_ms"] == TARGETS_MAX_MS[case] and t[f"{case}_max_met"] is met
+    for key, least in TARGET_RATIOS.items():  # 200 (met) or 1 (missed) against 20 and 150
+        assert t[f"{key}_target"] == least and t[f"{key}_met"] is met
+    assert t["nmpc_rti_cost_ratio_tolerance"] == RTI_COST_TOLERANCE and t["nmpc_rti_cost_met"] is met
+    text = format_table(synth)
+    verdict = "met" if met else "not met"
+    assert f"nmpc <= 0.5 ms {verdict}" in text and f"kmpc <= 1.0 ms {verdict}" in text
+    assert f"do_mpc_over_nmpc_hard {synth.ratios()['do_mpc_over_nmpc_hard'].value:.1f} >= 20 {verdict}" in text
+    assert f"cost target: nmpc_rti's closed-loop cost within 2% of nmpc's {verdict}" in text
+
+
+def test_the_rti_meets_its_cost_target_on_a_short_run(run):
+    """The RTI's closed-loop cost against the converged SQP's over the first steps of all six cases (quick mode)."""
+    result, _ = run
+    rti = result.extras["nmpc_rti"]
+    assert abs(rti["cost_ratio"] - 1.0) <= RTI_COST_TOLERANCE, rti["cost_ratio"]
+    assert result.targets()["nmpc_rti_cost_met"] is True
+    by = result.as_dict()["nmpc_rti"]["by_scenario"]
+    assert all(abs(v["cost_ratio"] - 1.0) <= RTI_COST_TOLERANCE for v in by.values()), by
 
 
 def test_runs_are_interleaved_case_by_case(run, cases):
@@ -329,9 +411,9 @@ def test_cli_table_and_full_flag(monkeypatch, capsys, cases):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--steps", "0"], "positive integer"),
-        (["--steps", "abc"], "positive integer"),
-        (["--repeats", "-1"], "positive integer"),
+        (["--steps", "0"], "argument --steps: expected an integer >= 1, got '0'"),
+        (["--steps", "abc"], "argument --steps: expected an integer >= 1, got 'abc'"),
+        (["--repeats", "-1"], "argument --repeats: expected an integer >= 1, got '-1'"),
         (["--bogus"], "unrecognized arguments"),
     ],
 )
@@ -405,11 +487,12 @@ def test_ratios_compare_the_steps_both_cases_timed(run):
     a, b = matched.matched_times("peers.ipopt_reference", "nmpc")
     np.testing.assert_array_equal(a, slow[:2])
     np.testing.assert_array_equal(b, np.concatenate([fast[:2], fast[:2]]))
-    assert matched.ratios()["ipopt_reference_over_nmpc"] == pytest.approx(10.0)  # not 100 / 0.1
-    unmatched = replace(result, run_wall_ms={})
-    assert unmatched.ratios()["ipopt_reference_over_nmpc"] == pytest.approx(
-        result.stats["peers.ipopt_reference"].median_ms / result.stats["nmpc"].median_ms
-    )
+    ratio = matched.ratios()["ipopt_reference_over_nmpc"]
+    assert ratio.value == pytest.approx(10.0)  # not 100 / 0.1
+    assert ratio.steps == {"nominal": 2} and ratio.runs == {"peers.ipopt_reference": 1, "nmpc": 2}
+    unmatched = replace(result, run_wall_ms={})  # no step timed by both: no ratio, and it says so
+    none = unmatched.ratios()["ipopt_reference_over_nmpc"]
+    assert none.value is None and none.steps == {} and "no common step" in format_table(unmatched)
 
 
 class _Counting:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drift.bench.cases import problem_of
 from drift.bench.peers import CASADI_PEERS, DoMPCPeer, StageWiseSolver, casadi_peer
 from drift.control import nmpc_nlp
 from drift.control.nmpc import NMPC
@@ -100,6 +101,22 @@ def test_without_terminal_ingredients_and_silent(nmpc_system, capfd):
     assert ref.success and res.success
     np.testing.assert_allclose(res.du, ref.du, rtol=0, atol=1e-3 * max(float(np.max(np.abs(ref.du))), 1.0))
     assert capfd.readouterr().out == ""  # neither do-mpc nor IPOPT prints
+
+
+def test_each_peer_states_the_problem_it_poses(nmpc, peer, nmpc_system, soft_nmpc):
+    """do-mpc poses the paper's hard problem, the one the SQP of paper_nmpc solves; a CasADi peer its NMPC's."""
+    hard = problem_of(peer)
+    assert hard == problem_of(nmpc) == problem_of(paper_nmpc(nmpc_system, solver="sqp"))
+    assert (hard.name, hard.constraints, hard.alpha, hard.horizon) == ("Problem 1", "hard", 13433.0, 15)
+    assert hard.penalty is None
+    soft = problem_of(casadi_peer(soft_nmpc, *CASADI_PEERS["casadi_sqp_qrqp"]))
+    assert soft == problem_of(soft_nmpc) and soft.constraints == "soft" and not soft.same_as(hard)
+    assert soft.penalty == (soft_nmpc.penalty.state, soft_nmpc.penalty.terminal)
+    assert problem_of(DoMPCPeer(paper_nmpc(nmpc_system, terminal=False, horizon=8, solver="ipopt"))).label() == (
+        "P1 hard no terminal N=8"
+    )
+    with pytest.raises(ValueError, match="no problem known for a controller of type object"):
+        problem_of(object())
 
 
 def test_bad_input(nmpc, peer, nmpc_system):

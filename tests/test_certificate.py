@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from drift.control.nmpc import NMPC
 from drift.proof.arb import SUPPORTED_OPERATIONS, ArbFunction, UnsupportedOperation
 from drift.proof.certificate import (
     CertificateSettings,
@@ -25,8 +26,9 @@ from drift.proof.certificate import (
     proved_set_levels,
 )
 from drift.proof.decrease import DecreaseFunctions, taylor_box_bound
+from drift.proof.models import PREDICTION_MODEL, model_name, prediction_system
 from drift.proof.sampled import decrease_margin, sample_ellipsoid, worst_decrease
-from drift.scenarios import PAPER_ALPHA
+from drift.scenarios import PAPER_ALPHA, PAPER_Q, PAPER_R
 from drift.vehicle.constraints import Box
 
 # CasADi's double evaluation of a graph of a few dozen well-conditioned operations differs from the exact
@@ -381,22 +383,77 @@ def test_proved_set_levels_reject_bad_input(synthetic):
 def test_certify_alpha_proves_the_binding_condition(synthetic, state_half, input_half, binding):
     # the three levels by hand: alpha_X = 7/32 (state), alpha_U = 7/44 (input), the decrease level ALPHA_STAR
     system, terminal = synthetic
-    cert = certify_alpha(system, terminal, _box(state_half), _box(input_half), rtol=0.01)
+    cert = certify_alpha(system, terminal, _box(state_half), _box(input_half), rtol=0.01, model="synthetic")
     assert cert.proved
     assert cert.alpha <= min(cert.alpha_state, cert.alpha_input, ALPHA_STAR)
     expected = {"state": 7 / 32, "input": 7 / 44, "decrease": ALPHA_STAR}[binding]
     low = 0.97 if binding == "decrease" else 1 - 1e-14  # the bisection stops within rtol below the critical level
     assert low * expected <= cert.alpha <= expected
     rec = cert.record()
-    assert {"method", "proved", "alpha", "boxes", "seconds"} <= set(rec)
-    assert rec["alpha"] == cert.alpha and rec["proved"] is True and rec["boxes"] > 0
+    assert {"method", "model", "proved", "alpha", "boxes", "seconds"} <= set(rec)
+    assert rec["alpha"] == cert.alpha and rec["proved"] is True and rec["boxes"] > 0 and rec["model"] == "synthetic"
+    assert cert.alpha_max == min(cert.alpha_state, cert.alpha_input)  # no alpha_max given: the set levels
     if binding == "decrease":  # the top was the input level: it failed, and the bracket says where
         assert rec["alpha_unproved"] is not None and cert.alpha < rec["alpha_unproved"]
 
 
 def test_certify_alpha_honours_alpha_max_and_checks_it(synthetic):
     system, terminal = synthetic
-    cert = certify_alpha(system, terminal, _box([5.0, 5.0]), _box([5.0]), alpha_max=0.1)
+    cert = certify_alpha(system, terminal, _box([5.0, 5.0]), _box([5.0]), alpha_max=0.1, model="synthetic")
     assert cert.proved and cert.alpha == 0.1 and cert.alpha_max == 0.1 and cert.record()["alpha_unproved"] is None
     with pytest.raises(ValueError, match="alpha_max"):
-        certify_alpha(system, terminal, _box([5.0, 5.0]), _box([5.0]), alpha_max=-1.0)
+        certify_alpha(system, terminal, _box([5.0, 5.0]), _box([5.0]), alpha_max=-1.0, model="synthetic")
+    with pytest.raises(ValueError, match="model="):  # a record of a proved level names its map
+        certify_alpha(system, terminal, _box([5.0, 5.0]), _box([5.0]), alpha_max=0.1)
+
+
+# ------------------------------------------------------------------ the map the NMPC predicts with
+@pytest.fixture(scope="module")
+def prediction(nmpc_system):
+    return prediction_system(nmpc_system)
+
+
+def test_the_prediction_system_is_the_nmpcs_map_and_names_it(nmpc_system, nmpc_terminal, prediction, rng):
+    # the reference: the NMPC's own prediction_step, evaluated by CasADi in doubles
+    nmpc = NMPC(nmpc_system, PAPER_Q, PAPER_R, 15, nmpc_terminal, 100.0)
+    own = nmpc.prediction_step()
+    assert prediction.name == PREDICTION_MODEL and prediction_system(nmpc).name == PREDICTION_MODEL
+    dx, du = rng.uniform(-0.5, 0.5, (3, 20)), rng.uniform(-500.0, 500.0, (2, 20))
+    np.testing.assert_array_equal(np.array(prediction.casadi_step(dx, du)), np.array(own(dx, du)))
+    assert np.array_equal(np.array(prediction.casadi_step(np.zeros(3), np.zeros(2))).ravel(), np.zeros(3))  # (A1)
+    # it is not the plant's map: the rounded clip moves the successor
+    assert np.max(np.abs(np.array(prediction.casadi_step(dx, du)) - np.array(nmpc_system.casadi_step(dx, du)))) > 0
+    assert prediction.state_set == nmpc_system.state_set and prediction.input_set == nmpc_system.input_set
+    # without the rounding, and for the other maps, the name is the system's own
+    assert prediction_system(nmpc_system, smooth_rear_clip=False).name == "clip" == model_name(nmpc_system)
+    assert model_name(dataclasses.replace(nmpc_system, discretization="euler")) == "clip, euler"
+    with pytest.raises(ValueError, match="TransformedSystem"):
+        prediction_system("not a system")
+    with pytest.raises(ValueError, match="model="):
+        model_name(SimpleNamespace(casadi_step=own))
+
+
+def test_every_operation_of_the_prediction_map_has_a_rule_and_encloses_casadi(prediction, rng):
+    f = prediction.casadi_step
+    af = ArbFunction(f)  # UnsupportedOperation if the rounded clip used an operation without a rule
+    assert {"OP_SQRT", "OP_FMIN", "OP_FMAX"} <= af.operations <= set(SUPPORTED_OPERATIONS)
+    dx, du = rng.uniform(-1.0, 1.0, (50, 3)), rng.uniform(-1000.0, 1000.0, (50, 2))
+    ev = af.evaluate([dx, du])
+    ref = np.array(f(dx.T, du.T))
+    for j in range(3):
+        for k in range(len(dx)):
+            assert _contains(ev.values[0][j][k], ref[j, k], scale=abs(ref[j, k]) + 1.0), (j, k)
+
+
+def test_the_plant_level_is_refuted_on_the_prediction_map(nmpc_terminal, prediction):
+    # the decrease condition of the prediction map fails below the plant's proved level (notebook 04): the
+    # counterexample must be one for CasADi's double evaluation of the map too, and lie inside Omega
+    alpha = 169.45
+    proof = prove_decrease(prediction, nmpc_terminal, alpha)
+    assert not proof.proved and proof.reason == "counterexample"
+    dx = proof.counterexample
+    du = nmpc_terminal.K @ dx
+    nxt = np.array(prediction.casadi_step(dx, du)).ravel()
+    P, Qs = nmpc_terminal.P, nmpc_terminal.Q_star
+    assert nxt @ P @ nxt - dx @ P @ dx + dx @ Qs @ dx > 0
+    assert dx @ P @ dx <= alpha * (1 + 1e-12)

@@ -14,9 +14,17 @@ import numpy as np
 import pytest
 
 from drift.cli import simulate_main
+from drift.control.base import SoftPenalty
 from drift.proof.certificate import prove_decrease, proved_set_levels
-from drift.scenarios import dependable_kmpc
-from drift.scenarios.dependable import PROVED_ALPHA, TARGET_MARGIN_FRACTIONS, border_states, target_margin
+from drift.proof.models import prediction_system
+from drift.scenarios import dependable_kmpc, dependable_nmpc
+from drift.scenarios.dependable import (
+    PROVED_ALPHA,
+    PROVED_ALPHA_MODEL,
+    TARGET_MARGIN_FRACTIONS,
+    border_states,
+    target_margin,
+)
 from drift.simulation import ClosedLoopResult
 from drift.studies.dependable import (
     DEPENDABLE_CASES,
@@ -28,14 +36,21 @@ from drift.studies.dependable import (
 from drift.vehicle.constraints import Box
 
 
-def test_the_pinned_terminal_level_is_proved(nmpc_system, nmpc_terminal):
-    # PROVED_ALPHA is a constant copied from notebook 04's proof: prove it again, all three conditions
-    proof = prove_decrease(nmpc_system, nmpc_terminal, PROVED_ALPHA)
+def test_the_pinned_terminal_level_is_proved_for_the_map_the_nmpc_predicts_with(nmpc_system, nmpc_terminal):
+    # PROVED_ALPHA is a constant copied from notebook 04's proof on the NMPC's prediction map: prove it again, all
+    # three conditions, on the map the soft NMPC's IPOPT reference predicts with
+    soft = dependable_nmpc("soft", nmpc_system, "ipopt", penalty=SoftPenalty(1.0, 1.0))
+    assert soft.alpha == PROVED_ALPHA
+    prediction = prediction_system(soft)
+    assert prediction.name == PROVED_ALPHA_MODEL
+    proof = prove_decrease(prediction, nmpc_terminal, PROVED_ALPHA)
     assert proof.proved, proof.summary()
     a_x, a_u = proved_set_levels(
         nmpc_terminal.P, nmpc_terminal.K, nmpc_system.state_set.symmetric(), nmpc_system.input_set.symmetric()
     )
     assert PROVED_ALPHA <= min(a_x, a_u)
+    # the model matters: 1.1 PROVED_ALPHA, below the plant map's proved level, is refuted on this map
+    assert prove_decrease(prediction, nmpc_terminal, 1.1 * PROVED_ALPHA).reason == "counterexample"
 
 
 def test_target_margin_follows_its_rule():
@@ -143,6 +158,20 @@ def test_offset_free_koopman_removes_the_offset_that_soft_keeps(kmpc_penalty_sma
     assert isinstance(dependable_kmpc("paper", design), type(design.controller(solver="daqp")))
 
 
+def test_capped_steps_are_counted_in_the_cli_json_the_summary_line_and_the_record():
+    """The soft NMPC's capped SQP answers the transient's hardest steps with its best iterate: the JSON of
+    ``python -m drift simulate``, its printed summary and ``dependable.*`` count them apart from the failures."""
+    from drift.cli import _summary
+    from drift.realtime.sqp import CAP_STATUS
+
+    scenario = run_scenario("nmpc", "soft", steps=40)
+    by_status = sum(any(c in s for c in CAP_STATUS.values()) for s in scenario.run.status)
+    payload = scenario.as_json()
+    assert payload["capped_steps"] == by_status > 0 and payload["solver_failures"] == 0
+    assert dependable_record(scenario)["capped_steps"] == by_status
+    assert f"capped steps {by_status}," in _summary(payload)
+
+
 def test_cli_prints_json_and_saves_a_plot(tmp_path, capsys):
     out = tmp_path / "run.png"
     assert simulate_main(["--controller", "lqr", "--steps", "60", "--json", "--plot", str(out)]) == 0
@@ -157,14 +186,21 @@ def test_cli_prints_json_and_saves_a_plot(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "argv",
-    [["--controller", "lqr", "--mu", "-0.2"], ["--controller", "lqr", "--dx0", "50", "0", "0"], ["--steps", "3"]],
+    "argv, named",
+    [
+        (
+            ["--controller", "lqr", "--mu", "-0.2"],
+            "argument --mu: expected a finite number in (0, 2] (a tire-road friction coefficient), got '-0.2'",
+        ),
+        (["--controller", "lqr", "--dx0", "50", "0", "0"], "dv_y = 50 not in [-14.8576, 25.1424]"),
+        (["--steps", "3"], "the following arguments are required: --controller"),
+    ],
 )
-def test_cli_bad_arguments_exit_2(argv, capsys):
+def test_cli_bad_arguments_exit_2(argv, named, capsys):
     with pytest.raises(SystemExit) as exc:
         simulate_main(argv)
     assert exc.value.code == 2
-    assert "error" in capsys.readouterr().err
+    assert named in capsys.readouterr().err
 
 
 def test_variant_alpha_is_the_papers_the_proved_or_a_smaller_proved_level(nmpc_system):
@@ -206,7 +242,15 @@ def test_exactness_states_follow_the_initial_deviation():
     s = exactness_states("nmpc", n=200, seed=3, scale=(0.5, 0.5))
     ratio = s / (0.5 * np.asarray(NMPC_DX0))
     assert np.all((ratio >= 0.95) & (ratio <= 1.05))
-    np.testing.assert_array_equal(s, exactness_states("nmpc", n=200, seed=3, scale=(0.5, 0.5)))
+    # the documented draws, made here with NumPy alone: c for every state, then the three 5 % factors of each
+    g = np.random.default_rng(3)
+    c = g.uniform(0.5, 0.5, (200, 1))
+    np.testing.assert_array_equal(s, np.asarray(NMPC_DX0) * c * g.uniform(0.95, 1.05, (200, 3)))
+    # over a scale of (0, 1.5): each state lies along Delta x_0 (its components' ratios within the 5 % factors) and
+    # the states spread over the whole scale
+    wide = exactness_states("nmpc", n=400, seed=3, scale=(0.0, 1.5)) / np.asarray(NMPC_DX0)
+    assert np.all(wide.max(axis=1) <= wide.min(axis=1) * 1.05 / 0.95)
+    assert wide.min() >= 0.0 and wide.max() <= 1.5 * 1.05 and wide.min() < 0.1 and wide.max() > 1.4
 
 
 def test_compare_variants_runs_every_combination_and_rejects_bad_input():

@@ -87,6 +87,17 @@ def test_late_failures_count_only_the_last_window(setup):
     assert not m.verdict.held and "solver failures" in m.verdict.reason
 
 
+def test_capped_steps_count_beside_the_hold_verdict(setup):
+    from dataclasses import replace
+
+    m = run_on_model("kmpc_paper", setup, steps=HOLD_WINDOW + 50)
+    capped = np.zeros(len(m.run.du), dtype=bool)
+    capped[[3, 10, HOLD_WINDOW + 20]] = True  # two in the start-up, one in the judged window
+    v = hold_verdict(replace(m.run, capped=capped), setup.system.x_ref)
+    assert v.held == m.verdict.held and v.reason == m.verdict.reason  # capped steps are solved steps
+    assert (v.capped_steps, v.capped_last_window) == (3, 1) and m.verdict.capped_steps == 0
+
+
 def test_penalty_rules(setup):
     calibrated = nmpc_penalty(setup.system, setup.level)
     exact = independent_nmpc_penalty(setup, "exact")
@@ -155,5 +166,8 @@ def test_a_run_on_the_std_plant_holds_its_record_one_level_deep(setup):
     gap = r.run.u[:, 1] - trace.rear_force
     assert rear_force_error(r.run) == pytest.approx(float(np.sqrt(np.mean(gap**2))), rel=1e-15)
     assert effect_summary(r)["effects_off"] == ["load_transfer"] and effect_summary(r)["drive"] == "direct"
+    # the Koopman-MPC answers no step with a best iterate
+    assert rec["capped_steps"] == effect_summary(r)["capped_steps"] == r.run.capped_steps == 0
+    assert rec["capped_last_2s"] == effect_summary(r)["capped_last_2s"] == 0
     with pytest.raises(ValueError, match="STD plant"):
         rear_force_error(run_on_model("kmpc_paper", setup, steps=5).run)

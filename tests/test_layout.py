@@ -5,7 +5,7 @@ functions included, relative imports resolved, and a factory string ``"drift.x.y
 ``ControllerSpec``'s, imported with importlib) counted as an import of ``drift.x.y``; so the checks do not
 depend on what a test happens to have imported.  The layers, from the bottom:
 
-0. ``drift.errors``, ``drift.results``, ``drift.sources``
+0. ``drift.errors``, ``drift.results``, ``drift.sources``, ``drift.arguments``
 1. ``drift.vehicle``
 2. ``drift.control``
 3. ``drift.realtime``, ``drift.proof``
@@ -39,6 +39,7 @@ LAYERS = {
     "errors": 0,
     "results": 0,
     "sources": 0,
+    "arguments": 0,
     "vehicle": 1,
     "control": 2,
     "realtime": 3,

@@ -13,6 +13,7 @@ from drift.control.terminal import lqr_terminal
 from drift.koopman.dmdc import fit_dmdc
 from drift.proof.sampled import decrease_margin, sample_ellipsoid
 from drift.report import load_claims as _load_claims
+from drift.report import render_readings
 from drift.scenarios import (
     KOOPMAN_REFERENCE,
     NMPC_REFERENCE,
@@ -42,7 +43,7 @@ from drift.studies.readings.families import (
     Reading,
     ReadingFamily,
 )
-from drift.studies.readings.numbers import discretization_numbers
+from drift.studies.readings.numbers import decrease_level_method, discretization_numbers
 from drift.studies.readings.rear_limit import (
     best_reading,
     count_claim_holds,
@@ -208,6 +209,7 @@ def test_discretization_readings_of_k_and_p(discretization_values):
     np.testing.assert_allclose(zoh["K"], rk4["K"], rtol=1e-6)
     assert relative_error(euler["K"], rk4["K"], norm=True) > 1e-3
     assert rk4["alpha_decrease"] is None and rk4["alpha"] is None  # decrease=False
+    assert rk4["alpha_method"] is None and rk4["alpha_rtol"] is None  # no level, no method
     assert rk4["alpha_state_set"] > 0 and rk4["alpha_input_set"] > 0
     for v in discretization_values.values():
         assert v["rmse_percent"] < 5.0 and v["rmse_percent_rk4"] < 5.0
@@ -223,6 +225,11 @@ def test_discretization_decrease_level_and_record_keys():
         assert key in rec and key in rec["relative_error"]
     assert np.shape(rec["K"]) == (2, 3) and np.shape(rec["P"]) == (3, 3)
     assert rec["alpha"] == min(rec["alpha_state_set"], rec["alpha_input_set"], rec["alpha_decrease"])
+    # the record says how the level was found: sampled, the lower end of a bracket of the settings' tolerance
+    assert rec["alpha_rtol"] == 0.1 and rec["alpha_method"] == decrease_level_method(settings)
+    assert rec["alpha_method"].startswith("sampled, not proved") and "<= 0.1," in rec["alpha_method"]
+    section = render_readings({"readings": {"discretization": {**score.record(), "table": score.table()}}})
+    assert f"alpha_decrease (alpha is the smallest of the three levels): {rec['alpha_method']}." in section
     # the level certified on the samples holds on fresh samples of the same size
     system = replace(reference_system(NMPC_REFERENCE), discretization="euler")
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)

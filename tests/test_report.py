@@ -152,9 +152,9 @@ def test_render_counts_groups_and_is_deterministic(tmp_path):
     text = render(claims, results)
     assert text == render(claims, json.loads(json.dumps(results)))
     assert (
-        "**Summary:** 5 claims — 2 reproduced (match the paper), 1 differ, 0 inconclusive, 0 derived from "
-        "inputs or other rows (not counted as reproduced), 1 inputs (0 of them differ from the paper), "
-        "1 not reproduced yet."
+        "**Summary:** 5 claims — 2 reproduced (match the paper), 0 consistent by construction (a reading was chosen "
+        "with them; not counted as reproduced), 1 differ, 0 inconclusive, 0 derived from inputs or other rows (not "
+        "counted as reproduced), 1 inputs (0 of them differ from the paper), 1 not reproduced yet."
     ) in text
     assert text.index("## First") < text.index("## Second")
     first = text[text.index("## First") : text.index("## Second")]
@@ -283,6 +283,166 @@ def test_undecided_bool_claims_are_inconclusive():
 def test_a_reading_chosen_with_the_claim_is_named():
     c = claim(kind="bool", paper=True, decimals=None, reading="'clip' of (4c), chosen by this count")
     assert verdict(c, True).text == "matches (verdict under the reading 'clip' of (4c), chosen by this count)"
+
+
+def _bool_claim(**kw) -> Claim:
+    return claim(kind="bool", paper=True, decimals=None, **kw)
+
+
+def test_a_conjunction_of_rows_is_derived_and_not_counted():
+    rows = [_bool_claim(id="r1", result="x.r1"), _bool_claim(id="r2", result="x.r2")]
+    both = _bool_claim(id="both", result="x.both", derived_from=["r1", "r2"])
+    assert both.derived_from == ("r1", "r2")
+    v = verdict(both, True)
+    assert v.status == "derived"
+    assert v.text == "derived (from r1 and r2: their conjunction) — comes out as the paper says"
+    assert verdict(both, False).text == "derived (from r1 and r2: their conjunction) — differs — known reason"
+    text = render([*rows, both], {"x": {"r1": True, "r2": True, "both": True}})
+    assert "— 2 reproduced (match the paper)," in text and ", 1 derived from inputs or other rows" in text
+    # the recorded truth value must be the rows' conjunction; undecided or missing rows are not checked
+    with pytest.raises(ValueError, match="'both'.*conjunction of r1, r2 is False"):
+        render([*rows, both], {"x": {"r1": True, "r2": False, "both": True}})
+    render([*rows, both], {"x": {"r1": {"holds": None}, "r2": False, "both": True}})
+    render([*rows, both], {"x": {"r1": True, "both": False}})
+    with pytest.raises(ValueError, match="no bool claim \\['r3'\\]"):
+        render([*rows, replace(both, derived_from=("r1", "r3"))], {})
+    with pytest.raises(ValueError, match="no bool claim \\['n'\\]"):
+        render([claim(id="n"), replace(both, derived_from=("n",))], {})
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        dict(kind="bool", paper=True, decimals=None, derived_from=[]),
+        dict(kind="bool", paper=True, decimals=None, derived_from=["c"]),  # its own id
+        dict(kind="bool", paper=True, decimals=None, derived_from=["a", ""]),
+        dict(derived_from=["a", "b"]),  # a number is no conjunction
+        dict(derived_from=3),
+    ],
+)
+def test_malformed_conjunctions_raise(change):
+    with pytest.raises(ValueError, match="derived_from"):
+        claim(**change)
+
+
+def test_a_claim_that_chose_its_reading_is_consistent_by_construction():
+    c = _bool_claim(
+        result="x.c",
+        reading="'clip' of (4c)",
+        chosen_with="the count is what tells 'none' from 'clip'",
+        evidence="notebook 02",
+    )
+    v = verdict(c, True)
+    assert v.status == "by_construction"
+    assert v.text == (
+        "consistent by construction — the count is what tells 'none' from 'clip' [computed in: notebook 02] "
+        "(verdict under the reading 'clip' of (4c))"
+    )
+    assert verdict(c, False).status == "differs"  # the chosen reading does not rescue a difference
+    assert verdict(c, {"holds": None}).status == "inconclusive"
+    text = render([c, replace(c, id="m", chosen_with="", result="x.m")], {"x": {"c": True, "m": True}})
+    assert "— 1 reproduced (match the paper), 1 consistent by construction" in text
+    with pytest.raises(ValueError, match="chosen_with needs its reading"):
+        _bool_claim(chosen_with="x")
+    with pytest.raises(ValueError, match="chosen_with needs its reading"):
+        _bool_claim(chosen_with="x", reading="r", derived_from="y")
+
+
+_VERDICT_PREFIXES = (
+    ("matches", "matches"),
+    ("consistent by construction", "by_construction"),
+    ("differs", "differs"),
+    ("inconclusive", "inconclusive"),
+    ("derived (from ", "derived"),
+    ("input (from the paper)", "input"),
+    ("input differs from the paper", "input_differs"),
+    ("not reproduced yet", "missing"),
+)
+
+
+def _recount(text: str) -> dict[str, int]:
+    """Count the verdicts of the claims' tables by their first words, reading only the rendered Markdown."""
+    counts = dict.fromkeys((s for _, s in _VERDICT_PREFIXES), 0)
+    in_claims = False
+    for line in text.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in re.split(r"(?<!\\)\|", line)[1:-1]]
+            if cells[0] in ("claim", "reading"):
+                in_claims = cells[0] == "claim"
+            elif in_claims and not cells[0].startswith("---"):
+                status = [s for prefix, s in _VERDICT_PREFIXES if cells[4].startswith(prefix)]
+                assert len(status) == 1, line
+                counts[status[0]] += 1
+    return counts
+
+
+def _summary_counts(text: str) -> dict[str, int]:
+    line = next(ln for ln in text.splitlines() if ln.startswith("**Summary:**"))
+    m = re.fullmatch(
+        r"\*\*Summary:\*\* (\d+) claims — (\d+) reproduced \(match the paper\), (\d+) consistent by construction "
+        r"\(a reading was chosen with them; not counted as reproduced\), (\d+) differ, (\d+) inconclusive, (\d+) "
+        r"derived from inputs or other rows \(not counted as reproduced\), (\d+) inputs \((\d+) of them differ "
+        r"from the paper\), (\d+) not reproduced yet\.",
+        line,
+    )
+    assert m, line
+    total, match, built, differ, undecided, derived, inputs, input_differs, missing = (int(g) for g in m.groups())
+    return {
+        "total": total,
+        "matches": match,
+        "by_construction": built,
+        "differs": differ,
+        "inconclusive": undecided,
+        "derived": derived,
+        "input": inputs - input_differs,
+        "input_differs": input_differs,
+        "missing": missing,
+    }
+
+
+def _assert_summary_equals_rows(text: str) -> dict[str, int]:
+    rows, summary = _recount(text), _summary_counts(text)
+    assert summary.pop("total") == sum(rows.values())
+    assert summary == rows
+    return rows
+
+
+def test_the_summary_line_equals_the_rows_of_every_kind():
+    a, b = _bool_claim(id="a", result="x.a"), _bool_claim(id="b", result="x.b")
+    claims = [
+        claim(id="m", result="x.m"),
+        claim(id="d", result="x.d"),
+        claim(id="e", derived_from="Table 1", result="x.m"),
+        a,
+        b,
+        _bool_claim(id="ab", result="x.ab", derived_from=["a", "b"]),
+        _bool_claim(id="k", result="x.k", reading="r", chosen_with="chose r"),
+        _bool_claim(id="u", result="x.u", if_inconclusive="the spread contains T_s", evidence="nb"),
+        claim(id="i", kind="input", paper=0.01, decimals=2, result="x.i"),
+        claim(id="j", kind="input", paper=0.01, decimals=2, result="x.j"),
+        claim(id="z", result="x.none"),
+    ]
+    values = {"m": -5.1, "d": 3.0, "a": True, "b": True, "ab": True, "k": True, "u": {"holds": None}, "i": 0.01}
+    rows = _assert_summary_equals_rows(render(claims, {"x": {**values, "j": 0.02}}))
+    assert rows == {
+        "matches": 3,  # m, a, b
+        "by_construction": 1,
+        "differs": 1,
+        "inconclusive": 1,
+        "derived": 2,  # e (arithmetic) and ab (conjunction)
+        "input": 1,
+        "input_differs": 1,
+        "missing": 1,
+    }
+
+
+def test_the_committed_report_summary_equals_its_rows():
+    text = (Path(__file__).resolve().parents[1] / "paper" / "REPRODUCTION.md").read_text()
+    rows = _assert_summary_equals_rows(text)
+    claims = {c.id: c for c in load_claims(CLAIMS_FILE)}
+    assert rows["by_construction"] >= 1 and claims["fig2.count"].chosen_with
+    for conj in ("fig9.mu", "fig10.air", "fig16.mu", "fig17.air"):  # the figures' claims over their two cases
+        assert isinstance(claims[conj].derived_from, tuple) and len(claims[conj].derived_from) == 2
 
 
 def test_the_committed_report_is_what_the_code_renders():

@@ -137,3 +137,30 @@ def test_the_3dof_plant_keeps_no_trace_and_adds_the_disturbance(system):
     np.testing.assert_array_equal(run.dx[-1], x - system.x_ref)
     with pytest.raises(ValueError, match="n_steps"):
         simulate(system, ConstantInput([0.0, 0.0]), [0.0, 0.0, 0.0], True)
+
+
+class _CappedEvery:
+    """Answers every ``every``-th call (from the first) as a solver's best iterate after a work cap."""
+
+    def __init__(self, every: int):
+        self.every, self.k = every, 0
+
+    def reset(self) -> None:
+        self.k = 0
+
+    def solve(self, dx):
+        capped = self.k % self.every == 0
+        self.k += 1
+        return ControlResult(
+            du=np.zeros(2), success=True, status="capped" if capped else "ok", solve_time=0.0, capped=capped
+        )
+
+
+def test_capped_steps_are_their_own_count_beside_failures_and_fallbacks(system):
+    run = simulate(system, _CappedEvery(3), [0.0, 0.0, 0.0], 7)
+    np.testing.assert_array_equal(run.capped, [True, False, False, True, False, False, True])
+    assert run.capped_steps == 3 and run.solver_failures == 0 and run.reference_fallbacks == 0
+    out = run.summary()
+    assert out["capped_steps"] == 3 and out["solver_failures"] == 0
+    # a result that does not set the field is not capped (ControlResult.capped defaults to False)
+    assert simulate(system, ConstantInput([0.0, 0.0]), [0.0, 0.0, 0.0], 2).capped_steps == 0

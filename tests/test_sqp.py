@@ -7,10 +7,13 @@ Tolerances (stated in the module docstring of the tests and in notebook 09):
   is not convex) another local solution: a feasible plan of Problem 1 whose
   cost is at most 0.1 % above IPOPT's (often below), on at most 15 % of the
   states;
-* closed loop of Section 4.1: states within 1e-6 of the reference run until
-  the first step where the two solvers' local solutions part (Problem 1 has
-  several near-equal local minima once dx(N) reaches the boundary of Omega),
-  and within 0.1 (m/s, rad/s) everywhere.
+* closed loop of Section 4.1: each state, in its own unit, within what inputs
+  1e-2 N apart make of it through the loop linearized at the reference
+  (conftest.propagated_input_tolerance), until the first step where the two
+  solvers' local solutions part (Problem 1 has several local minima once dx(N)
+  reaches the boundary of Omega); there both answer with a feasible converged
+  plan, and after it no solver tolerance bounds their distance: each loop keeps
+  the constraints and Omega.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import propagated_input_tolerance
 from drift.control.codegen import NumericFunction, compile_function
 from drift.control.nmpc import NMPC
 from drift.realtime import problem1_controller
@@ -28,8 +32,8 @@ from drift.scenarios import PAPER_Q as Q
 from drift.scenarios import PAPER_R as R
 from drift.simulation import simulate
 
-INPUT_TOL = 1e-2  # N
-STATE_TOL = 1e-6  # m/s, rad/s
+INPUT_TOL = 1e-2  # N: SQPSettings().step_tol (1e-5 kN), the step at which the SQP stops
+STATE_TOL = 1e-6  # m/s, rad/s: a plan of N = 15 steps whose inputs are INPUT_TOL apart, |B| INPUT_TOL ~ 5e-8 a step
 
 
 @pytest.fixture(scope="module")
@@ -115,18 +119,35 @@ def test_closed_loop_agrees_with_ipopt(fast, reference, nmpc_system, nmpc_termin
     a = simulate(nmpc_system, fast, DX0, 200)
     b = simulate(nmpc_system, reference, DX0, 200)
     assert not a.terminated and not b.terminated
-    diff = np.max(np.abs(a.dx - b.dx), axis=1)
     # steps 0, 1: Problem 1 is infeasible with the paper's alpha; both apply the same fallback
     assert list(a.step_success[:2]) == list(b.step_success[:2]) == [False, False]
     assert a.reference_fallback[:2].all() and a.fallback[:2] == b.fallback[:2]
-    assert np.all(diff[:20] <= STATE_TOL)
-    assert np.all(diff <= 0.1)
-    assert a.max_constraint_violation() <= 1e-6
-    assert np.all(nmpc_terminal.V(a.dx[40:]) <= PAPER_ALPHA)
+    # the two solvers answer one state with inputs INPUT_TOL apart: per state, in its own unit, the loops stay within
+    # what that makes of it through the linearized loop, until their local solutions part
+    tol = propagated_input_tolerance(nmpc_system, nmpc_terminal, INPUT_TOL, len(a.dx) - 1)
+    apart = np.any(np.abs(a.dx - b.dx) > tol, axis=1)
+    parted = int(np.argmax(apart)) if apart.any() else len(apart)
+    assert parted > 20
+    if parted < len(apart):  # the step before: one state, two converged feasible plans of Problem 1
+        dx = a.dx[parted - 1]
+        simulate(nmpc_system, fast, DX0, parted - 1)
+        simulate(nmpc_system, reference, DX0, parted - 1)
+        ra, rb = fast.solve(dx), reference.solve(b.dx[parted - 1])
+        np.testing.assert_array_equal(ra.du, a.du[parted - 1])  # the same step again (deterministic)
+        np.testing.assert_array_equal(rb.du, b.du[parted - 1])
+        assert ra.success and (ra.status == "sqp:converged" or ra.status.endswith("ipopt:Solve_Succeeded"))
+        assert rb.success and rb.status == "Solve_Succeeded"  # IPOPT's own KKT test (tol 1e-8)
+        assert _feasible_plan(ra, dx, reference)
+        assert np.max(np.abs(ra.du - rb.du)) > INPUT_TOL  # two local solutions, not one solved twice
+    # after it no tolerance of the solvers bounds their distance; each loop keeps the constraints and Omega
+    for run in (a, b):
+        assert run.max_constraint_violation() <= 1e-6
+        assert np.all(nmpc_terminal.V(run.dx[40:]) <= PAPER_ALPHA)
     # the fast path answers most steps itself; every fallback is counted and named
     assert a.reference_fallbacks == sum("-> ipopt:" in s for s in a.status)
     assert a.reference_fallbacks <= 12
     assert all(s == "sqp:converged" or s.startswith("sqp:") and "-> ipopt:" in s for s in a.status)
+    assert a.capped_steps == 0  # cap_policy="reference": a cap hands the step to IPOPT, no best iterate answers
     assert np.all(a.solver_time <= a.solve_time + 1e-12)
 
 
@@ -156,7 +177,7 @@ def test_failure_falls_back_to_ipopt_visibly(nmpc_system, nmpc_terminal, referen
     )
     dx = 0.5 * DX0
     res = one_iteration.solve(dx)
-    assert res.reference_fallback and res.status.startswith("sqp:max_iter -> ipopt:")
+    assert res.reference_fallback and not res.capped and res.status.startswith("sqp:max_iter -> ipopt:")
     reference.reset()
     ref = reference.solve(dx)
     assert res.success == ref.success

@@ -5,10 +5,10 @@ when it is called repeatedly at a fixed state (each call is one more SQP iterati
 and at a fixed state the shift of a converged plan of the steady state is that plan); the advanced-step
 RTI, initialized before the first sample, answers every step with one feedback QP, says which of its
 preparations did not converge, and once the loop has settled its input is IPOPT's converged solution at
-the measured state; the preparation phase is timed into its own list; a cap on the SQP's iterations keeps
-the best iterate and says so in the status; the QP with the terminal slack alone is the soft QP where the
-state rows are priced below their weight; the dependable settings' step tolerance (0.1 N) ends a settled step
-on a perturbed plant one iteration earlier than the default, at IPOPT's solution.
+the measured state and its loop the SQP's; the preparation phase is timed into its own list; a cap on the
+SQP's iterations keeps the best iterate and says so in the status; the QP with the terminal slack alone is the
+soft QP where the state rows are priced below their weight; the dependable settings' step tolerance (0.1 N)
+ends a settled step on a perturbed plant one iteration earlier than the default, at IPOPT's solution.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from conftest import propagated_input_tolerance
 from drift.realtime.rti import RTINMPC
 from drift.realtime.sqp import CAP_STATUS, SQPNMPC, SQPSettings
 from drift.scenarios import NMPC_DX0, PAPER_PERTURBATIONS, dependable_nmpc
@@ -49,7 +50,7 @@ def test_rti_converges_to_the_sqp_solution_at_a_fixed_state(soft):
     assert rti.preparation_times == []
 
 
-def test_rti_closed_loop_is_close_to_the_sqp_and_reports_every_step(soft, nmpc_system):
+def test_rti_closed_loop_is_close_to_the_sqp_and_reports_every_step(soft, nmpc_system, nmpc_terminal):
     rti = RTINMPC(soft.reference, DEPENDABLE_SQP)
     r = simulate(nmpc_system, rti, NMPC_DX0, 100)
     # initialized before the first sample: every step is one feedback QP; the transient's preparations hit
@@ -60,16 +61,26 @@ def test_rti_closed_loop_is_close_to_the_sqp_and_reports_every_step(soft, nmpc_s
     assert len(rti.preparation_status) == len(rti.preparation_times) == 100
     capped = [s == CAP_STATUS["max_iter"] for s in rti.preparation_status[:-1]]
     assert capped == [s.endswith(CAP_STATUS["max_iter"]) for s in r.status[1:]] and any(capped)
+    # a feedback on a QP prepared by a capped SQP is a capped step: counted as such, beside the failures
+    assert r.capped.tolist() == [True, *capped] and r.capped_steps == 1 + sum(capped)
     assert r.solver_failures == 0 and r.reference_fallbacks == 0 and not r.terminated
-    r0 = simulate(nmpc_system, soft, NMPC_DX0, 100)
-    assert np.max(np.abs(r.dx - r0.dx)) <= 0.1  # the same problem, one QP per sample (m/s, rad/s)
-    # settled (steps 60-99), on the nominal plant the prediction is the plant: the feedback returns the
-    # converged solution for the state it measures, against a cold-started IPOPT on Problem 1 there
-    # (measured: 9e-8 N; the classic RTI's lags by one iteration, 7e-6 N)
+    # settled (steps 70-99; just after the transient the preparing SQP stops at its step tolerance before its
+    # quadratic convergence sets in), on the nominal plant the prediction is the plant: the feedback returns the
+    # converged solution for the state it measures, against a cold-started IPOPT on Problem 1 there, to well within
+    # IPOPT's own tolerance on the scaled inputs (1e-8 kN)
     ref = soft.reference
-    for k in range(60, 100, 8):
+    for k in range(70, 100, 8):
         ref.reset()
         assert np.max(np.abs(ref.solve(r.dx[k]).du - r.du[k])) <= 1e-6
+    # so, settled, the SQP's loop started at the RTI's state of step 60 is the same feedback law: the two answer one
+    # state with inputs at most the SQP's step tolerance apart (DEPENDABLE_SQP.step_tol, 0.1 N), and each state, in its
+    # own unit, stays within what that makes of it through the linearized loop. Before step 60, the capped
+    # preparations (above) make the RTI another controller, whose distance from the SQP's loop no solver tolerance
+    # bounds.
+    tail = simulate(nmpc_system, soft, r.dx[60], 40)
+    assert set(tail.status) == {"sqp:converged"}
+    tol = propagated_input_tolerance(nmpc_system, nmpc_terminal, 1e3 * DEPENDABLE_SQP.step_tol, 40)  # kN -> N
+    assert np.all(np.abs(tail.dx - r.dx[60:]) <= tol)
 
 
 def test_stopping_at_a_step_of_0_1_newton_leaves_the_plan_at_ipopts_solution(soft, nmpc_system):
@@ -98,7 +109,7 @@ def test_iteration_cap_keeps_the_best_iterate_and_says_so(soft, nmpc_system):
     capped = SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, max_iter=2, cap_policy="best_iterate"))
     res = capped.solve(np.asarray(NMPC_DX0))  # a cold start far outside Omega needs ~45 iterations
     assert res.status in CAP_STATUS.values() and res.success and not res.reference_fallback
-    assert res.iterations <= 2
+    assert res.capped and res.iterations <= 2
     f = soft.reference.prediction_step()
     defects = [
         np.max(np.abs(np.asarray(f(res.dx_pred[k], res.du_pred[k])).ravel() - res.dx_pred[k + 1])) for k in range(15)
@@ -108,7 +119,11 @@ def test_iteration_cap_keeps_the_best_iterate_and_says_so(soft, nmpc_system):
     # the default policy hands the same step to IPOPT, visibly
     ref = SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, max_iter=2, cap_policy="reference"))
     out = ref.solve(np.asarray(NMPC_DX0))
-    assert out.reference_fallback and out.status.startswith("sqp:max_iter -> ipopt:")
+    assert out.reference_fallback and not out.capped and out.status.startswith("sqp:max_iter -> ipopt:")
+    # and a converged step is not capped
+    soft.reset()
+    at_rest = soft.solve(np.zeros(3))
+    assert at_rest.status == "sqp:converged" and not at_rest.capped
 
 
 def test_time_budget_bounds_the_step_and_says_so(soft, nmpc_system):
@@ -121,12 +136,23 @@ def test_time_budget_bounds_the_step_and_says_so(soft, nmpc_system):
     assert set(now.iterations) == {1}
     capped = [k for k, s in enumerate(one.status) if s.startswith("sqp:iteration_cap")]
     assert capped and [k for k, s in enumerate(now.status) if s.startswith("sqp:time_cap")] == capped
+    assert np.flatnonzero(one.capped).tolist() == capped and np.flatnonzero(now.capped).tolist() == capped
     assert all(s == t.replace("sqp:iteration_cap", "sqp:time_cap") for s, t in zip(now.status, one.status))
     assert now.step_success.all() and now.reference_fallbacks == 0
     free = simulate(nmpc_system, soft, NMPC_DX0, 40)
     ample = simulate(nmpc_system, SQPNMPC(soft.reference, replace(DEPENDABLE_SQP, time_budget=3600.0)), NMPC_DX0, 40)
     np.testing.assert_array_equal(ample.du_applied, free.du_applied)
     assert ample.status == free.status
+
+
+def test_capped_steps_survive_the_offset_free_wrapper_and_are_counted(nmpc_system):
+    """The offset-free NMPC copies its inner SQP's result (``with_fields``): its capped steps are the steps whose
+    status names a cap, and the closed loop counts them."""
+    ctrl = dependable_nmpc("offset_free", nmpc_system)
+    r = simulate(nmpc_system, ctrl, NMPC_DX0, 30)
+    by_status = [any(c in s for c in CAP_STATUS.values()) for s in r.status]
+    assert r.capped.tolist() == by_status and r.capped_steps == sum(by_status) > 0
+    assert r.step_success.all()  # capped steps are solved steps
 
 
 def test_hard_qp_first_gives_the_same_steps(soft, nmpc_system):

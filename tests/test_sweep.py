@@ -76,10 +76,9 @@ def test_open_loop_at_unstable_equilibrium_fails():
     assert max(r.steady_state_error[0] / 5.14, r.steady_state_error[1] / 0.30) > 0.05
 
 
-def test_terminated_run_fails_and_says_why():
-    system = reference_system(NMPC_REFERENCE)
-    n = 80
-    res = ClosedLoopResult(
+def _at_rest(n: int, **fields) -> ClosedLoopResult:
+    """A run of n steps at the reference (dx = 0, du = 0, every solve succeeded) with ``fields`` replaced."""
+    base = dict(
         Ts=0.01,
         dx=np.zeros((n + 1, 3)),
         du=np.zeros((n, 2)),
@@ -88,9 +87,13 @@ def test_terminated_run_fails_and_says_why():
         fallback=[""] * n,
         solve_time=np.zeros(n),
         iterations=np.zeros(n, int),
-        terminated="plant left its domain at step 80",
-        system=system,
+        system=reference_system(NMPC_REFERENCE),
     )
+    return ClosedLoopResult(**(base | fields))
+
+
+def test_terminated_run_fails_and_says_why():
+    res = _at_rest(80, terminated="plant left its domain at step 80")
     r = evaluate(res, RunCase(SMALL, n_steps=100), "x", SuccessCriterion())
     assert not r.success and not r.converged and "left its domain" in r.reason
 
@@ -100,32 +103,34 @@ def test_solver_failure_and_constraint_violation_fail():
     n = 100
     ok = np.ones(n, bool)
     ok[10] = False
-    base = dict(
-        Ts=0.01,
-        dx=np.zeros((n + 1, 3)),
-        status=[""] * n,
-        fallback=[""] * n,
-        solve_time=np.zeros(n),
-        iterations=np.zeros(n, int),
-        system=system,
-    )
-    r = evaluate(
-        ClosedLoopResult(du=np.zeros((n, 2)), step_success=ok, **base),
-        RunCase(SMALL, n_steps=n),
-        "x",
-        SuccessCriterion(),
-    )
+    r = evaluate(_at_rest(n, step_success=ok), RunCase(SMALL, n_steps=n), "x", SuccessCriterion())
     assert r.converged and not r.success and r.solver_failures == 1
     du = np.zeros((n, 2))
     du[3, 0] = system.input_set.ub[0] + 10.0  # 10 N above Delta U
-    r = evaluate(
-        ClosedLoopResult(du=du, step_success=np.ones(n, bool), **base),
-        RunCase(SMALL, n_steps=n),
-        "x",
-        SuccessCriterion(),
-    )
+    r = evaluate(_at_rest(n, du=du), RunCase(SMALL, n_steps=n), "x", SuccessCriterion())
     assert r.converged and not r.constraints_ok and not r.success
     assert r.max_constraint_violation == pytest.approx(10.0, rel=1e-9)  # exact arithmetic up to rounding
+
+
+def test_capped_steps_and_reference_fallbacks_count_in_the_strict_verdict_only():
+    n = 100
+    one = np.zeros(n, bool)
+    one[10] = True
+
+    def judged(**fields):
+        return evaluate(_at_rest(n, **fields), RunCase(SMALL, n_steps=n), "x", SuccessCriterion())
+
+    clean = judged()
+    assert clean.success and clean.strict and clean.capped_steps == 0
+    capped = judged(capped=one)
+    assert capped.capped_steps == 1 and capped.solver_failures == 0
+    assert capped.success and not capped.strict  # a capped step is a solved step, but not a strict one
+    assert capped.summary()["capped_steps"] == 1 and capped.summary()["strict"] is False
+    np.testing.assert_array_equal(capped.closed_loop(reference_system(NMPC_REFERENCE)).capped, one)
+    fallback = judged(reference_fallback=one)
+    assert fallback.success and not fallback.strict and fallback.reference_fallbacks == 1
+    failed = judged(step_success=~one)
+    assert failed.stabilized and not failed.success and not failed.strict
 
 
 def test_nonfinite_controller_input_is_a_recorded_failure():
@@ -324,6 +329,28 @@ def zero_controller(system):
     return ZeroController()
 
 
+class CappedEvery:
+    """The LQR, every ``every``-th step marked as a solver's best iterate after a work cap (its input unchanged)."""
+
+    def __init__(self, inner, every: int) -> None:
+        self.inner, self.every, self.k = inner, every, 0
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.k = 0
+
+    def solve(self, dx):
+        res = self.inner.solve(dx)
+        capped, self.k = self.k % self.every == 0, self.k + 1
+        return res.with_fields(capped=capped)
+
+
+def capped_lqr_controller(system, every: int = 10):
+    from drift.scenarios.specs import lqr_controller
+
+    return CappedEvery(lqr_controller(system), every)
+
+
 def test_offset_run_settles_without_converging():
     # Delta mu = -0.05 moves the plant's equilibrium; the LQR (no integral action) comes to rest at an offset
     # of about 7 % of gamma_ref (above the 5 % tolerance) within 3 s.
@@ -376,7 +403,9 @@ def test_rates_roa_codes_and_claims():
         ROA_SUCCESS,
         case_summaries,
         claim_holds,
+        claim_verdict,
         roa_codes,
+        roa_summary,
     )
 
     cases = [RunCase(SMALL, n_steps=200, label="ok"), RunCase(SMALL, d_mu=-0.05, n_steps=200, label="offset")]
@@ -385,9 +414,64 @@ def test_rates_roa_codes_and_claims():
     assert ok.success and not offset.success
     codes = roa_codes(res, (1, 2))
     assert codes[0, 0] == ROA_SUCCESS and codes[0, 1] in (ROA_CONVERGED, ROA_FAILED)
+    # the LQR never caps nor falls back: both fractions are the one successful point of two
+    rec = roa_summary(res, [0.0], [0.1, 0.2], 200)
+    assert rec["fraction"] == rec["fraction_strict"] == 0.5 and rec["success_grid"].tolist() == [[1, 0]]
+    assert rec["capped_steps"] == rec["reference_fallbacks"] == 0
     rows = case_summaries(res, reference_system(NMPC_REFERENCE).x_ref)
     assert claim_holds(rows, ["ok"]) and not claim_holds(rows, ["ok", "offset"])
     assert rows["offset"]["steady_state_error_percent"][1] > 5.0  # the 5 % tolerance is what fails it
+    assert rows["ok"]["claim"] == {
+        "holds": True,
+        "shown": "true (solver failures 0, reference fallbacks 0, capped steps 0)",
+    }
+    both = claim_verdict(rows, ["ok", "offset"])
+    assert both["holds"] is False and both["shown"].startswith("false (ok: solver failures 0, ")
+    assert "; offset: solver failures 0, reference fallbacks 0, capped steps 0)" in both["shown"]
+
+
+def test_the_claim_rule_shows_failures_beside_the_verdict_and_ignores_them():
+    from drift.studies.robustness import CLAIM_OUTCOME, claim_verdict
+
+    # stabilized with solver failures, fallbacks and capped steps: the claim on the states holds, the counts are shown
+    row = {"stabilized": True, "success": False, "solver_failures": 2, "reference_fallbacks": 3, "capped_steps": 4}
+    assert CLAIM_OUTCOME == "stabilized"
+    assert claim_verdict({"a": row}, ["a"]) == {
+        "holds": True,
+        "shown": "true (solver failures 2, reference fallbacks 3, capped steps 4)",
+    }
+    assert claim_verdict({}, []) == {"holds": True, "shown": "true (no runs)"}
+    with pytest.raises(ValueError, match="no case rows"):
+        claim_verdict({"a": row}, ["b"])
+
+
+def test_capped_runs_succeed_but_are_not_strict_in_the_sweep_and_region_records(tmp_path):
+    """A region of attraction of capped runs: the fraction counts their capped steps as solved steps (1.0), the
+    strict fraction does not (0.0); the sweep record gives both rates; the cache keeps the count and the flags."""
+    from drift.studies.robustness import roa_summary, sweep_sizes, sweep_summary
+
+    capped_spec = ControllerSpec("capped", "test_sweep:capped_lqr_controller")
+    cases = quick_cases()[:2]
+    crit = SuccessCriterion()
+    sweeps = {
+        n: run_sweep(s, cases, crit, n_jobs=1, cache_dir=tmp_path, progress=False)
+        for n, s in (("lqr", LQR), ("capped", capped_spec))
+    }
+    assert [r.capped_steps for r in sweeps["capped"].runs] == [20, 20]  # every 10th of 200 steps
+    assert all(r.success and not r.strict for r in sweeps["capped"].runs)
+    assert all(r.success and r.strict for r in sweeps["lqr"].runs)
+    again = run_sweep(capped_spec, cases, crit, n_jobs=1, cache_dir=tmp_path, progress=False)
+    assert again.n_cached == 2 and again.runs == sweeps["capped"].runs
+    np.testing.assert_array_equal(again.runs[0].capped, sweeps["capped"].runs[0].capped)
+    rec = roa_summary(sweeps["capped"], [0.0], [0.1, 0.2], 200)
+    assert rec["fraction"] == 1.0 and rec["fraction_strict"] == 0.0 and rec["capped_steps"] == 40
+    s = sweep_summary(sweeps, sweep_sizes("quick"), 0, {"lqr": crit, "capped": crit})
+    assert s["success_rate"]["capped"]["successes"] == 2 and s["capped"]["success_rate_strict"]["successes"] == 0
+    assert s["lqr"]["success_rate_strict"] == s["success_rate"]["lqr"]
+    assert s["capped_steps"] == {"lqr": 0, "capped": 40}
+    assert sum(b["n"] for b in s["capped"]["success_strict_by_mu"]) == 2
+    with pytest.raises(ValueError, match="keys of the sweep record"):
+        sweep_summary({"seed": sweeps["lqr"]}, sweep_sizes("quick"), 0, {"seed": crit})
 
 
 def test_progress_bar_path_runs(capsys):

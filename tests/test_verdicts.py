@@ -8,7 +8,6 @@ system at the reference (36); the expected verdicts are worked out by hand from 
 from __future__ import annotations
 
 import dataclasses
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from drift.control.nmpc import IpoptSettings
 from drift.simulation import ClosedLoopResult
 from drift.studies.feasibility import FeasibilityResult, min_feasible_horizon, reachable_terminal_value
 from drift.studies.verdicts import (
-    disturbance_rejected,
     diverged,
     input_violation,
     left_state_set,
@@ -222,26 +220,6 @@ def test_max_constraint_violation_is_the_larger_of_states_and_inputs(nmpc_system
     assert closed_loop(nmpc_system, dx, du).max_constraint_violation() == pytest.approx(3.0, abs=0.05)
     assert closed_loop(nmpc_system, np.zeros((4, 3)), du).max_constraint_violation() == pytest.approx(3.0, abs=0.05)
     assert closed_loop(nmpc_system, np.zeros((4, 3))).max_constraint_violation() == 0.0
-
-
-# ---------------------------------------------------------------------------------- disturbance_rejected
-@pytest.mark.parametrize(
-    "converged, constraints_ok, failed_step, expected",
-    [
-        (True, True, None, True),
-        (True, True, 9, True),  # a failure before the disturbance starts (step 10) does not count
-        (True, True, 10, False),
-        (True, True, 19, False),
-        (False, True, None, False),
-        (True, False, None, False),
-    ],
-)
-def test_disturbance_rejected(converged, constraints_ok, failed_step, expected):
-    ok = np.ones(20, dtype=bool)
-    if failed_step is not None:
-        ok[failed_step] = False
-    run = SimpleNamespace(converged=converged, constraints_ok=constraints_ok, step_success=ok)
-    assert disturbance_rejected(run, k_start=10) is expected
 
 
 # ------------------------------------------------------------------------------------------- feasibility

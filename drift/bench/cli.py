@@ -8,20 +8,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..arguments import bounded
 from .cases import build_cases
 from .timing import format_table, run_benchmark
 
 __all__ = ["main"]
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m drift.bench") -> int:
@@ -43,8 +34,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m drift.bench")
     )
     parser.add_argument("--json", action="store_true", help="print the JSON form instead of the table")
     parser.add_argument("--output", type=Path, help="also write the JSON form to this file")
-    parser.add_argument("--steps", type=_positive_int, default=300, help="closed-loop steps per run (300)")
-    parser.add_argument("--repeats", type=_positive_int, help="runs of each scenario, instead of the mode's")
+    parser.add_argument("--steps", type=bounded(1, integer=True), default=300, help="closed-loop steps per run (300)")
+    parser.add_argument("--repeats", type=bounded(1, integer=True), help="runs of each scenario, instead of the mode's")
     args = parser.parse_args(argv)
     if args.output is not None and args.output.is_dir():
         parser.error(f"--output {args.output} is a directory")

@@ -3,7 +3,9 @@
 Every controller is timed in one process on the paper's closed loops beside peers that solve the same problems
 (:mod:`drift.bench.cases`), against T_s = 10 ms and the paper's times. The runs of all cases are interleaved, each after
 an untimed step and :func:`gc.freeze`; the statistics pool every step of every run (wall time and the solver's own
-time), and ratios compare two cases over the steps both timed (:meth:`BenchmarkResult.matched_times`).
+time). A ratio (:class:`~drift.bench.ratios.Ratio`) compares two cases over the steps both timed
+(:meth:`BenchmarkResult.matched_times`) and names them: two paths of one problem, or, as the paper compares them, the
+NMPC and the Koopman-MPC on their own problems.
 """
 
 from __future__ import annotations
@@ -20,11 +22,11 @@ import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from ..realtime.rti import RTINMPC
-from ..realtime.sqp import CAP_STATUS
 from ..scenarios import PAPER_Q, PAPER_R, same_problem
 from ..simulation import ClosedLoopResult, simulate
-from .cases import CASE_NAMES, PAPER_KMPC_MS, PAPER_NMPC_MS, BenchmarkCase
+from .cases import CASE_NAMES, FAST_PATHS, PAPER_KMPC_MS, PAPER_NMPC_MS, BenchmarkCase, Problem, problem_label
 from .isolation import simulate_watched
+from .ratios import CONTROLLER_RATIOS, RATIOS, STATISTICS, Ratio, ratio_text
 
 __all__ = [
     "BENCH_BLAS_THREADS",
@@ -33,8 +35,6 @@ __all__ = [
     "TARGET_RATIOS",
     "RTI_COST_TOLERANCE",
     "closed_loop_cost",
-    "RATIOS",
-    "MEAN_RATIOS",
     "TimingStats",
     "BenchmarkResult",
     "run_benchmark",
@@ -50,29 +50,12 @@ TARGETS_MS = {"nmpc": 0.5, "nmpc_rti": 0.1, "kmpc": 0.02}
 TARGETS_MAX_MS = {"nmpc": 10.0, "nmpc_rti": 1.0, "kmpc": 1.0}
 """Largest wall time per step that the fast paths aim at (ms)."""
 
-TARGET_RATIOS = {"do_mpc_over_nmpc": 20.0, "cvxpy_clarabel_over_kmpc": 150.0}
-"""Ratio of :data:`RATIOS` -> the least value the fast paths aim at against their first peer."""
+TARGET_RATIOS = {"do_mpc_over_nmpc_hard": 20.0, "cvxpy_clarabel_over_kmpc": 150.0}
+"""Ratio of :data:`~drift.bench.ratios.RATIOS` -> the least value the fast paths aim at against their first peer on the
+same problem."""
 
 RTI_COST_TOLERANCE = 0.02
 """Target of ``nmpc_rti.cost_ratio``: the RTI's closed-loop cost within 2 % of that of ``nmpc``."""
-
-RATIOS = {
-    "do_mpc_over_nmpc": ("peers.do_mpc", "nmpc"),
-    "ipopt_reference_over_nmpc": ("peers.ipopt_reference", "nmpc"),
-    "cvxpy_clarabel_over_kmpc": ("peers.cvxpy_clarabel", "kmpc"),
-    "clarabel_problem3_over_kmpc": ("peers.clarabel_problem3", "kmpc"),
-    "ipopt_reference_over_nmpc_rti": ("peers.ipopt_reference", "nmpc_rti"),
-    "do_mpc_over_nmpc_rti": ("peers.do_mpc", "nmpc_rti"),
-    "nmpc_over_kmpc": ("nmpc", "kmpc"),
-    "ipopt_reference_over_cvxpy_clarabel": ("peers.ipopt_reference", "peers.cvxpy_clarabel"),
-}
-"""Ratio name -> (numerator case, denominator case) of the median wall times over the steps both timed."""
-
-MEAN_RATIOS = {
-    "nmpc_over_kmpc_mean": ("nmpc", "kmpc"),
-    "ipopt_reference_over_cvxpy_clarabel_mean": ("peers.ipopt_reference", "peers.cvxpy_clarabel"),
-}
-"""Ratio name -> (numerator, denominator) of the mean wall times (the paper's "average computation time")."""
 
 
 @dataclass(frozen=True)
@@ -96,7 +79,8 @@ class TimingStats:
     run_mean_ms, run_max_ms : tuple of float
         Mean and largest wall time of each run, in the order run (for :func:`drift.studies.verdicts.threshold_verdict`).
     capped_steps : int
-        Steps answered by the SQP's best iterate after a cap (a status of :data:`drift.realtime.sqp.CAP_STATUS`).
+        Steps answered by a solver's best iterate after a work cap
+        (:attr:`drift.simulation.ClosedLoopResult.capped_steps`).
     """
 
     median_ms: float
@@ -148,7 +132,7 @@ class TimingStats:
             bool(np.any(inner != wall)),
             tuple(float(1e3 * np.mean(r.solve_time)) for r in runs if len(r.solve_time)),
             float(np.percentile(wall, 99)),
-            sum(_capped(r) for r in runs),
+            sum(r.capped_steps for r in runs),
             tuple(float(1e3 * np.max(r.solve_time)) for r in runs if len(r.solve_time)),
         )
 
@@ -179,7 +163,7 @@ class BenchmarkResult:
     extras: Mapping[str, dict] = field(default_factory=dict)
     """Case name -> entries added to its JSON form: for ``nmpc_rti`` its preparation times and statuses,
     ``initialization_max_ms`` and ``cost_ratio`` (closed-loop cost over that of ``nmpc``; ``cost_ratio_shift`` for
-    ``preparation="shift"``); for each fast path of :data:`TARGETS_MS` ``repeat_min_max_ms`` and
+    ``preparation="shift"``); for each fast path of :data:`~drift.bench.cases.FAST_PATHS` ``repeat_min_max_ms`` and
     ``repeat_min_worst_step``; ``setup_error``, ``watchdog_s``, ``hangs`` and ``run_error`` where they apply."""
     preparation_ms: Mapping[str, np.ndarray] = field(default_factory=dict, repr=False)
     """Case name -> preparation time of each step of a real-time-iteration case."""
@@ -187,46 +171,60 @@ class BenchmarkResult:
     """Case name -> closed-loop steps of each run of its pooled scenarios."""
     run_wall_ms: Mapping[str, Mapping[str, tuple[np.ndarray, ...]]] = field(default_factory=dict, repr=False)
     """Case name -> scenario label -> wall time of each step of each pooled run (what :meth:`ratios` matches)."""
+    problems: Mapping[str, Problem] = field(default_factory=dict)
+    """Case name -> the problem it solves (:attr:`~drift.bench.cases.BenchmarkCase.problem`)."""
+
+    def _matched(self, a: str, b: str) -> tuple[np.ndarray, np.ndarray, dict[str, int], dict[str, int]]:
+        ra, rb = self.run_wall_ms.get(a, {}), self.run_wall_ms.get(b, {})
+        labels = [label for label in ra if label in rb]
+        if not labels:
+            return np.zeros(0), np.zeros(0), {}, {}
+        n = min(len(w) for label in labels for w in (*ra[label], *rb[label]))
+        ta, tb = (np.concatenate([w[:n] for label in labels for w in r[label]]) for r in (ra, rb))
+        runs = {case: sum(len(r[label]) for label in labels) for case, r in ((a, ra), (b, rb))}
+        return ta, tb, dict.fromkeys(labels, n), runs
 
     def matched_times(self, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
         """The wall times (ms) of cases ``a`` and ``b`` over the runs of the scenarios both ran, each cut to the
-        shortest of them; the pooled times when they share no scenario.
+        shortest of them; empty when they share no scenario.
 
         Parameters
         ----------
         a, b : str
             Case names.
         """
-        ra, rb = self.run_wall_ms.get(a, {}), self.run_wall_ms.get(b, {})
-        labels = [label for label in ra if label in rb]
-        if not labels:
-            return np.asarray(self.wall_ms.get(a, ())), np.asarray(self.wall_ms.get(b, ()))
-        n = min(len(w) for label in labels for w in (*ra[label], *rb[label]))
-        ta, tb = (np.concatenate([w[:n] for label in labels for w in r[label]]) for r in (ra, rb))
-        return ta, tb
+        return self._matched(a, b)[:2]
 
-    def _ratio(self, a: str, b: str, stat: Callable[[np.ndarray], float], pooled: str) -> float:
-        ta, tb = self.matched_times(a, b)
-        if ta.size and tb.size:
-            return float(stat(ta) / stat(tb))
-        return getattr(self.stats[a], pooled) / getattr(self.stats[b], pooled)
+    def _ratio(self, a: str, b: str, statistic: str, solved: bool = True) -> Ratio:
+        ta, tb, steps, runs = self._matched(a, b)
+        stat = STATISTICS[statistic]
+        value = float(stat(ta) / stat(tb)) if solved and ta.size and tb.size else None
+        return Ratio(value, a, b, statistic, (self.problems[a], self.problems[b]), steps, runs)
 
-    def ratios(self) -> dict[str, float | None]:
-        """The ratios of :data:`RATIOS` (medians) and :data:`MEAN_RATIOS` (means) over the steps both cases timed,
-        ``<peer>_over_nmpc`` for every CasADi peer timed (None for one that solved none of its steps) and the paper's
-        ``paper_nmpc_over_kmpc``."""
-        st = self.stats
-        out = {k: self._ratio(a, b, np.median, "median_ms") for k, (a, b) in RATIOS.items() if a in st and b in st}
-        out.update(
-            {k: self._ratio(a, b, np.mean, "mean_ms") for k, (a, b) in MEAN_RATIOS.items() if a in st and b in st}
-        )
-        for name in st:  # every peer of Problem 1 against the capped SQP; none for a peer that solved no step
+    def ratios(self) -> dict[str, Ratio]:
+        """The ratios of :data:`~drift.bench.ratios.RATIOS` (medians) and ``<peer>_over_nmpc`` for every CasADi peer
+        timed, each over the steps both cases timed, of the pairs that solve the same problem (value None for a peer
+        that solved none of its steps)."""
+        st, pr = self.stats, self.problems
+        pairs = dict(RATIOS)
+        for name in st:  # every peer of the soft Problem 1 against the capped SQP
             if name.startswith("peers.casadi") or name == "peers.fatrop":
-                solved = st[name].failures < st[name].n_solves
-                ratio = self._ratio(name, "nmpc", np.median, "median_ms") if solved else None
-                out[f"{name.removeprefix('peers.')}_over_nmpc"] = ratio
-        out["paper_nmpc_over_kmpc"] = PAPER_NMPC_MS / PAPER_KMPC_MS
+                pairs[f"{name.removeprefix('peers.')}_over_nmpc"] = (name, "nmpc")
+        out = {}
+        for key, (a, b) in pairs.items():
+            if a in st and b in st and a in pr and b in pr and pr[a].same_as(pr[b]):
+                out[key] = self._ratio(a, b, "median", st[a].failures < st[a].n_solves)
         return out
+
+    def controller_ratios(self) -> dict[str, Ratio]:
+        """The ratios of :data:`~drift.bench.ratios.CONTROLLER_RATIOS`, NMPC over Koopman-MPC on their own problems,
+        each over the steps both cases timed."""
+        st, pr = self.stats, self.problems
+        return {
+            k: self._ratio(a, b, statistic)
+            for k, (a, b, statistic) in CONTROLLER_RATIOS.items()
+            if a in st and b in st and a in pr and b in pr
+        }
 
     def targets(self) -> dict[str, float | bool]:
         """The targets of :data:`TARGETS_MS`, :data:`TARGETS_MAX_MS`, :data:`TARGET_RATIOS` and
@@ -239,9 +237,9 @@ class BenchmarkResult:
             out[f"{case}_max_met"] = bool(self.stats[case].max_ms <= TARGETS_MAX_MS[case])
         ratios = self.ratios()
         for key, least in TARGET_RATIOS.items():
-            if ratios.get(key) is not None:
+            if key in ratios and ratios[key].value is not None:
                 out[f"{key}_target"] = least
-                out[f"{key}_met"] = bool(ratios[key] >= least)
+                out[f"{key}_met"] = bool(ratios[key].value >= least)
         ratio = self.extras.get("nmpc_rti", {}).get("cost_ratio")
         if ratio is not None:
             out["nmpc_rti_cost_ratio_tolerance"] = RTI_COST_TOLERANCE
@@ -249,8 +247,9 @@ class BenchmarkResult:
         return out
 
     def as_dict(self) -> dict:
-        """JSON-ready form (no timestamps): ``mode``, ``steps``, ``repeats``, ``steps_per_run``, ``ratios``,
-        ``targets``, ``agreement``, ``machine``, and under each case name its :class:`TimingStats` fields with its
+        """JSON-ready form (no timestamps): ``mode``, ``steps``, ``repeats``, ``steps_per_run``, ``ratios`` and
+        ``controller_ratios`` (:meth:`~drift.bench.ratios.Ratio.as_dict`), ``paper_nmpc_over_kmpc``, ``targets``,
+        ``agreement``, ``machine``, and under each case name its :class:`TimingStats` fields with its ``problem``,
         extras and ``by_scenario`` (the ``peers.`` cases under ``peers``, without the prefix)."""
         out: dict = {
             "mode": self.mode,
@@ -263,19 +262,22 @@ class BenchmarkResult:
         for name in names:
             s = self.stats.get(name)
             entry = {**(s.__dict__ if s is not None else {"median_ms": None})}
+            if name in self.problems:
+                entry["problem"] = self.problems[name].as_dict()
             entry.update(self.extras.get(name, {}), by_scenario=dict(self.by_scenario.get(name, {})))
             if name.startswith("peers."):
                 out["peers"][name.removeprefix("peers.")] = entry
             else:
                 out[name] = entry
         out.update(
-            ratios=self.ratios(), targets=self.targets(), agreement=dict(self.agreement), machine=dict(self.machine)
+            ratios={k: r.as_dict() for k, r in self.ratios().items()},
+            controller_ratios={k: r.as_dict() for k, r in self.controller_ratios().items()},
+            paper_nmpc_over_kmpc=PAPER_NMPC_MS / PAPER_KMPC_MS,
+            targets=self.targets(),
+            agreement=dict(self.agreement),
+            machine=dict(self.machine),
         )
         return out
-
-
-def _capped(run: ClosedLoopResult) -> int:
-    return sum(any(c in s for c in CAP_STATUS.values()) for s in run.status)
 
 
 def closed_loop_cost(run: ClosedLoopResult) -> float:
@@ -408,7 +410,7 @@ def _scenario_summary(runs: Sequence[ClosedLoopResult], floor: np.ndarray | None
         "terminated_runs": sum(bool(r.terminated) for r in runs),
         "p99_ms": float(np.percentile(wall, 99)) if wall.size else None,
         "max_ms": float(wall.max()) if wall.size else None,
-        "capped_steps": sum(_capped(r) for r in runs),
+        "capped_steps": sum(r.capped_steps for r in runs),
         "repeats_identical": None if len(runs) < 2 else floor is not None,
         "repeat_min_max_ms": float(floor.max()) if floor is not None and floor.size else None,
     }
@@ -534,7 +536,7 @@ def _run_benchmark(
     by_scenario = {
         n: {label: _scenario_summary(rs, floors[n][label]) for label, rs in by_label[n].items()} for n in live
     }
-    for name in TARGETS_MS:  # the fast paths' slowest step by the fastest of its repeats, over their pooled runs
+    for name in FAST_PATHS:  # the fast paths' slowest step by the fastest of its repeats, over their pooled runs
         if name in timed:
             pooled = {label: rs for label, rs in by_label[name].items() if label in pooled_by_label[name]}
             extras.setdefault(name, {}).update(_slowest_repeat_step(pooled, floors[name]))
@@ -573,47 +575,51 @@ def _run_benchmark(
         preparation_ms={n: 1e3 * np.asarray(t) for n, t in prep.items()},
         steps_per_run={name: int(case.n_steps) for name, case in cases.items()},
         run_wall_ms={n: {label: tuple(w) for label, w in by.items()} for n, by in pooled_by_label.items()},
+        problems={name: case.problem for name, case in cases.items()},
     )
 
 
 def format_table(result: BenchmarkResult | Mapping) -> str:
     """Readable table of a result or of its :meth:`~BenchmarkResult.as_dict` form: per case the times (ms), failures,
-    fallbacks, the paper's time and the ratio to the fast path; then targets, agreement and machine. KeyError if the
-    mapping lacks an entry.
+    fallbacks, the paper's time, the problem and the ratio to the fast path of that problem; then every ratio with the
+    steps it compares, targets, agreement and machine. KeyError if the mapping lacks an entry.
 
     Parameters
     ----------
     result : BenchmarkResult or mapping
     """
     d = result.as_dict() if isinstance(result, BenchmarkResult) else result
-    peer_of = {a: (k, b) for k, (a, b) in RATIOS.items() if b in ("nmpc", "kmpc")}
-    for key in d["ratios"]:  # the CasADi peers of Problem 1
-        peer = f"peers.{key.removesuffix('_over_nmpc')}"
-        if key.endswith("_over_nmpc") and peer not in peer_of and peer.removeprefix("peers.") in d["peers"]:
-            peer_of[peer] = (key, "nmpc")
+    peer_of: dict[str, tuple[str, str]] = {}  # numerator -> (ratio, fast path), the first ratio to a fast path
+    for key, ratio in d["ratios"].items():
+        if not ratio["denominator"].startswith("peers."):
+            peer_of.setdefault(ratio["numerator"], (key, ratio["denominator"]))
     steps = d.get("steps_per_run", {})
     head = (
         f"{'case':25} {'runs':>8} {'median':>8} {'p95':>8} {'mean':>8} {'solver':>8} {'fail':>4} {'fallb':>5} "
-        f"{'paper':>6}  ratio"
+        f"{'paper':>6}  {'problem':25} ratio"
     )
     title = (
         f"drift.bench ({d['mode']} mode, {d['steps']} steps per run of the fast paths; runs = runs x steps): "
         "wall time per step in ms, solver = the solver's own median"
     )
     lines = [title, head, "-" * len(head)]
-    names = [n for n in d if n in TARGETS_MS] + [f"peers.{p}" for p in d["peers"]]
+    order = {n: i for i, n in enumerate(CASE_NAMES)}  # the order of the tables, also for a JSON with sorted keys
+    peers = sorted((f"peers.{p}" for p in d["peers"]), key=lambda n: order.get(n, len(order)))
+    names = [n for n in CASE_NAMES if n in d and not n.startswith("peers.")] + peers
     for name in names:
         s = d["peers"][name.removeprefix("peers.")] if name.startswith("peers.") else d[name]
+        problem = problem_label(s["problem"]) if s.get("problem") else "?"
         if s.get("median_ms") is None:
-            lines.append(f"{name:25} not timed: {s.get('setup_error') or s.get('run_error', 'no run')}")
+            why = s.get("setup_error") or s.get("run_error", "no run")
+            lines.append(f"{name:25} not timed ({problem}): {why}")
             continue
-        value = d["ratios"].get(peer_of[name][0]) if name in peer_of else None
+        value = d["ratios"][peer_of[name][0]]["value"] if name in peer_of else None
         ratio = f"{value:.1f}x {peer_of[name][1]}" if value is not None else "-"
         runs = f"{s['runs']}x{steps.get(name, d['steps'])}"
         lines.append(
             f"{name:25} {runs:>8} {s['median_ms']:8.4f} {s['p95_ms']:8.4f} {s['mean_ms']:8.4f} "
             f"{s['solver_median_ms']:8.4f} {s['failures']:4d} {s['reference_fallbacks']:5d} "
-            f"{s['paper_ms']:6.1f}  {ratio}"
+            f"{s['paper_ms']:6.1f}  {problem:25} {ratio}"
         )
     for peer, s in d["peers"].items():
         for h in s.get("hangs", []):
@@ -621,7 +627,7 @@ def format_table(result: BenchmarkResult | Mapping) -> str:
                 f"peers.{peer}: {h['scenario']} run {h['repeat'] + 1} hung at step {h['step']} (no return within "
                 f"{s['watchdog_s']:.0f} s; the steps before it are timed)"
             )
-    for name in TARGETS_MS:
+    for name in [n for n in FAST_PATHS if d.get(n, {}).get("median_ms") is not None]:
         s = d[name]
         lines.append(
             f"{name}: p99 {s.get('p99_ms', float('nan')):.3f} ms, max {s['max_ms']:.3f} ms, "
@@ -660,25 +666,32 @@ def format_table(result: BenchmarkResult | Mapping) -> str:
                 "nmpc_rti: cost ratio by scenario: "
                 + ", ".join(f"{lab} {v:.4f}" for lab, v in by.items() if v is not None)
             )
-    r, a, m, t = d["ratios"], d["agreement"], d["machine"], d["targets"]
+    r, c, a, m, t = d["ratios"], d["controller_ratios"], d["agreement"], d["machine"], d["targets"]
     met = {k: "met" if t[f"{k}_met"] else "not met" for k in TARGETS_MS}
-    met_max = {k: "met" if t[f"{k}_max_met"] else "not met" for k in TARGETS_MS}
+    met_max = {k: "met" if t[f"{k}_max_met"] else "not met" for k in TARGETS_MAX_MS}
+    lines += ["", "ratios of two paths of one problem (medians over the steps both timed):"]
+    lines += [f"  {k}: {ratio_text(v)}" for k, v in r.items()]
+    lines.append(
+        f"the paper's comparison, NMPC over Koopman-MPC on their own problems (paper 512 / 4.5 = "
+        f"{d['paper_nmpc_over_kmpc']:.1f}):"
+    )
+    lines += [f"  {k}: {ratio_text(v)}" for k, v in c.items()]
     lines += [
-        "",
-        (
-            f"nmpc / kmpc: {r['nmpc_over_kmpc']:.1f} (medians), {r['nmpc_over_kmpc_mean']:.1f} (means); "
-            f"paper 512 / 4.5 = {r['paper_nmpc_over_kmpc']:.1f}"
-        ),
         "median targets: " + ", ".join(f"{k} <= {v} ms {met[k]}" for k, v in TARGETS_MS.items()),
         "max targets: " + ", ".join(f"{k} <= {v} ms {met_max[k]}" for k, v in TARGETS_MAX_MS.items()),
     ]
     against = [
-        f"{k} {r[k]:.1f} >= {v:g} {'met' if t[f'{k}_met'] else 'not met'}"
+        f"{k} {r[k]['value']:.1f} >= {v:g} {'met' if t[f'{k}_met'] else 'not met'}"
         for k, v in TARGET_RATIOS.items()
         if f"{k}_met" in t
     ]
     if against:
         lines.append("ratio targets: " + ", ".join(against))
+    if "nmpc_rti_cost_met" in t:
+        lines.append(
+            f"cost target: nmpc_rti's closed-loop cost within {t['nmpc_rti_cost_ratio_tolerance']:.0%} of nmpc's "
+            f"{'met' if t['nmpc_rti_cost_met'] else 'not met'}"
+        )
     for name in names:
         by = (d["peers"][name.removeprefix("peers.")] if name.startswith("peers.") else d[name])["by_scenario"]
         if len(by) > 1:

@@ -150,6 +150,9 @@ class ControlResult:
     """True if a fast path failed and the controller's reference path made this result."""
     slack: float = 0.0
     """Largest slack of the plan's soft constraints (units of :class:`SoftPenalty`); 0 with hard ones."""
+    capped: bool = False
+    """True if the solver stopped at a work cap (iterations, backtracks, time) and answered with its best iterate
+    (``success`` stays True: the input is a plan it did not certify as optimal)."""
 
     def with_fields(self, **changes: Any) -> ControlResult:
         """This result with the fields ``changes`` replaced, like :func:`dataclasses.replace` (TypeError for others);

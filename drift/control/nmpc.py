@@ -37,7 +37,37 @@ from .soft_constraints import box_centre_width, box_slacks, relative_box_multipl
 from .terminal import TerminalIngredients, lqr_terminal
 from .validation import deviation_vector, require_horizon, require_spd
 
-__all__ = ["NMPC", "require_target"]
+__all__ = ["NMPC", "require_target", "smooths_prediction", "prediction_map"]
+
+
+def smooths_prediction(system: TransformedSystem, smooth_rear_clip: bool = True) -> bool:
+    """Whether an NMPC on ``system`` predicts with ``"smooth_clip"``: its model reads (4c) as ``"clip"`` and
+    ``smooth_rear_clip`` (of :class:`NMPC`) is on.
+
+    Parameters
+    ----------
+    system : TransformedSystem
+    smooth_rear_clip : bool, default True
+    """
+    return bool(smooth_rear_clip) and system.model.rear_limit == "clip"
+
+
+def prediction_map(system: TransformedSystem, smooth_rear_clip: bool = True) -> ca.Function:
+    """CasADi map ``(dx, du) -> dx_next`` of (15) that an NMPC on ``system`` predicts with: ``system.casadi_step``,
+    or, if :func:`smooths_prediction`, one RK4 step of the ``"smooth_clip"`` model shifted so that f~(0, 0) = 0 (A1).
+
+    Parameters
+    ----------
+    system : TransformedSystem
+    smooth_rear_clip : bool, default True
+    """
+    if not smooths_prediction(system, smooth_rear_clip):
+        return system.casadi_step
+    F = replace(system.model, rear_limit="smooth_clip").casadi_step(system.Ts)
+    xr, ur = ca.DM(system.x_ref), ca.DM(system.u_ref)
+    dx, du = ca.SX.sym("dx", 3), ca.SX.sym("du", 2)
+    offset = F(xr, ur)  # = x_ref up to the rounding of the corner
+    return ca.Function("f_tilde_pred", [dx, du], [F(xr + dx, ur + du) - offset], ["dx", "du"], ["dx_next"])
 
 
 class NMPC:
@@ -140,16 +170,8 @@ class NMPC:
         return NLP_STATE_SCALE.copy(), NLP_INPUT_SCALE.copy()
 
     def prediction_step(self) -> ca.Function:
-        """CasADi map ``(dx, du) -> dx_next`` of (15) that the NLP predicts with: the system's ``casadi_step``, or with
-        ``smooth_rear_clip`` the RK4 map of the ``"smooth_clip"`` model shifted so that f~(0, 0) = 0 (A1)."""
-        model = self.system.model
-        if not (self.smooth_rear_clip and model.rear_limit == "clip"):
-            return self.system.casadi_step
-        F = replace(model, rear_limit="smooth_clip").casadi_step(self.system.Ts)
-        xr, ur = ca.DM(self.system.x_ref), ca.DM(self.system.u_ref)
-        dx, du = ca.SX.sym("dx", 3), ca.SX.sym("du", 2)
-        offset = F(xr, ur)  # = x_ref up to the rounding of the corner
-        return ca.Function("f_tilde_pred", [dx, du], [F(xr + dx, ur + du) - offset], ["dx", "du"], ["dx_next"])
+        """CasADi map ``(dx, du) -> dx_next`` of (15) that the NLP predicts with (:func:`prediction_map`)."""
+        return prediction_map(self.system, self.smooth_rear_clip)
 
     def _build(self) -> None:
         self._nlp = self._problem(with_target=False)

@@ -1,8 +1,8 @@
 """Figure of the solve-time benchmark (:mod:`drift.bench`): the per-step wall time of every case.
 
 One horizontal box per case on a log axis (box 25th-75th percentile, line the median, whiskers 5th and 95th, dots single
-steps), a cross at the median of the solver's own time, and vertical lines at T_s, at the paper's averages and at the
-median targets (:data:`drift.bench.timing.TARGETS_MS`).
+steps), labelled with the problem it solves, a cross at the median of the solver's own time, and vertical lines at T_s,
+at the paper's averages and at the median targets (:data:`drift.bench.timing.TARGETS_MS`).
 """
 
 from __future__ import annotations
@@ -28,13 +28,15 @@ def plot_solve_times(
     result : BenchmarkResult, from :func:`drift.bench.timing.run_benchmark`
         With per-step times of every case (else ValueError).
     ax : Axes, optional
-    labels : dict case name -> str, optional, the tick labels, default the case names
+    labels : dict case name -> str, optional
+        The tick labels, default the case names; each followed by the case's problem
+        (:meth:`~drift.bench.cases.Problem.label`) where the result records it.
     """
     names = [n for n in CASE_NAMES if n in result.wall_ms]
     if not names or any(np.size(result.wall_ms[n]) == 0 for n in names):
         raise ValueError("the benchmark result holds no per-step times to plot")
     if ax is None:
-        _, ax = plt.subplots(figsize=(7.0, 3.4))
+        _, ax = plt.subplots(figsize=(7.0, 4.2))
     labels = labels or {}
     y = np.arange(len(names))[::-1]
     colors = [COLORS["proposed"] if n in ("nmpc", "kmpc") else COLORS["comparison"] for n in names]
@@ -83,7 +85,8 @@ def plot_solve_times(
     targets = f"median targets: nmpc {_duration(TARGETS_MS['nmpc'])}, kmpc {_duration(TARGETS_MS['kmpc'])}"
     ax.plot([], [], color="tab:green", linestyle="--", label=targets)
     ax.axhline(len(names) - len(NMPC_CASES) - 0.5, color="0.8", lw=0.8)
-    ax.set_yticks(y, [labels.get(n, n) for n in names], fontsize=7)
+    problems = {n: f"\n{result.problems[n].label()}" if n in result.problems else "" for n in names}
+    ax.set_yticks(y, [labels.get(n, n) + problems[n] for n in names], fontsize=6.5)
     ax.set_xscale("log")
     ax.set_xlim(right=max(ax.get_xlim()[1], 2 * PAPER_NMPC_MS))
     ax.set_xlabel("wall time per closed-loop step (ms)")

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import io
+import shutil
 from pathlib import Path
 
+import matplotlib
 import matplotlib.pyplot as plt
+from matplotlib.backend_bases import FigureCanvasBase
 
 from ..results import figures_dir
 
-__all__ = ["use_style", "save_figure", "save_figure_to", "figure_preview", "STYLE", "COLORS"]
+__all__ = ["use_style", "save_figure", "save_figure_to", "figure_formats", "figure_preview", "STYLE", "COLORS"]
 
 STYLE = {
     "figure.dpi": 100,
@@ -63,6 +66,15 @@ def save_figure_to(fig: plt.Figure, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, metadata=_METADATA.get(path.suffix.lstrip(".").lower()), bbox_inches="tight")
     return path
+
+
+def figure_formats() -> tuple[str, ...]:
+    """The suffixes (lower case, no dot) that :func:`save_figure_to` writes: matplotlib's file formats, ``"pgf"`` only
+    with its TeX system (``rcParams["pgf.texsystem"]``) on the PATH."""
+    formats = set(FigureCanvasBase.get_supported_filetypes())
+    if shutil.which(matplotlib.rcParams["pgf.texsystem"]) is None:
+        formats.discard("pgf")
+    return tuple(sorted(formats))
 
 
 def save_figure(fig: plt.Figure, name: str, directory: Path | None = None) -> list[Path]:

@@ -7,7 +7,7 @@ The decrease condition for the map f~ (15) under dU = K dx (21), with V(dx) = dx
 is proved by :func:`prove_decrease` in python-flint's ``arb`` on the whole level set (boxes closed by the bounds of
 :mod:`drift.proof.decrease`), or refuted at a point, for the exact real function of the CasADi graph of f~ and the
 doubles of P, K, Q*. :func:`prove_alpha` bisects the level, :func:`proved_set_levels` proves the set conditions (38),
-:func:`certify_alpha` all three; all deterministic.
+:func:`certify_alpha` all three, for the map it is given and named by (:mod:`drift.proof.models`); all deterministic.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from ..control.terminal import half_widths
 from ..vehicle.constraints import Box
 from .arb import import_flint, lower_double, upper_double
 from .decrease import DecreaseFunctions, origin_cube, taylor_box_bound
+from .models import model_name
 
 __all__ = [
     "PROOF_METHOD",
@@ -454,6 +455,8 @@ class AlphaCertificate:
     """Largest level tried: min(alpha_state, alpha_input, the caller's ``alpha_max``)."""
     decrease: DecreaseProof
     """The proof of the decrease condition (:func:`prove_alpha`)."""
+    model: str
+    """The map the level is proved for (:func:`drift.proof.models.model_name`); it holds for no other."""
     method: str = CERTIFICATE_METHOD
     """:data:`CERTIFICATE_METHOD`."""
 
@@ -462,6 +465,7 @@ class AlphaCertificate:
         d = self.decrease
         return {
             "method": self.method,
+            "model": self.model,
             "proved": self.proved,
             "alpha": self.alpha,
             "boxes": d.boxes,
@@ -488,16 +492,18 @@ def certify_alpha(
     alpha_max: float | None = None,
     rtol: float = 1e-2,
     settings: CertificateSettings = CertificateSettings(),
+    model: str | None = None,
 ) -> AlphaCertificate:
-    """Largest level alpha at which the three conditions of the terminal region (24) are proved.
+    """Largest level alpha at which the three conditions of the terminal region (24) are proved for ``system``'s map.
 
     The set levels by :func:`proved_set_levels`, the decrease condition by :func:`prove_alpha` from min(alpha_X,
-    alpha_U, ``alpha_max``) down; the sampled estimate of :func:`drift.proof.sampled.estimate_alpha` makes a good
-    ``alpha_max``. Raises :class:`ValueError` as those two functions.
+    alpha_U, ``alpha_max``) down. Raises :class:`ValueError` as those two functions and
+    :func:`~drift.proof.models.model_name`.
 
     Parameters
     ----------
-    system : TransformedSystem, the map f~ of (15) and its sets
+    system : TransformedSystem or ModelMap
+        The map f~ of (15) and its sets, e.g. :func:`drift.proof.models.prediction_system` for an NMPC's prediction.
     terminal : TerminalIngredients, with ``P``, ``K``, ``Q_star`` of (23)
     state_set, input_set : Box, optional
         Origin-symmetric sets (38b), (38a). Default: ``system.state_set.symmetric()``, ``system.input_set.symmetric()``.
@@ -506,13 +512,15 @@ def certify_alpha(
     rtol : float
         Relative width of the bracket of :func:`prove_alpha`, in (0, 1). Default: 1e-2.
     settings : CertificateSettings
+    model : str, optional
+        Name of the map in the record. Default: :func:`~drift.proof.models.model_name` of ``system``.
     """
     settings = _check_settings(settings)
+    name = model_name(system) if model is None else str(model)
     X = system.state_set.symmetric() if state_set is None else state_set
     U = system.input_set.symmetric() if input_set is None else input_set
     a_x, a_u = proved_set_levels(terminal.P, terminal.K, X, U, settings.precision)
     top = min(a_x, a_u) if alpha_max is None else min(a_x, a_u, _check_level("alpha_max", alpha_max))
     proof = prove_alpha(system, terminal, top, rtol=rtol, settings=settings)
-    return AlphaCertificate(
-        alpha=proof.alpha, proved=proof.proved, alpha_state=a_x, alpha_input=a_u, alpha_max=top, decrease=proof
-    )
+    levels = {"alpha_state": a_x, "alpha_input": a_u, "alpha_max": top}
+    return AlphaCertificate(alpha=proof.alpha, proved=proof.proved, decrease=proof, model=name, **levels)

@@ -4,7 +4,7 @@ The paper gives alpha = 13 433 without a derivation. :func:`estimate_alpha` take
 alpha_dec) of the three conditions of the quasi-infinite-horizon scheme (Chen and Allgoewer, discrete time): Omega in
 Delta X (38b) and K Omega in Delta U (38a) in closed form (:mod:`drift.control.terminal`), and the decrease condition
 V(f~(dx, K dx)) - V(dx) <= -dx'Q* dx on Omega by seeded samples, local maximization and bisection: evidence, not a
-proof (:func:`drift.proof.certificate.certify_alpha` starts from it). :func:`check_alpha` checks the three at any alpha.
+proof (:func:`drift.proof.certificate.certify_alpha` proves one). :func:`check_alpha` checks the three at any alpha.
 
 Throughout, ``system`` is the map f~ (15) around the terminal equilibrium, ``ti`` its terminal ingredients K, P and
 Q* = Q + K'RK (23), P positive definite (else :class:`numpy.linalg.LinAlgError`), and ``state_set``, ``input_set`` the

@@ -255,8 +255,9 @@ class RTINMPC:
         """Input for the measured deviation dx(k): the feedback phase on the prepared QP, then the next preparation.
 
         Status ``"rti:feedback"``, ``"rti:feedback <- <SQP status>"`` when the SQP that prepared the QP did not
-        converge (``reference_fallback`` True if IPOPT answered it), or one of the module docstring; ``solve_time``
-        and ``solver_time`` are the feedback phase's wall time (s), ``iterations`` 1.
+        converge (``reference_fallback`` True if IPOPT answered it, ``capped`` True if its best iterate after a cap
+        did: the QP is linearized around a plan the SQP did not finish), or one of the module docstring;
+        ``solve_time`` and ``solver_time`` are the feedback phase's wall time (s), ``iterations`` 1.
 
         Parameters
         ----------
@@ -314,6 +315,7 @@ class RTINMPC:
             solver_time=t_feedback,
             slack=self.reference.plan_slack(X, target),
             reference_fallback=by is not None and by.reference_fallback,
+            capped=by is not None and by.capped,
         )
         self._prepare(dx, U[0], target)
         return result

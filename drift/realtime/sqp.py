@@ -11,8 +11,8 @@ dx(k)) tried first.  It stops when the step is below ``step_tol`` and the point 
 each solve starts from the plan shifted by one step and the previous multipliers.  A step the SQP does not finish
 (``max_iter``, an infeasible QP, a failed line search, a non-finite value) is solved by the reference, warm-started
 from the last plan (``reference_fallback=True``, status ``"sqp:<reason> -> ipopt:<status>"``), or with
-``cap_policy="best_iterate"`` answered by the SQP's best iterate; with hard constraints a measured state outside
-Delta X goes to the reference directly.
+``cap_policy="best_iterate"`` answered by the SQP's best iterate (``capped=True``); with hard constraints a measured
+state outside Delta X goes to the reference directly.
 """
 
 from __future__ import annotations
@@ -133,8 +133,8 @@ class SQPSettings:
     """What a step does when a cap (``max_iter``, ``max_backtracks``, ``time_budget``) stops the SQP: ``"reference"``
     hands it to IPOPT (the paper's path); ``"best_iterate"`` returns the iterate whose inputs, simulated from dx(k),
     give the least soft objective (when hard, only a plan inside Delta X and (18f); else the reference answers), with
-    ``success=True`` and a status of :data:`CAP_STATUS`.  One of ("reference", "best_iterate").  Default:
-    "reference"."""
+    ``success=True``, ``capped=True`` and a status of :data:`CAP_STATUS`.  One of ("reference", "best_iterate").
+    Default: "reference"."""
     hard_qp_first: bool = True
     """Soft constraints only: at an iterate that needs no slack, solve the QP without slacks first, and keep its
     solution when its multipliers are priced below the penalty weights (it is then the soft QP's,
@@ -491,7 +491,8 @@ class SQPNMPC:
     def solve(self, dx: np.ndarray, target: Target | None = None) -> ControlResult:
         """Solve Problem 1 for the measured deviation dx(k), as :meth:`drift.control.nmpc.NMPC.solve` does; but
         ``iterations`` are SQP iterations, ``solver_time`` their time, ``reference_fallback`` True if IPOPT answered,
-        and ``status`` ends with ``"; <n> QP(s) rescaled"`` when n of the step's QPs were answered Jacobi-scaled.
+        ``capped`` True if the best iterate answered after a cap (:attr:`SQPSettings.cap_policy`), and ``status`` ends
+        with ``"; <n> QP(s) rescaled"`` when n of the step's QPs were answered Jacobi-scaled.
 
         Parameters
         ----------
@@ -517,14 +518,14 @@ class SQPNMPC:
         budget = self.settings.time_budget
         out = self._iterate(X, U, math.inf if budget is None else t_start + budget)
         t_sqp = time.perf_counter() - t0
-        status = "sqp:converged"
+        status, capped = "sqp:converged", False
         if not out.converged and out.reason in CAP_STATUS and self.settings.cap_policy == "best_iterate":
             best = self._best_iterate(dx, out.iterates)
             if best is not None:
                 out = _SQPOutcome(False, out.reason, out.iterations, *best)
-                status = CAP_STATUS[out.reason]
+                status, capped = CAP_STATUS[out.reason], True
                 t_sqp = time.perf_counter() - t0
-        if not out.converged and status == "sqp:converged":
+        if not out.converged and not capped:
             return self._from_reference(dx, out.reason, out.iterations, t_sqp, t_start)
         X, U = out.X, out.U
         self._X, self._U, self._age = X, U, 0
@@ -548,6 +549,7 @@ class SQPNMPC:
             du_pred=du_pred,
             cost=cost,
             slack=slack,
+            capped=capped,
         )
 
     def _best_iterate(self, dx: np.ndarray, iterates: tuple) -> tuple[np.ndarray, np.ndarray] | None:

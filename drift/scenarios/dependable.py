@@ -1,10 +1,10 @@
 """Beyond the paper: variants of its two controllers that a control engineer would deploy (notebook 11). ``"paper"``: as
 published, the NMPC at :data:`~drift.scenarios.paper.PAPER_ALPHA` (not proved: notebook 04). ``"soft"``: the state
 (18e)/(33e) and terminal (18f)/(33f) constraints relaxed by slacks with an exact l1 penalty calibrated from the hard
-problem's multipliers, the NMPC at the proved :data:`PROVED_ALPHA`, so a step without slack is a plan of the hard
-problem with a proved terminal region. ``"offset_free"``: ``"soft"`` plus a constant-disturbance observer and target on
-the drift's sideslip and yaw rate, the terminal ingredients following the target (certified for targets within
-:func:`target_margin`; the decrease condition at a moved target is not re-proved).
+problem's multipliers, the NMPC at :data:`PROVED_ALPHA`, proved for the map it predicts with, so a step without slack
+is a plan of the hard problem with a proved terminal region. ``"offset_free"``: ``"soft"`` plus a constant-disturbance
+observer and target on the drift's sideslip and yaw rate, the terminal ingredients following the target (certified for
+targets within :func:`target_margin`; the decrease condition at a moved target is not re-proved).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from ..koopman.daqp_mpc import DaqpKoopmanMPC
 from ..koopman.design import KoopmanDesign
 from ..koopman.mpc import KoopmanMPC, KoopmanSolver
 from ..koopman.offset_free import koopman_offset_free
+from ..proof.models import PREDICTION_MODEL
 from ..realtime.problem1 import Problem1Solver
 from ..realtime.rti import RTINMPC, RTIPreparation
 from ..realtime.sqp import SQPNMPC, SQPSettings
@@ -45,6 +46,7 @@ __all__ = [
     "VARIANTS",
     "Variant",
     "PROVED_ALPHA",
+    "PROVED_ALPHA_MODEL",
     "TARGET_MARGIN_FRACTIONS",
     "PENALTY_SEED",
     "PROBE_WEIGHT",
@@ -65,9 +67,14 @@ Variant = Literal["paper", "soft", "offset_free"]
 VARIANTS: tuple[str, ...] = ("paper", "soft", "offset_free")
 """The values of :data:`Variant`."""
 
-PROVED_ALPHA = 169.48
+PROVED_ALPHA = 151.01
 """Level alpha of the NMPC's Omega (24) at the reference (36) that notebook 04 proves in ball arithmetic (all
-three conditions of Section 3.1), rounded down; tests/test_dependable.py re-proves it."""
+three conditions of Section 3.1) for the map the NMPC predicts with (:data:`PROVED_ALPHA_MODEL`,
+``terminal.certificate_prediction``), rounded down; tests/test_dependable.py re-proves it."""
+
+PROVED_ALPHA_MODEL = PREDICTION_MODEL
+"""The map :data:`PROVED_ALPHA` is proved for (:mod:`drift.proof.models`): the NMPC's prediction, not the plant's
+``"clip"`` map."""
 
 TARGET_MARGIN_FRACTIONS = (0.3, 0.4)
 """Fractions (states, inputs) of the half-widths of the symmetric boxes (38) that a target may use

@@ -1,7 +1,8 @@
 """The fitted car of the independent plant: CommonRoad's BMW 320i with its model (1) fitted to the STD
 (:func:`drift.plants.fit.fit_vehicle`), its reference at :data:`INDEPENDENT_REFERENCE`, the STD drift with the same
-sideslip and yaw rate, and controllers designed on the fitted model as the paper designs them, the NMPC at the level
-:func:`drift.proof.certificate.certify_alpha` proves for this car.
+sideslip and yaw rate, and controllers designed on the fitted model as the paper designs them, the NMPCs at the level
+:func:`drift.proof.certificate.certify_alpha` proves for the map they predict with on this car
+(:func:`drift.proof.models.prediction_system`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from ..koopman.design import KoopmanDesign
 from ..plants import std_parameters, std_state
 from ..plants.fit import FittedCar, STDDrift, fit_vehicle, std_steady_drift
 from ..proof.certificate import AlphaCertificate, certify_alpha
+from ..proof.models import model_name, prediction_system
 from ..proof.sampled import AlphaEstimate, estimate_alpha
 from ..vehicle.equilibria import Equilibrium, find_equilibrium
 from ..vehicle.model import VehicleModel
@@ -59,7 +61,8 @@ INDEPENDENT_ALPHA_SEED = 0
 """Seed of the sampled terminal level of the NMPC."""
 
 INDEPENDENT_ALPHA_HEADROOM = 1.2
-"""The proof of the terminal level starts at this multiple of the sampled estimate and bisects down."""
+"""The proof of the terminal level starts at this multiple of the sampled estimate (of the plant's map) and bisects
+down."""
 
 PenaltyRule = Literal["terminal_alpha", "exact"]
 """Penalty of the soft NMPCs on the fitted car: ``"terminal_alpha"``, the calibrated state weight and terminal weight
@@ -96,9 +99,11 @@ class IndependentSetup:
     terminal: TerminalIngredients
     """LQR terminal ingredients (21)-(23) with Q, R (39) and kappa."""
     alpha: AlphaEstimate
-    """Sampled terminal level of (24) (seed :data:`INDEPENDENT_ALPHA_SEED`): evidence, not a proof."""
+    """Sampled terminal level of (24) for the plant's map f~ of ``system`` (seed :data:`INDEPENDENT_ALPHA_SEED`):
+    evidence, not a proof."""
     certificate: AlphaCertificate
-    """The level proved in ball arithmetic, from :data:`INDEPENDENT_ALPHA_HEADROOM` times the sampled one down."""
+    """The level proved in ball arithmetic for the map the NMPCs predict with (``certificate.model``), from
+    :data:`INDEPENDENT_ALPHA_HEADROOM` times the sampled one down."""
     design: KoopmanDesign
     """The Koopman-MPC of Section 4.2 on the fitted model (DMDc data seed 0)."""
 
@@ -111,6 +116,11 @@ class IndependentSetup:
     def level_method(self) -> str:
         """How :attr:`level` was obtained: ``"proved"`` or ``"sampled estimate"``."""
         return "proved" if self.certificate.proved else "sampled estimate"
+
+    @property
+    def level_model(self) -> str:
+        """The map :attr:`level` holds for (:func:`drift.proof.models.model_name`)."""
+        return self.certificate.model if self.certificate.proved else model_name(self.system)
 
 
 @lru_cache(maxsize=1)
@@ -132,7 +142,8 @@ def independent_setup() -> IndependentSetup:
     )
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
     alpha = estimate_alpha(system, ti, seed=INDEPENDENT_ALPHA_SEED)
-    certificate = certify_alpha(system, ti, alpha_max=INDEPENDENT_ALPHA_HEADROOM * alpha.alpha)
+    prediction = prediction_system(system)  # the map of every NMPC of independent_controller
+    certificate = certify_alpha(prediction, ti, alpha_max=INDEPENDENT_ALPHA_HEADROOM * alpha.alpha)
     return IndependentSetup(car, eq, system, drift, ti, alpha, certificate, paper_koopman_design(system))
 
 

@@ -142,6 +142,7 @@ class ScenarioRun:
             "tracked": list(self.tracked),
             "solver_failures": r.solver_failures,
             "reference_fallbacks": r.reference_fallbacks,
+            "capped_steps": r.capped_steps,
             "slack_steps": r.slack_steps,
             "clipped_steps": r.clipped_steps,
             "flagged_targets": self.flagged_targets,
@@ -270,9 +271,9 @@ def case_arguments(case: str) -> dict:
 
 
 def dependable_record(scenario: ScenarioRun) -> dict:
-    """The record ``dependable.<variant>.<case>.<controller>`` of one run: failures, fallbacks, slack and clipped
-    steps, input violation (N), settled error, steps; for ``"offset_free"`` also the tracked outputs, their settled
-    error and the flagged targets.
+    """The record ``dependable.<variant>.<case>.<controller>`` of one run: failures, reference fallbacks, capped,
+    slack and clipped steps, input violation (N), settled error, steps; for ``"offset_free"`` also the tracked
+    outputs, their settled error and the flagged targets.
 
     Parameters
     ----------
@@ -282,6 +283,7 @@ def dependable_record(scenario: ScenarioRun) -> dict:
     out = {
         "solver_failures": r.solver_failures,
         "reference_fallbacks": r.reference_fallbacks,
+        "capped_steps": r.capped_steps,
         "slack_steps": r.slack_steps,
         "max_input_violation": scenario.max_input_violation,
         "settled_error": scenario.settled_error if np.isfinite(scenario.settled_error) else None,

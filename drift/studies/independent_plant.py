@@ -2,7 +2,8 @@
 moved by :data:`~drift.scenarios.fitted.INDEPENDENT_DX0`; baselines on their own 3-DOF model (:func:`run_on_model`)
 and with the STD's effects off one at a time (:func:`effect_cases`). A run has *held* the drift if it is complete, no
 solve failed, and over the last :data:`HOLD_WINDOW` samples |beta| > :data:`HOLD_BETA` and the tracked outputs stay
-within :data:`HOLD_TOLERANCE` of the drift's.
+within :data:`HOLD_TOLERANCE` of the drift's; steps answered by a capped solver's best iterate are solved steps,
+counted beside the verdict.
 
 Common parameters: ``name`` one of :data:`~drift.scenarios.fitted.INDEPENDENT_CONTROLLERS` (else ValueError), ``setup``
 an :class:`~drift.scenarios.fitted.IndependentSetup` (default :func:`~drift.scenarios.independent_setup`), ``steps``,
@@ -106,6 +107,10 @@ class HoldVerdict:
     """Why not held (``""`` if held)."""
     failures_last_window: int = 0
     """Of ``solver_failures``, those in the window (the rest are start-up failures)."""
+    capped_steps: int = 0
+    """Steps a solver's best iterate answered after a work cap (solved steps)."""
+    capped_last_window: int = 0
+    """Of ``capped_steps``, those in the window."""
 
 
 def hold_verdict(run: ClosedLoopResult, drift: STDDrift | np.ndarray, window: int = HOLD_WINDOW) -> HoldVerdict:
@@ -129,9 +134,10 @@ def hold_verdict(run: ClosedLoopResult, drift: STDDrift | np.ndarray, window: in
     held_for = float(t[below[0]] if len(below) else t[-1])
     failures = run.solver_failures
     late = int(np.sum(~np.asarray(run.step_success, dtype=bool)[-window:]))
+    capped = (run.capped_steps, int(np.sum(run.capped[-window:])))
     if run.terminated or len(beta) < window + 1:
         reason = run.terminated or "run shorter than the window"
-        return HoldVerdict(False, held_for, float("inf"), beta[-window:], failures, reason, late)
+        return HoldVerdict(False, held_for, float("inf"), beta[-window:], failures, reason, late, *capped)
     y = tracked_outputs(x[-window:], DRIFT_TRACKED)
     reference = drift.state3 if isinstance(drift, STDDrift) else np.asarray(drift, dtype=float).reshape(3)
     y_ref = tracked_outputs(reference, DRIFT_TRACKED)
@@ -145,7 +151,7 @@ def hold_verdict(run: ClosedLoopResult, drift: STDDrift | np.ndarray, window: in
         )
     if failures:
         reasons.append(f"{failures} solver failures")
-    return HoldVerdict(not reasons, held_for, err, beta[-window:], failures, "; ".join(reasons), late)
+    return HoldVerdict(not reasons, held_for, err, beta[-window:], failures, "; ".join(reasons), late, *capped)
 
 
 @dataclass(frozen=True)
@@ -253,7 +259,8 @@ def run_cases(
 
 def independent_record(result: IndependentRun) -> dict:
     """The record ``independent_plant.<controller>`` of a run of :func:`run_controller`: plant, verdict, failures,
-    limited steps, ``rear_force_rms_error`` (N) and ``trajectory`` (STD states and inputs, the last 2 s of beta).
+    reference fallbacks, capped and limited steps, ``rear_force_rms_error`` (N) and ``trajectory`` (STD states and
+    inputs, the last 2 s of beta).
 
     Parameters
     ----------
@@ -273,6 +280,8 @@ def independent_record(result: IndependentRun) -> dict:
         "solver_failures": v.solver_failures,
         "failures_last_2s": v.failures_last_window,
         "reference_fallbacks": r.reference_fallbacks,
+        "capped_steps": v.capped_steps,
+        "capped_last_2s": v.capped_last_window,
         "rate_limited_steps": int(np.sum(trace.rate_limited)),
         "acceleration_limited_steps": int(np.sum(trace.acceleration_limited)),
         "drive_limited_steps": int(np.sum(trace.drive_limited)),
@@ -355,7 +364,8 @@ def effect_cases(
 
 
 def effect_summary(result: IndependentRun) -> dict:
-    """One row of the effect table: the effects off, the drive, the verdict, the failures and the rear-force error.
+    """One row of the effect table: the effects off, the drive, the verdict, the failures, reference fallbacks and
+    capped steps, and the rear-force error.
 
     Parameters
     ----------
@@ -370,6 +380,9 @@ def effect_summary(result: IndependentRun) -> dict:
         "held_for": v.held_for,
         "solver_failures": v.solver_failures,
         "failures_last_2s": v.failures_last_window,
+        "reference_fallbacks": result.run.reference_fallbacks,
+        "capped_steps": v.capped_steps,
+        "capped_last_2s": v.capped_last_window,
         "settled_error_tracked": v.settled_error_tracked if np.isfinite(v.settled_error_tracked) else None,
         "rear_force_rms_error": rear_force_error(result.run),
         "reason": v.reason,

@@ -1,6 +1,7 @@
 """The robustness study of Section 4 and beyond (notebook 08): sizes, Monte-Carlo cases, the region-of-attraction
-map, the rows of the paper's uncertainty cases (Figs. 9, 10, 16, 17) and the sweep's record with 95 % Wilson
-intervals. ValueError for arguments out of range.
+map, the rows of the paper's uncertainty cases (Figs. 9, 10, 16, 17) and of the disturbance (47), judged by one rule
+(:data:`CLAIM_OUTCOME`), and the records of the sweep and of the regions of attraction with 95 % Wilson intervals.
+ValueError for arguments out of range.
 """
 
 from __future__ import annotations
@@ -21,9 +22,13 @@ from .sweep.sampling import monte_carlo_cases
 __all__ = [
     "SweepSizes",
     "sweep_sizes",
+    "CLAIM_OUTCOME",
+    "CLAIM_COUNTS",
     "case_summaries",
+    "claim_verdict",
     "claim_holds",
     "roa_codes",
+    "roa_summary",
     "sweep_summary",
     "monte_carlo_sweep_cases",
     "roa_grid",
@@ -31,6 +36,21 @@ __all__ = [
     "ROA_CONVERGED",
     "ROA_FAILED",
 ]
+
+
+CLAIM_OUTCOME = "stabilized"
+"""The one rule of the verdicts of Figs. 9, 10, 16, 17 and (47), for every controller: the entry of a run's row that
+decides, *stabilized* of :class:`~drift.studies.sweep.SuccessCriterion`: the run ran all its steps, every |dx_i|
+stayed within its tolerance over the last window, the states kept Delta X (17b) and the commanded inputs Delta U
+(17a). The paper's claims are about the states; the counts of :data:`CLAIM_COUNTS` are shown beside the verdict
+(:func:`claim_verdict`), not folded into it."""
+
+CLAIM_COUNTS: tuple[tuple[str, str], ...] = (
+    ("solver_failures", "solver failures"),
+    ("reference_fallbacks", "reference fallbacks"),
+    ("capped_steps", "capped steps"),
+)
+"""(row entry, text) of the counts shown beside a verdict of :data:`CLAIM_OUTCOME`."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +109,7 @@ def sweep_sizes(mode: str | None = None) -> SweepSizes:
 
 def case_summaries(result: SweepResult | Sequence, x_ref: Sequence[float]) -> dict[str, dict]:
     """:meth:`RunResult.summary` of each run by its label (ValueError if it has none), plus
-    ``"steady_state_error_percent"``.
+    ``"steady_state_error_percent"`` and ``"claim"``, the run's :func:`claim_verdict`.
 
     Parameters
     ----------
@@ -104,28 +124,48 @@ def case_summaries(result: SweepResult | Sequence, x_ref: Sequence[float]) -> di
             raise ValueError("case_summaries needs labelled cases (RunCase.label)")
         row = run.summary()
         row["steady_state_error_percent"] = [float(v) for v in 100.0 * np.asarray(run.steady_state_error) / x_ref]
+        row["claim"] = claim_verdict({run.case.label: row}, [run.case.label])
         out[run.case.label] = row
     return out
 
 
-def claim_holds(rows: Mapping[str, dict], labels: Sequence[str], outcome: str = "stabilized") -> bool:
-    """The paper's "stabilized near the reference" for every run in ``labels`` (True if there is none), by default
-    *stabilized* (:class:`~drift.studies.sweep.SuccessCriterion`).
+def claim_verdict(rows: Mapping[str, dict], labels: Sequence[str]) -> dict:
+    """The paper's "stabilized near the reference" for every run in ``labels`` by :data:`CLAIM_OUTCOME`:
+    ``{"holds": bool, "shown": text}``, the text the verdict followed by the counts of :data:`CLAIM_COUNTS` (of each
+    run, by label, if there are several); ``holds`` is True if there is no run.
 
     Parameters
     ----------
     rows : mapping label -> dict
-        Of :func:`case_summaries`; ValueError for a missing label.
+        Of :func:`case_summaries` (or :meth:`RunResult.summary`); ValueError for a missing label.
     labels : sequence of str
-    outcome : {"stabilized", "success", "settled", "converged"}
-        The row entry that decides; ``"success"`` also demands no solver failure.
     """
-    if outcome not in ("stabilized", "success", "settled", "converged"):
-        raise ValueError(f"outcome must be 'stabilized', 'success', 'settled' or 'converged', got {outcome!r}")
     missing = [k for k in labels if k not in rows]
     if missing:
         raise ValueError(f"no case rows for {missing}")
-    return all(bool(rows[k][outcome]) for k in labels)
+    holds = all(bool(rows[k][CLAIM_OUTCOME]) for k in labels)
+
+    def counts(row: Mapping) -> str:
+        return ", ".join(f"{text} {int(row[key])}" for key, text in CLAIM_COUNTS)
+
+    if not labels:
+        beside = "no runs"
+    elif len(labels) == 1:
+        beside = counts(rows[labels[0]])
+    else:
+        beside = "; ".join(f"{k}: {counts(rows[k])}" for k in labels)
+    return {"holds": holds, "shown": f"{'true' if holds else 'false'} ({beside})"}
+
+
+def claim_holds(rows: Mapping[str, dict], labels: Sequence[str]) -> bool:
+    """``claim_verdict(rows, labels)["holds"]``: the verdict of :data:`CLAIM_OUTCOME` alone.
+
+    Parameters
+    ----------
+    rows, labels
+        As for :func:`claim_verdict`.
+    """
+    return claim_verdict(rows, labels)["holds"]
 
 
 def sweep_summary(
@@ -137,7 +177,9 @@ def sweep_summary(
 ) -> dict:
     """The record ``robustness.sweep``: per controller ``"<outcome>_rate"``, ``"<outcome>_by_mu"`` and
     ``"<outcome>_by_dC"`` for ``success``, ``stabilized``, ``settled`` (95 % Wilson intervals), beside the sizes, the
-    seed, the criteria and the step counts (no solve times).
+    seed, the criteria and the step counts (no solve times); and under each controller's name the *strict* rates
+    (:class:`~drift.studies.sweep.SuccessCriterion`: no reference fallback and no capped step either),
+    ``"success_rate_strict"``, ``"success_strict_by_mu"`` and ``"success_strict_by_dC"``.
 
     Parameters
     ----------
@@ -154,6 +196,7 @@ def sweep_summary(
     if missing:
         raise ValueError(f"no success criterion for {missing}")
     runs = {n: list(s.runs) for n, s in sweeps.items()}
+    counts = ("solver_failures", "reference_fallbacks", "capped_steps", "failed_steps", "clipped_steps", "slack_steps")
 
     def total(attr):
         return {n: int(sum(getattr(r, attr) for r in v)) for n, v in runs.items()}
@@ -178,25 +221,65 @@ def sweep_summary(
             for n, c in criteria.items()
             if n in runs
         },
-        **{
-            k: total(k)
-            for k in ("solver_failures", "reference_fallbacks", "failed_steps", "clipped_steps", "slack_steps")
-        },
+        **{k: total(k) for k in counts},
     }
+
+    def rates(n: str, hits: list[bool]) -> tuple:  # overall, by mu, by Delta C, of controller n's outcomes hits
+        v = runs[n]
+        return (
+            wilson_interval(sum(hits), len(hits)).as_dict(),
+            binned_rates([mu_nominal + r.case.d_mu for r in v], hits, sizes.mu_edges),
+            binned_rates([r.case.d_Cx for r in v], hits, sizes.dC_edges),
+        )
+
     for outcome in ("success", "stabilized", "settled"):
-        hits = {n: [bool(getattr(r, outcome)) for r in v] for n, v in runs.items()}
-        out[f"{outcome}_rate"] = {n: wilson_interval(sum(h), len(h)).as_dict() for n, h in hits.items()}
-        out[f"{outcome}_by_mu"] = {
-            n: binned_rates([mu_nominal + r.case.d_mu for r in runs[n]], h, sizes.mu_edges) for n, h in hits.items()
-        }
-        out[f"{outcome}_by_dC"] = {
-            n: binned_rates([r.case.d_Cx for r in runs[n]], h, sizes.dC_edges) for n, h in hits.items()
-        }
+        by = {n: rates(n, [bool(getattr(r, outcome)) for r in v]) for n, v in runs.items()}
+        for i, suffix in enumerate(("rate", "by_mu", "by_dC")):
+            out[f"{outcome}_{suffix}"] = {n: r[i] for n, r in by.items()}
+    taken = sorted(set(runs) & set(out))
+    if taken:
+        raise ValueError(f"controller names {taken} are keys of the sweep record")
+    for n, v in runs.items():
+        strict = rates(n, [bool(r.strict) for r in v])
+        out[n] = dict(zip(("success_rate_strict", "success_strict_by_mu", "success_strict_by_dC"), strict))
     return out
 
 
 ROA_SUCCESS, ROA_CONVERGED, ROA_FAILED = 2, 1, 0
 """Codes of :func:`roa_codes`: success; converged with constraint violations or solver fallbacks; failed."""
+
+
+def roa_summary(result: SweepResult, vy: Sequence[float], gamma: Sequence[float], n_steps: int) -> dict:
+    """The record ``robustness.roa.<controller>`` of a :func:`roa_grid` sweep: ``fraction`` of the grid that
+    succeeds (:class:`~drift.studies.sweep.SuccessCriterion`; reference fallbacks and capped steps count as solved)
+    and ``fraction_strict`` that succeeds with neither, ``success_grid`` (0/1 per point), the grid, and the runs'
+    totals of solver failures, reference fallbacks and capped steps.
+
+    Parameters
+    ----------
+    result : SweepResult
+        The sweep of the grid's cases, which must fill it.
+    vy, gamma : sequence of float
+        The grid's initial v_y (m/s) and gamma (rad/s), of :func:`roa_grid`.
+    n_steps : int
+        Closed-loop steps of a run (recorded).
+    """
+    codes = roa_codes(result, (len(vy), len(gamma)))
+    strict = np.array([r.strict for r in result.runs], dtype=bool)
+    return {
+        "fraction": float(np.mean(codes == ROA_SUCCESS)),
+        "fraction_strict": float(np.mean(strict)),
+        "shape": list(codes.shape),
+        "n_points": int(codes.size),
+        "vy": vy,
+        "gamma": gamma,
+        "n_steps": n_steps,
+        "success_grid": (codes == ROA_SUCCESS).astype(int),
+        **{
+            k: int(sum(getattr(r, k) for r in result.runs))
+            for k in ("solver_failures", "reference_fallbacks", "capped_steps")
+        },
+    }
 
 
 def roa_codes(result: SweepResult, shape: tuple[int, int]) -> np.ndarray:

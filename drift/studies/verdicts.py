@@ -21,7 +21,6 @@ __all__ = [
     "terminal_region_entry",
     "run_verdict",
     "run_summary",
-    "disturbance_rejected",
     "threshold_verdict",
 ]
 
@@ -115,18 +114,6 @@ def run_summary(run: ClosedLoopResult, Q: np.ndarray, tol: float = 1e-6) -> dict
     out["diverged"] = diverged(run, Q)
     out["constraints_respected"] = bool(out["max_constraint_violation"] <= tol)
     return out
-
-
-def disturbance_rejected(run: Any, k_start: int) -> bool:
-    """Whether a sweep run with the disturbance (47) from step ``k_start`` on converged, kept the constraints and had
-    no failed solve from ``k_start`` on.
-
-    Parameters
-    ----------
-    run : drift.studies.sweep.RunResult
-    k_start : int
-    """
-    return bool(run.converged and run.constraints_ok and np.all(run.step_success[k_start:]))
 
 
 def threshold_verdict(

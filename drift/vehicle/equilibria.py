@@ -14,7 +14,6 @@ from typing import Literal
 
 import casadi as ca
 import numpy as np
-import scipy.optimize as so
 
 from .constraints import Box, input_box, state_box
 from .model import VehicleModel
@@ -199,7 +198,9 @@ def find_equilibria(
     roots: list[np.ndarray] = []
     for i, j in cells:
         z0 = [0.5 * (vy_grid[i] + vy_grid[i + 1]), 0.5 * (r_grid[j] + r_grid[j + 1])]
-        sol = so.root(residual, z0, method="hybr", tol=1e-13)
+        from scipy.optimize import root  # on first use: slow to import
+
+        sol = root(residual, z0, method="hybr", tol=1e-13)
         if not sol.success or np.max(np.abs(residual(sol.x))) > tol:
             continue
         z = sol.x

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import scipy.optimize as so
 
 from ._plane_integration import (
     LONGITUDINAL,
@@ -395,7 +394,9 @@ def frozen_fixed_point(model: VehicleModel, delta: float, vx: float, Fxr: float,
     def f(z: np.ndarray) -> np.ndarray:
         return model.car_rates(np.array([z[0], z[1], vx]), delta, Fxr)[:2]
 
-    sol = so.root(f, np.asarray(guess, dtype=float), method="hybr", tol=1e-13)
+    from scipy.optimize import root  # on first use: slow to import
+
+    sol = root(f, np.asarray(guess, dtype=float), method="hybr", tol=1e-13)
     if not sol.success or np.max(np.abs(f(sol.x))) > 1e-8:
         raise ValueError(f"no fixed point of the frozen plane found near {guess!r}: {sol.message}")
     return sol.x

@@ -17,7 +17,6 @@ from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
-import scipy.linalg as sla
 
 from ..errors import DomainError
 from .constraints import Box, input_box, state_box
@@ -184,7 +183,9 @@ class TransformedSystem:
             A_c, B_c = self.continuous_linearization()
             M = np.zeros((5, 5))
             M[:3, :3], M[:3, 3:] = A_c, B_c
-            E = sla.expm(M * self.Ts)  # [[expm(A_c Ts), int_0^Ts expm(A_c s) ds B_c], [0, I]]
+            from scipy.linalg import expm  # on first use: slow to import
+
+            E = expm(M * self.Ts)  # [[expm(A_c Ts), int_0^Ts expm(A_c s) ds B_c], [0, I]]
             return E[:3, :3], E[:3, 3:]
         if "jac" not in self._cache:
             a, b = ca.SX.sym("a", 3), ca.SX.sym("b", 2)

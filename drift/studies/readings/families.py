@@ -204,8 +204,8 @@ class ReadingSettings:
     n_samples: int = 200
     """Samples per level of the decrease check, >= 1."""
     alpha_rtol: float = 0.05
-    """Relative width at which the bisection on the decrease level stops, in (0, 1) (coarser than notebook 04's
-    proved level)."""
+    """Relative width at which the bisection on the sampled decrease level stops, in (0, 1): ``alpha_decrease`` is the
+    lower end of a bracket this wide (coarser than notebook 04's sampled and proved levels)."""
     decrease: bool = True
     """Compute the decrease level (the slow part); False records None for it and for alpha."""
     deltas_deg: tuple[float, ...] = FIG2_STEERING_DEG

@@ -39,6 +39,7 @@ from .rear_limit import paper_references, score_reading
 from .scoring import FamilyScore, score_family
 
 __all__ = [
+    "decrease_level_method",
     "discretization_numbers",
     "dmdc_numbers",
     "score_rear_limits",
@@ -46,6 +47,21 @@ __all__ = [
     "score_dmdc",
     "readings_record",
 ]
+
+
+def decrease_level_method(settings: ReadingSettings = ReadingSettings()) -> str:
+    """How :func:`discretization_numbers` obtains ``alpha_decrease``, with the tolerance and effort of ``settings``.
+
+    Parameters
+    ----------
+    settings : ReadingSettings
+    """
+    return (
+        f"sampled, not proved: the lower end lo of a bisection [lo, hi], hi / lo - 1 <= {settings.alpha_rtol:g}, of "
+        f"the decrease check of drift.proof.sampled.estimate_alpha ({settings.n_samples} seeded samples per level, "
+        f'seed {settings.alpha_seed}, and local searches) on the reading\'s map f~ of the "clip" model: the check '
+        "held at lo and failed at hi"
+    )
 
 
 def _decrease_level(
@@ -79,9 +95,10 @@ def _decrease_level(
 
 def discretization_numbers(discretization: str, settings: ReadingSettings = ReadingSettings()) -> dict:
     """Every number the discretization of (15) affects: ``K``, ``P`` (40)-(41) at (36); ``alpha_state_set``,
-    ``alpha_input_set`` (on the symmetric sets (38)), ``alpha_decrease`` (sampled) and their minimum ``alpha``;
-    ``K_D``, ``P_bar`` (45)-(46) of the DMDc model of data from this map at (43); the RMSE (42) against this map and
-    against RK4 (``rmse_percent``, ``rmse_percent_rk4``).
+    ``alpha_input_set`` (on the symmetric sets (38)), ``alpha_decrease`` (sampled, :func:`decrease_level_method`,
+    recorded as ``alpha_method`` with ``alpha_rtol``) and their minimum ``alpha``; ``K_D``, ``P_bar`` (45)-(46) of the
+    DMDc model of data from this map at (43); the RMSE (42) against this map and against RK4 (``rmse_percent``,
+    ``rmse_percent_rk4``).
 
     Parameters
     ----------
@@ -106,6 +123,8 @@ def discretization_numbers(discretization: str, settings: ReadingSettings = Read
         "alpha_input_set": a_u,
         "alpha_decrease": a_d,
         "alpha": None if a_d is None else min(a_x, a_u, a_d),
+        "alpha_method": decrease_level_method(settings) if settings.decrease else None,
+        "alpha_rtol": settings.alpha_rtol if settings.decrease else None,
         "K_D": tk.K,
         "P_bar": tk.P,
         "rmse_percent": validate(kmpc, model, *val).rmse_percent,

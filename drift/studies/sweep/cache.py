@@ -24,7 +24,7 @@ __all__ = ["code_version", "input_key", "RunCache", "default_cache_dir", "NON_NU
 NON_NUMERICAL_PREFIXES: tuple[str, ...] = ("drift.results", "drift.report", "drift.plots")
 """``drift`` modules and packages of file paths, the report and figures only, left out of :func:`code_version`."""
 
-CACHE_FORMAT = 6
+CACHE_FORMAT = 7
 """Version of the entry layout and of the key, part of every key: raise it when either changes."""
 
 

@@ -42,8 +42,11 @@ class SuccessCriterion:
 
     A run succeeds if (i) it ran all steps, (ii) over the last ``window`` samples every |dx_i| <= max(rel_tol
     |x_ref_i|, abs_tol_i), (iii) states stayed in Delta X (17b) and inputs in Delta U (17a) up to ``constraint_tol``,
-    and (iv) no solve failed. It is *stabilized* if (i)-(iii) hold (the fallback inputs are part of the controller),
-    and *settled* if (i) and (iii) hold and each component varies by at most its tolerance over the window.
+    and (iv) no solve failed; a step answered by the reference path or by a solver's best iterate after a work cap
+    (:attr:`~drift.control.base.ControlResult.capped`) is a solved step. It is *strict* if it succeeds and (v) no step
+    was answered by the reference path and none by a capped solver, *stabilized* if (i)-(iii) hold (the fallback
+    inputs are part of the controller), and *settled* if (i) and (iii) hold and each component varies by at most its
+    tolerance over the window.
     """
 
     rel_tol: float = 0.05
@@ -98,6 +101,8 @@ class RunResult:
     """The case run."""
     success: bool
     """(i)-(iv) hold."""
+    strict: bool
+    """(i)-(v) hold: a success without reference fallbacks and capped steps."""
     stabilized: bool
     """(i)-(iii) hold: solver failures allowed."""
     settled: bool
@@ -110,6 +115,8 @@ class RunResult:
     """Steps whose solve failed (the controller's fallback input was applied)."""
     reference_fallbacks: int
     """Steps where a fast path failed and its reference path answered."""
+    capped_steps: int
+    """Steps a solver's best iterate answered after a work cap (solved steps of (iv))."""
     failed_steps: int
     """``solver_failures`` plus the step at which the plant left its domain, if it did."""
     clipped_steps: int
@@ -138,6 +145,8 @@ class RunResult:
     """Whether each step's solve succeeded, (n,)."""
     reference_fallback: np.ndarray = field(compare=False, repr=False)
     """Steps answered by the reference path, (n,)."""
+    capped: np.ndarray = field(compare=False, repr=False)
+    """Steps answered by a solver's best iterate after a work cap, (n,)."""
     solve_time: np.ndarray = field(compare=False, repr=False)
     """Wall time of each controller call, (n,) (s)."""
     from_cache: bool = field(default=False, compare=False)
@@ -167,6 +176,7 @@ class RunResult:
             system=system,
             reference_fallback=self.reference_fallback,
             du_applied=self.du_applied,
+            capped=self.capped,
         )
 
     def summary(self) -> dict:
@@ -174,12 +184,14 @@ class RunResult:
         return {
             "steady_state_error": list(self.steady_state_error),
             "success": self.success,
+            "strict": self.strict,
             "stabilized": self.stabilized,
             "settled": self.settled,
             "converged": self.converged,
             "constraints_ok": self.constraints_ok,
             "solver_failures": self.solver_failures,
             "reference_fallbacks": self.reference_fallbacks,
+            "capped_steps": self.capped_steps,
             "failed_steps": self.failed_steps,
             "clipped_steps": self.clipped_steps,
             "slack_steps": self.slack_steps,
@@ -196,12 +208,14 @@ class RunResult:
             for k in (
                 "controller",
                 "success",
+                "strict",
                 "stabilized",
                 "settled",
                 "converged",
                 "constraints_ok",
                 "solver_failures",
                 "reference_fallbacks",
+                "capped_steps",
                 "failed_steps",
                 "clipped_steps",
                 "slack_steps",
@@ -222,6 +236,7 @@ class RunResult:
             "du_applied": self.du_applied,
             "step_success": self.step_success,
             "reference_fallback": self.reference_fallback,
+            "capped": self.capped,
             "solve_time": self.solve_time,
         }
 
@@ -299,7 +314,7 @@ def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion
         what = "|x_ref|"
     violation = result.max_constraint_violation()
     constraints_ok = violation <= criterion.constraint_tol
-    failures = result.solver_failures
+    failures, fallbacks, capped = result.solver_failures, result.reference_fallbacks, result.capped_steps
     terminated = re.sub(r"^plant left its domain at step (\d+): stopped", r"stopped at step \1:", result.terminated)
     reasons = []
     if terminated:
@@ -310,16 +325,19 @@ def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion
         reasons.append(f"constraint violation {violation:.4g}")
     if failures:
         reasons.append(f"{failures} solver failures")
+    success = converged and constraints_ok and failures == 0
     return RunResult(
         controller=controller,
         case=case,
-        success=converged and constraints_ok and failures == 0,
+        success=success,
+        strict=success and fallbacks == 0 and capped == 0,
         stabilized=converged and constraints_ok,
         settled=settled and constraints_ok,
         converged=converged,
         constraints_ok=constraints_ok,
         solver_failures=failures,
-        reference_fallbacks=result.reference_fallbacks,
+        reference_fallbacks=fallbacks,
+        capped_steps=capped,
         failed_steps=result.failed_steps,
         clipped_steps=result.clipped_steps,
         slack_steps=result.slack_steps,
@@ -334,6 +352,7 @@ def evaluate(result: ClosedLoopResult, case: RunCase, controller: str, criterion
         du_applied=result.du_applied,
         step_success=result.step_success,
         reference_fallback=result.reference_fallback,
+        capped=result.capped,
         solve_time=result.solve_time,
     )
 
