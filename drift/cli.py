@@ -23,7 +23,7 @@ from pathlib import Path
 from .arguments import bounded
 from .vehicle.params import PAPER_PARAMS
 
-__all__ = ["simulate_main", "CONTROLLERS", "VARIANTS", "MAX_STEPS", "MU_MAX"]
+__all__ = ["simulate_main", "CONTROLLERS", "VARIANTS", "PLOT_FORMATS", "MAX_STEPS", "MU_MAX"]
 
 MAX_STEPS = 10_000
 """Largest ``--steps``: 100 s of driving at T_s = 0.01 s."""
@@ -35,15 +35,17 @@ checked before any solver is imported (tests/test_cli.py checks that they are th
 VARIANTS = ("paper", "soft", "offset_free")
 """The values of ``--variant``: :data:`drift.scenarios.VARIANTS`, typed here for the same reason."""
 
+PLOT_FORMATS = ("eps", "jpeg", "jpg", "pdf", "png", "ps", "svg", "svgz", "tif", "tiff", "webp")
+"""The suffixes ``--plot`` accepts: formats matplotlib writes with its own backends (a subset of
+:func:`drift.plots.style.figure_formats`, typed here so that a bad path is refused before matplotlib is imported)."""
+
 MU_MAX = 2.0
 """Largest ``--mu``: no tire-road friction coefficient exceeds 2."""
 
 
 def _plot_file(text: str) -> Path:
     """The ``--plot`` path, if matplotlib writes its suffix and its directory exists and takes a new file."""
-    from .plots.style import figure_formats
-
-    path, formats = Path(text), figure_formats()
+    path, formats = Path(text), PLOT_FORMATS
     if path.suffix.lstrip(".").lower() not in formats:
         raise argparse.ArgumentTypeError(f"cannot write a figure to {text!r}: its suffix is not one of {formats}")
     if path.is_dir() or not path.parent.is_dir():

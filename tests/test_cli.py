@@ -189,6 +189,12 @@ def test_the_command_lines_parse_numbers_in_one_place():
         assert "bounded(" in text and "int(text)" not in text and "float(text)" not in text
 
 
+def test_the_plot_formats_are_matplotlibs():
+    from drift.plots.style import figure_formats
+
+    assert set(cli.PLOT_FORMATS) <= set(figure_formats())
+
+
 def test_the_choices_are_the_librarys():
     # typed in drift.cli so that a bad argument is refused before any solver is imported; the same names
     from drift.scenarios import VARIANTS
@@ -196,19 +202,23 @@ def test_the_choices_are_the_librarys():
     assert cli.CONTROLLERS == dependable.CONTROLLERS and cli.VARIANTS == tuple(VARIANTS)
 
 
-def test_a_refused_argument_imports_no_solver():
-    # a fresh interpreter: parsing and refusing --mu -1 loads no optimizer (SciPy's, cvxpy, DAQP) and no solver module
+@pytest.mark.parametrize("refused", [["--mu", "-1"], ["--dC", "-100"], ["--steps", "10000000"], ["--plot", "x.xyz"]])
+def test_a_refused_argument_imports_no_solver(refused):
+    # a fresh interpreter: refusing a bad value loads no optimizer (SciPy's, cvxpy, DAQP), no solver module and no
+    # matplotlib, so that the refusal comes at once
     code = (
         "import sys\n"
         "from drift.cli import simulate_main\n"
         "try:\n"
-        "    simulate_main(['--controller', 'nmpc', '--mu', '-1'])\n"
+        f"    simulate_main(['--controller', 'nmpc', *{refused!r}])\n"
         "except SystemExit as exc:\n"
         "    assert exc.code == 2\n"
-        "names = ('scipy.optimize', 'cvxpy', 'daqp', 'drift.control.nmpc', 'drift.scenarios')\n"
+        "else:\n"
+        "    raise AssertionError('not refused')\n"
+        "names = ('scipy.optimize', 'cvxpy', 'daqp', 'matplotlib', 'drift.control.nmpc', 'drift.scenarios')\n"
         "print(sorted(m for m in names if m in sys.modules))\n"
     )
     import subprocess
 
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
