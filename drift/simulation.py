@@ -71,6 +71,14 @@ class ClosedLoopResult:
     trace: Any = field(default=None, repr=False)
     """What the plant recorded beyond dx (:meth:`ClosedLoopPlant.trace`); None for the 3-DOF plant."""
 
+    def __repr__(self) -> str:
+        return (
+            f"ClosedLoopResult(steps={len(self.du)}, converged={self.converged()}, solver_failures="
+            f"{self.solver_failures}, reference_fallbacks={self.reference_fallbacks}, "
+            f"capped_steps={self.capped_steps}, slack_steps={self.slack_steps}, clipped_steps={self.clipped_steps}, "
+            f"terminated={self.terminated!r})"
+        )
+
     def __post_init__(self) -> None:
         n = len(self.solve_time)
         if self.solver_time is None:
@@ -167,7 +175,12 @@ class ClosedLoopResult:
         return float(max(np.max(sx), np.max(su)))
 
     def summary(self, **converged_kwargs) -> dict:
-        """The run's record in ``results.json`` (no solve times: they belong to :mod:`drift.bench`).
+        """The run's record in ``results.json`` (no solve times: they belong to :mod:`drift.bench`): :meth:`converged`,
+        the final error, :meth:`max_constraint_violation` and the counts of the properties of the same names.
+
+        ``clipped_steps`` counts the steps whose commanded force the plant saturated at its tires' friction limits
+        mu F_z (4a), (4b): what the tires do with a force beyond them, not a failure. A controller that plans at the
+        limits, as at a drift, is clipped often, and more so on a plant with less friction than its model.
 
         Parameters
         ----------

@@ -457,3 +457,35 @@ def test_the_plant_level_is_refuted_on_the_prediction_map(nmpc_terminal, predict
     P, Qs = nmpc_terminal.P, nmpc_terminal.Q_star
     assert nxt @ P @ nxt - dx @ P @ dx + dx @ Qs @ dx > 0
     assert dx @ P @ dx <= alpha * (1 + 1e-12)
+
+
+def test_the_sampled_estimate_on_the_prediction_map_respects_its_proofs(nmpc_system, nmpc_terminal, prediction, rng):
+    from drift.proof.sampled import estimate_alpha
+    from drift.scenarios.dependable import PROVED_ALPHA
+
+    dx, du = rng.uniform(-0.5, 0.5, (6, 3)), rng.uniform(-500.0, 500.0, (6, 2))
+    stacked = prediction.step(dx, du)  # the ModelMap's own NumPy step: each point as CasADi evaluates it alone
+    assert np.array_equal(stacked, np.array([np.array(prediction.casadi_step(a, b)).ravel() for a, b in zip(dx, du)]))
+    est = estimate_alpha(prediction, nmpc_terminal)
+    # no sample can violate the decrease below the level proved on this map; 169.45, below the level proved on the
+    # plant's map (notebook 04), is refuted on this one by a proved counterexample (the test above)
+    assert PROVED_ALPHA <= est.alpha_decrease < 169.45 <= estimate_alpha(nmpc_system, nmpc_terminal).alpha_decrease
+
+
+# ------------------------------------------------------------------ progress
+def test_the_proofs_progress_is_silent_when_off_and_on_stderr_when_forced(synthetic, capsys):
+    system, terminal = synthetic
+    boxes = (_box([5.0, 5.0]), _box([5.0]))
+    quiet = certify_alpha(system, terminal, *boxes, rtol=0.01, model="synthetic", progress=False)
+    assert capsys.readouterr() == ("", "")
+    certify_alpha(system, terminal, *boxes, rtol=0.01, model="synthetic")  # default: off, stderr is no terminal here
+    assert capsys.readouterr() == ("", "")
+    shown = certify_alpha(system, terminal, *boxes, rtol=0.01, model="synthetic", progress=True)
+    out, err = capsys.readouterr()
+    assert out == "" and "alpha = " in err and "boxes" in err
+    assert shown.record() | {"seconds": 0, "attempts": 0} == quiet.record() | {"seconds": 0, "attempts": 0}
+    assert [a[:2] for a in shown.decrease.attempts] == [a[:2] for a in quiet.decrease.attempts]  # the same proof
+    prove_decrease(system, terminal, 0.5 * ALPHA_STAR, progress=True)
+    assert "alpha = " in capsys.readouterr().err
+    prove_alpha(system, terminal, alpha_max=1.0, rtol=0.1, progress=False)
+    assert capsys.readouterr() == ("", "")

@@ -1,14 +1,15 @@
-"""``python -m drift simulate`` (drift.cli) refuses what is not physical before it simulates; the argument types of
-the command lines (drift.arguments).
+"""``python -m drift simulate`` (drift.cli) refuses what is not physical before it simulates, and says whether the loop
+settled, in words, in its JSON and in its exit status; the argument types of the command lines (drift.arguments).
 
 Every bad invocation must exit with status 2, name the bad value, and never reach the closed loop: the
 simulation is replaced by one that fails the test if it is called, and the call must return within a second
-(the imports are made once, beforehand).
+(the imports are made once, beforehand). The verdicts are checked against the printed states, judged here.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -200,6 +201,7 @@ def test_the_choices_are_the_librarys():
     from drift.scenarios import VARIANTS
 
     assert cli.CONTROLLERS == dependable.CONTROLLERS and cli.VARIANTS == tuple(VARIANTS)
+    assert cli.TOLERANCE == dependable.SETTLE_TOLERANCE and cli.WINDOW == dependable.SETTLE_WINDOW
 
 
 @pytest.mark.parametrize("refused", [["--mu", "-1"], ["--dC", "-100"], ["--steps", "10000000"], ["--plot", "x.xyz"]])
@@ -222,3 +224,162 @@ def test_a_refused_argument_imports_no_solver(refused):
 
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+# ------------------------------------------------------------------------------------------------- the verdict
+RUNAWAY = ["--controller", "kmpc", "--variant", "offset_free", "--mu", "1.05", "--dC", "0.1", "--disturbance"]
+"""The Koopman-MPC's offset-free variant on a plant with more friction and air resistance: v_x runs away."""
+
+SETTLES = ["--controller", "lqr"]
+"""The LQR on the nominal plant for 5 s: it settles."""
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """The closed loops of the command lines here, each run once (the command line's scenario, memoized)."""
+    cache, real = {}, dependable.run_scenario
+
+    def run(*args, **kwargs):
+        key = repr((args, sorted(kwargs.items())))
+        if key not in cache:
+            cache[key] = real(*args, **kwargs)
+        return cache[key]
+
+    return run
+
+
+@pytest.fixture()
+def memo(runs, monkeypatch):
+    monkeypatch.setattr(dependable, "run_scenario", runs)
+
+
+def _main(argv: list[str], capsys) -> tuple[int, str]:
+    code = simulate_main(argv)
+    return code, capsys.readouterr().out
+
+
+def _judged_here(x: list, controller: str, outputs: str) -> float:
+    """max |y - y_ref| / |y_ref| over the last 50 samples of the printed states: the states or beta and gamma."""
+    import numpy as np
+
+    x, x_ref = np.array(x[-50:]), dependable.scenario_system(controller).x_ref
+    if outputs == "states":
+        return float(np.max(np.abs(x - x_ref) / np.abs(x_ref)))
+    beta, beta_ref = np.arctan(x[:, 0] / x[:, 2]), np.arctan(x_ref[0] / x_ref[2])
+    return float(max(np.max(np.abs(beta / beta_ref - 1)), np.max(np.abs(x[:, 1] / x_ref[1] - 1))))
+
+
+def test_a_run_that_does_not_settle_says_so_and_exits_1(memo, capsys):
+    code, out = _main(RUNAWAY, capsys)
+    assert code == cli.EXIT_NOT_SETTLED == 1
+    text = " ".join(out.split())
+    assert "not settled: the tracked outputs beta, gamma are" in text
+    assert "over the last 50 samples (tolerance 5 %)" in text
+    assert "kmpc (offset_free variant) on a plant with mu = 1.05" in text and "the disturbance (47)" in text
+    for term in ("solver failures", "reference fallbacks", "capped steps", "steps with slack", "clipped steps"):
+        assert term in text
+    assert "rejected targets" in text and "flagged targets" not in text
+    assert "exit status 1: did not settle" in text
+    # the same verdict in the JSON, and the error judged here from the printed states
+    code, out = _main([*RUNAWAY, "--json"], capsys)
+    payload = json.loads(out)
+    v = payload["verdict"]
+    assert code == v["exit_status"] == 1 and v["settled"] is False
+    assert v["judged"] == ["beta", "gamma"] and v["tolerance"] == 0.05 and v["window"] == 50
+    assert v["error"] == pytest.approx(_judged_here(payload["x"], "kmpc", "tracked"), rel=1e-9) and v["error"] > 0.05
+    for count in ("solver_failures", "reference_fallbacks", "capped_steps", "slack_steps", "clipped_steps"):
+        assert v[count] == payload[count]
+    assert v["flagged_targets"] == payload["flagged_targets"] > 0 and v["steps"] == 500
+    # a tolerance above the error settles it: the verdict follows --tolerance
+    code, out = _main([*RUNAWAY, "--tolerance", "0.5", "--json"], capsys)
+    assert code == 0 and json.loads(out)["verdict"]["settled"] is True
+
+
+def test_a_run_that_settles_exits_0_and_says_within_what(memo, capsys):
+    code, out = _main(SETTLES, capsys)
+    assert code == cli.EXIT_SETTLED == 0
+    text = " ".join(out.split())
+    assert "settled: the states v_y, gamma, v_x within" in text and "exit status 0: settled" in text
+    code, out = _main([*SETTLES, "--json"], capsys)
+    payload = json.loads(out)
+    v = payload["verdict"]
+    assert code == v["exit_status"] == 0 and v["settled"] and v["judged"] == ["vy", "gamma", "vx"]
+    assert v["error"] == pytest.approx(_judged_here(payload["x"], "lqr", "states"), rel=1e-9) and v["error"] <= 0.05
+    assert v["solver_failures"] == 0 and v["terminated"] == "" and v["reason"] == ""
+
+
+def test_a_run_too_short_for_the_window_is_not_settled(memo, capsys):
+    code, out = _main([*SETTLES, "--steps", "20", "--json"], capsys)
+    v = json.loads(out)["verdict"]
+    assert code == 1 and not v["settled"] and v["error"] is None and "20 steps" in v["reason"]
+
+
+def test_exit_status_separates_failures_from_not_settling():
+    assert cli.exit_status({"settled": True, "solver_failures": 0}) == 0
+    assert cli.exit_status({"settled": True, "solver_failures": 2}) == cli.EXIT_SOLVER_FAILURES == 3
+    assert cli.exit_status({"settled": False, "solver_failures": 2}) == 1
+    assert cli.EXIT_BAD_ARGUMENT == 2 and set(cli.EXIT_STATUS) == {0, 1, 2, 3}
+
+
+def test_help_names_the_controllers_shows_every_default_and_explains_the_output(capsys):
+    with pytest.raises(SystemExit):
+        simulate_main(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "nmpc: the NMPC of Problem 1 (Section 4.1)" in out and "(36)" in out
+    assert "kmpc: the Koopman-MPC of Problem 3" in out and "(Section 4.2)" in out and "(43)" in out
+    assert "lqr: the LQR state feedback (40)" in out
+    parser = cli._parser("drift")
+    for action in parser._actions:
+        if action.dest in ("help", "controller"):
+            continue
+        help_text = " ".join((action.help % {"default": action.default}).split())
+        assert "(default: " in help_text, action.dest
+        if action.default not in (None, False):
+            shown = f"{action.default:g}" if isinstance(action.default, float) else str(action.default)
+            assert f"(default: {shown}" in help_text, action.dest
+        assert help_text in out, action.dest
+    assert f"(default: {PAPER_PARAMS.mu:g}, Table 1's)" in out and "(default: 500, 5 s)" in out
+    assert "-1.2 0.2 -2 of Section 4.1" in out and "-1 0.2 -2 of Section 4.2" in out
+    for term, text in cli.TERMS.items():
+        assert f"{term} {' '.join(text.split())}" in out
+    for code, text in cli.EXIT_STATUS.items():
+        assert f"{code} {text}" in out
+
+
+def test_the_help_states_the_papers_initial_states_and_disturbance():
+    from drift.scenarios import KOOPMAN_DX0, NMPC_DX0, PAPER_DISTURBANCE
+
+    assert list(NMPC_DX0) == [-1.2, 0.2, -2] and list(KOOPMAN_DX0) == [-1, 0.2, -2]
+    assert (PAPER_DISTURBANCE.k_start, PAPER_DISTURBANCE.k_end) == (55, 65)
+
+
+def test_the_plot_names_the_scenario_and_labels_every_line(runs, memo, tmp_path, capsys):
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_rgba
+
+    out = tmp_path / "runaway.png"
+    assert simulate_main([*RUNAWAY, "--plot", str(out)]) == 1
+    assert out.stat().st_size > 0
+    from drift.plots.scenario import figure_scenario
+
+    scenario = runs("kmpc", "offset_free", mu=1.05, dC=0.1, dx0=None, steps=500, disturbance=True)
+    fig = figure_scenario(scenario)
+    title = fig._suptitle.get_text()
+    for part in ("kmpc", "offset_free", r"$\mu$ = 1.05", r"$\Delta C$ = +0.1", "with the disturbance (47)"):
+        assert part in title
+    assert "not settled" in title and r"$\beta$, $\gamma$" in title and "tolerance 5 %" in title
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    entries = {t.get_text() for lg in legends for t in lg.get_texts()}
+    assert {"kmpc (offset_free)", "reference", "input limits U (12a) of the controller"} <= entries
+    assert any(e.startswith("plant's friction limits") for e in entries)  # mu = 1.05: the plant's limits lie apart
+
+    def key(line):
+        return to_rgba(line.get_color()), str(line.get_linestyle()), line.get_marker()
+
+    labelled = {key(h) for lg in legends for h in lg.legend_handles}
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            assert key(line) in labelled, (ax.get_ylabel(), line.get_label())
+    assert not fig.axes[0].spines["top"].get_visible()  # the project's style (drift.plots.style.STYLE)
+    plt.close(fig)
+    capsys.readouterr()

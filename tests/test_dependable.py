@@ -158,24 +158,30 @@ def test_offset_free_koopman_removes_the_offset_that_soft_keeps(kmpc_penalty_sma
     assert isinstance(dependable_kmpc("paper", design), type(design.controller(solver="daqp")))
 
 
-def test_capped_steps_are_counted_in_the_cli_json_the_summary_line_and_the_record():
+def test_capped_steps_are_counted_in_the_cli_json_the_report_and_the_record():
     """The soft NMPC's capped SQP answers the transient's hardest steps with its best iterate: the JSON of
-    ``python -m drift simulate``, its printed summary and ``dependable.*`` count them apart from the failures."""
-    from drift.cli import _summary
+    ``python -m drift simulate``, its verdict, its printed report and ``dependable.*`` count them apart from the
+    failures."""
+    import re
+
+    from drift.cli import _report
     from drift.realtime.sqp import CAP_STATUS
 
     scenario = run_scenario("nmpc", "soft", steps=40)
     by_status = sum(any(c in s for c in CAP_STATUS.values()) for s in scenario.run.status)
     payload = scenario.as_json()
-    assert payload["capped_steps"] == by_status > 0 and payload["solver_failures"] == 0
+    assert payload["capped_steps"] == payload["verdict"]["capped_steps"] == by_status > 0
+    assert payload["solver_failures"] == 0
     assert dependable_record(scenario)["capped_steps"] == by_status
-    assert f"capped steps {by_status}," in _summary(payload)
+    assert re.search(rf"^capped steps +{by_status} ", _report(payload), re.MULTILINE)
+    assert f"capped_steps={by_status}," in repr(scenario) and len(repr(scenario)) < 400
 
 
 def test_cli_prints_json_and_saves_a_plot(tmp_path, capsys):
     out = tmp_path / "run.png"
-    assert simulate_main(["--controller", "lqr", "--steps", "60", "--json", "--plot", str(out)]) == 0
+    assert simulate_main(["--controller", "lqr", "--steps", "60", "--json", "--plot", str(out)]) == 1  # 0.6 s: too soon
     payload = json.loads(capsys.readouterr().out)
+    assert payload["verdict"]["settled"] is False and payload["verdict"]["exit_status"] == 1
     assert len(payload["x"]) == 61 and len(payload["u_applied"]) == 60 and len(payload["u_commanded"]) == 60
     assert payload["plant"]["mu"] == pytest.approx(0.75) and payload["tracked"] == ["beta", "gamma"]
     assert out.stat().st_size > 0
@@ -278,6 +284,9 @@ def test_cli_offset_free_holds_the_tracked_outputs_at_the_corners(controller, mu
     assert out["plant"]["mu"] == pytest.approx(mu) and out["plant"]["dC"] == pytest.approx(dC)
     assert out["solver_failures"] == 0 and out["reference_fallbacks"] == 0 and out["terminated"] == ""
     assert out["settled_error_tracked"] <= 0.005
+    verdict = out["verdict"]
+    assert verdict["settled"] and verdict["exit_status"] == 0 and verdict["judged"] == ["beta", "gamma"]
+    assert verdict["error"] == out["settled_error_tracked"]
     # judged independently from the printed states: sideslip and yaw rate of the last 50 samples
     from drift.studies.dependable import scenario_system
 
@@ -285,3 +294,23 @@ def test_cli_offset_free_holds_the_tracked_outputs_at_the_corners(controller, mu
     beta, beta_ref = np.arctan(x[:, 0] / x[:, 2]), np.arctan(x_ref[0] / x_ref[2])
     assert np.max(np.abs(beta - beta_ref)) <= 0.005 * abs(beta_ref)
     assert np.max(np.abs(x[:, 1] - x_ref[1])) <= 0.005 * abs(x_ref[1])
+
+
+def test_a_soft_nmpc_for_another_system_runs_at_a_level_proved_for_its_prediction_map(capsys):
+    # the Koopman-MPC's reference (43): another system whose proof takes seconds, not the minutes of a new car
+    from drift.control.terminal import lqr_terminal
+    from drift.scenarios import KOOPMAN_REFERENCE, PAPER_KAPPA, PAPER_Q, PAPER_R, reference_system
+    from drift.scenarios.dependable import proved_alpha, variant_alpha
+
+    system = reference_system(KOOPMAN_REFERENCE)
+    soft = dependable_nmpc("soft", system, "ipopt", penalty=SoftPenalty(1.0, 1.0), progress=False)
+    assert capsys.readouterr() == ("", "")
+    assert soft.alpha != PROVED_ALPHA
+    ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
+    proof = prove_decrease(prediction_system(soft), ti, soft.alpha)  # proved again, on the map it predicts with
+    assert proof.proved, proof.summary()
+    a_x, a_u = proved_set_levels(ti.P, ti.K, system.state_set.symmetric(), system.input_set.symmetric())
+    assert soft.alpha <= min(a_x, a_u)
+    # the level is proved once per process and system: the other variants and a second call reuse it
+    assert proved_alpha(system) == variant_alpha("soft", system) == soft.alpha
+    assert 0 < variant_alpha("offset_free", system) < soft.alpha

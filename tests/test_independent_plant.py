@@ -56,7 +56,7 @@ def test_terminal_level_is_proved_and_no_sample_violates_it(setup):
 
 
 def test_koopman_mpc_holds_its_own_model_by_the_criterion(setup):
-    m = run_on_model("kmpc_paper", setup, steps=HOLD_WINDOW + 50)
+    m = run_on_model("kmpc_paper", setup, steps=2 * HOLD_WINDOW)
     x = np.asarray(m.run.x)
     beta = np.arctan2(x[:, 0], x[:, 2])
     assert m.verdict.held and m.verdict.reason == ""
@@ -66,33 +66,60 @@ def test_koopman_mpc_holds_its_own_model_by_the_criterion(setup):
     err_beta = np.max(np.abs(beta[-HOLD_WINDOW:] / np.arctan2(ref[0], ref[2]) - 1))
     err_gamma = np.max(np.abs(x[-HOLD_WINDOW:, 1] / ref[1] - 1))
     assert m.verdict.settled_error_tracked == pytest.approx(max(err_beta, err_gamma), rel=1e-9)
+    assert m.verdict.window == HOLD_WINDOW
 
 
 def test_verdict_against_a_far_reference_says_why(setup):
-    m = run_on_model("kmpc_paper", setup, steps=HOLD_WINDOW + 10)
+    m = run_on_model("kmpc_paper", setup, steps=2 * HOLD_WINDOW)
     far = setup.system.x_ref * np.array([1.0, 1.2, 1.0])  # a yaw rate 20 % higher
     v = hold_verdict(m.run, far)
     assert not v.held and "tracked outputs" in v.reason and v.settled_error_tracked > 0.1
-    short = hold_verdict(m.run, setup.system.x_ref, window=HOLD_WINDOW + 20)
-    assert not short.held and short.reason == "run shorter than the window"
     with pytest.raises(ValueError, match="window"):
         hold_verdict(m.run, far, window=0)
+
+
+def test_a_run_too_short_for_the_window_is_refused_and_the_study_judges_its_second_half(setup):
+    # a 2 s run: the default window of 2 s would judge the start-up from dx(0)
+    m = run_on_model("kmpc_paper", setup, steps=HOLD_WINDOW)
+    message = f"the run has {HOLD_WINDOW} steps (2 s), too few for a window of {HOLD_WINDOW} samples (2 s)"
+    with pytest.raises(ValueError, match=re.escape(message)) as exc:
+        hold_verdict(m.run, setup.system.x_ref)
+    assert f"at least {2 * HOLD_WINDOW} steps" in str(exc.value) and f"at most {HOLD_WINDOW // 2}" in str(exc.value)
+    with pytest.raises(ValueError, match="too few for a window"):
+        hold_verdict(m.run, setup.system.x_ref, window=HOLD_WINDOW // 2 + 1)
+    # the study's run judges the last half, and says so
+    assert m.verdict.window == HOLD_WINDOW // 2 and len(m.verdict.beta_last) == HOLD_WINDOW // 2
+    again = hold_verdict(m.run, setup.system.x_ref, window=HOLD_WINDOW // 2)
+    assert repr(again) == repr(m.verdict)
+    np.testing.assert_array_equal(again.beta_last, m.verdict.beta_last)
+    assert f"window={HOLD_WINDOW // 2}," in repr(m.verdict) and f"window={HOLD_WINDOW // 2}," in repr(m)
+
+
+def test_a_run_that_stopped_early_is_judged_not_refused(setup):
+    from dataclasses import replace
+
+    m = run_on_model("kmpc_paper", setup, steps=30)
+    stopped = replace(m.run, terminated="plant left its domain at step 30: x = [0. 0. 0.]")
+    v = hold_verdict(stopped, setup.system.x_ref)
+    assert not v.held and v.reason == stopped.terminated and v.settled_error_tracked == np.inf
 
 
 def test_late_failures_count_only_the_last_window(setup):
     m = run_on_model("nmpc_paper", setup, steps=HOLD_WINDOW + 60)
     failed = np.flatnonzero(~np.asarray(m.run.step_success))
+    window = m.verdict.window
+    assert window == (HOLD_WINDOW + 60) // 2  # shorter than 2 HOLD_WINDOW: the second half is judged
     assert m.verdict.solver_failures == len(failed) > 0
-    assert m.verdict.failures_last_window == int(np.sum(failed >= len(m.run.step_success) - HOLD_WINDOW))
+    assert m.verdict.failures_last_window == int(np.sum(failed >= len(m.run.step_success) - window))
     assert not m.verdict.held and "solver failures" in m.verdict.reason
 
 
 def test_capped_steps_count_beside_the_hold_verdict(setup):
     from dataclasses import replace
 
-    m = run_on_model("kmpc_paper", setup, steps=HOLD_WINDOW + 50)
+    m = run_on_model("kmpc_paper", setup, steps=2 * HOLD_WINDOW)
     capped = np.zeros(len(m.run.du), dtype=bool)
-    capped[[3, 10, HOLD_WINDOW + 20]] = True  # two in the start-up, one in the judged window
+    capped[[3, 10, 2 * HOLD_WINDOW - 20]] = True  # two in the start-up, one in the judged window
     v = hold_verdict(replace(m.run, capped=capped), setup.system.x_ref)
     assert v.held == m.verdict.held and v.reason == m.verdict.reason  # capped steps are solved steps
     assert (v.capped_steps, v.capped_last_window) == (3, 1) and m.verdict.capped_steps == 0
@@ -159,7 +186,8 @@ def test_a_run_on_the_std_plant_holds_its_record_one_level_deep(setup):
     trace = r.run.trace
     assert isinstance(trace, STDTrace) and trace.plant == STDPlant(effects_off=("load_transfer",), drive="direct")
     np.testing.assert_array_equal(trace.x_std[0], independent_initial_state(setup))
-    np.testing.assert_array_equal(r.verdict.beta_last, trace.beta[-HOLD_WINDOW:])
+    assert r.verdict.window == 20  # a run of 40 steps: its second half is judged
+    np.testing.assert_array_equal(r.verdict.beta_last, trace.beta[-20:])
     rec = independent_record(r)
     assert rec["plant"] == "commonroad std" and rec["drive"] == "direct" and rec["effects_off"] == ["load_transfer"]
     assert rec["trajectory"]["n_sub"] == trace.plant.n_sub and rec["trajectory"]["u"] is trace.u_std
@@ -171,3 +199,27 @@ def test_a_run_on_the_std_plant_holds_its_record_one_level_deep(setup):
     assert rec["capped_last_2s"] == effect_summary(r)["capped_last_2s"] == 0
     with pytest.raises(ValueError, match="STD plant"):
         rear_force_error(run_on_model("kmpc_paper", setup, steps=5).run)
+
+
+def test_the_results_print_short_and_say_what(setup):
+    m = run_on_model("kmpc_paper", setup, steps=2 * HOLD_WINDOW)
+    texts = {"run": repr(m.run), "verdict": repr(m.verdict), "independent": repr(m)}
+    for name, text in texts.items():
+        assert len(text) < 400 and "[" not in text and "array" not in text, (name, text)
+    assert texts["run"].startswith("ClosedLoopResult(steps=400, converged=")
+    for count in ("solver_failures=0", "reference_fallbacks=0", "capped_steps=0", "slack_steps=0", "clipped_steps="):
+        assert count in texts["run"]
+    assert texts["verdict"].startswith("HoldVerdict(held=True, window=200,")
+    assert "failures_last_window=0" in texts["verdict"]
+    assert "plant='fitted 3-dof model'" in texts["independent"] and "held=True" in texts["independent"]
+    assert str(m.verdict) == texts["verdict"]  # print() shows the same
+
+
+def test_the_certificate_prints_its_levels_not_its_arrays(setup):
+    cert = setup.certificate
+    text = repr(cert)
+    assert text.startswith(f"AlphaCertificate(alpha={cert.alpha:.6g}, proved=True, model=")
+    assert cert.decrease.summary() in text and len(text) < 400 and "array" not in text
+    proof = repr(cert.decrease)
+    assert proof.startswith("DecreaseProof(alpha=") and f"attempts={len(cert.decrease.attempts)}," in proof
+    assert "CertificateSettings" not in proof and "Taylor" not in proof and len(proof) < 300

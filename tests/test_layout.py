@@ -40,6 +40,7 @@ LAYERS = {
     "results": 0,
     "sources": 0,
     "arguments": 0,
+    "reprs": 0,
     "vehicle": 1,
     "control": 2,
     "realtime": 3,

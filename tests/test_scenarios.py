@@ -161,3 +161,77 @@ def test_paper_nmpc_with_the_rti_answers_every_step():
     assert run.step_success.all() and run.reference_fallbacks == 0
     assert all(s.startswith("rti:") for s in run.status)
     assert np.abs(run.dx[-1]).max() < np.abs(run.dx[0]).max()
+
+
+# ------------------------------------------------------------------ the terminal level of another system
+@pytest.fixture(scope="module")
+def other_system():
+    """The NMPC of Section 4.1 around the Koopman-MPC's reference (43): a system other than the paper's (36)."""
+    from drift.scenarios import KOOPMAN_REFERENCE
+
+    return reference_system(KOOPMAN_REFERENCE)
+
+
+def test_the_papers_reference_is_told_by_content(other_system):
+    import dataclasses
+
+    from drift.scenarios.paper import is_paper_reference
+    from drift.vehicle.equilibria import find_equilibrium
+    from drift.vehicle.model import VehicleModel
+    from drift.vehicle.transformed import TransformedSystem
+
+    model = VehicleModel()
+    fresh = TransformedSystem.from_equilibrium(model, find_equilibrium(model, *NMPC_REFERENCE))
+    assert fresh is not reference_system(NMPC_REFERENCE) and is_paper_reference(fresh)
+    assert not is_paper_reference(other_system)
+    assert not is_paper_reference(dataclasses.replace(fresh, Ts=0.02))
+    assert not is_paper_reference(dataclasses.replace(fresh, discretization="euler"))
+    assert not is_paper_reference(dataclasses.replace(fresh, model=VehicleModel(rear_limit="none")))
+
+
+def test_paper_nmpc_for_another_system_warns_and_runs_at_its_sampled_level(other_system, monkeypatch):
+    import drift.scenarios.paper as paper
+    from drift.control.terminal import lqr_terminal
+    from drift.proof import estimate_alpha, prediction_system
+    from drift.scenarios import PAPER_ALPHA, PAPER_KAPPA, PAPER_Q, PAPER_R
+
+    with pytest.warns(UserWarning, match="sampled estimate.*not a proof.*proved_alpha"):
+        nmpc = paper_nmpc(other_system, solver="ipopt")
+    # the independent value: the estimate on the map this NMPC predicts with, from the public pieces
+    ti = lqr_terminal(*other_system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
+    expected = estimate_alpha(prediction_system(nmpc), ti).alpha
+    assert nmpc.alpha == expected != PAPER_ALPHA
+    assert nmpc.solve(np.array([0.1, 0.01, 0.1])).success
+    # once per process: a second NMPC (a sweep's next run) reuses the level
+    monkeypatch.setattr(paper, "estimate_alpha", None)  # calling it again would raise
+    with pytest.warns(UserWarning, match="sampled estimate"):
+        again = paper_nmpc(other_system, solver="ipopt", horizon=10)
+    assert again.alpha == expected
+
+
+def test_the_papers_reference_and_an_explicit_alpha_do_not_warn(other_system):
+    import warnings
+
+    from drift.scenarios import PAPER_ALPHA
+    from drift.scenarios.specs import nmpc_controller
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning fails the test
+        assert paper_nmpc(solver="ipopt").alpha == PAPER_ALPHA
+        assert paper_nmpc(reference_system(NMPC_REFERENCE), solver="ipopt").alpha == PAPER_ALPHA
+        assert nmpc_controller(reference_system(NMPC_REFERENCE), solver="ipopt").alpha == PAPER_ALPHA
+        assert paper_nmpc(other_system, alpha=100.0, solver="ipopt").alpha == 100.0
+        assert dependable_nmpc("paper", other_system, "ipopt", alpha=PAPER_ALPHA).alpha == PAPER_ALPHA
+        assert paper_nmpc(other_system, terminal=False, solver="ipopt").alpha is None
+
+
+def test_independent_setup_shows_its_stages_and_its_proof_when_forced(monkeypatch, capsys):
+    # (silenced as the proof is, tests/test_certificate.py: the same bar)
+    import drift.scenarios.fitted as fitted
+
+    monkeypatch.setattr(fitted, "_SETUP", {})  # as in a fresh process
+    setup = fitted.independent_setup(progress=True)
+    out, err = capsys.readouterr()
+    assert out == "" and "fitted car" in err and "proof" in err and setup.certificate.proved
+    assert fitted.independent_setup(progress=True) is setup  # once per process: no work, no bar
+    assert capsys.readouterr() == ("", "")

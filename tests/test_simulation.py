@@ -164,3 +164,15 @@ def test_capped_steps_are_their_own_count_beside_failures_and_fallbacks(system):
     assert out["capped_steps"] == 3 and out["solver_failures"] == 0
     # a result that does not set the field is not capped (ControlResult.capped defaults to False)
     assert simulate(system, ConstantInput([0.0, 0.0]), [0.0, 0.0, 0.0], 2).capped_steps == 0
+
+
+def test_the_result_prints_its_counts_not_its_arrays(system):
+    p = system.model.params
+    run = simulate(system, _CappedEvery(3), [0.0, 0.0, 0.0], 7)
+    clipped = simulate(system, ConstantInput([3.0 * p.Fyf_max, 0.0]), [0.0, 0.0, 0.0], 3)
+    assert repr(run) == (
+        "ClosedLoopResult(steps=7, converged=False, solver_failures=0, reference_fallbacks=0, capped_steps=3, "
+        "slack_steps=0, clipped_steps=0, terminated='')"
+    )
+    assert "clipped_steps=3," in repr(clipped) and str(clipped) == repr(clipped)
+    assert "array" not in repr(clipped) and len(repr(clipped)) < 300

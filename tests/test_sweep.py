@@ -479,6 +479,18 @@ def test_progress_bar_path_runs(capsys):
     assert res.n_computed == 1 and res.runs[0].success
 
 
+def test_a_sweep_and_its_runs_print_their_verdicts_not_their_arrays():
+    res = run_sweep(LQR, quick_cases()[:2], n_jobs=1, cache_dir=False, progress=False)
+    assert repr(res) == "SweepResult(controller='lqr', runs=2, successes=2, success_rate=1, n_cached=0, n_computed=2)"
+    text = repr(res.runs[0])
+    assert text.startswith("RunResult(controller='lqr', case='a', steps=200, success=True, strict=True,")
+    for count in ("solver_failures=0", "reference_fallbacks=0", "capped_steps=0", "clipped_steps=", "slack_steps=0"):
+        assert count in text
+    assert "array" not in text and "[" not in text and len(text) < 400
+    unlabelled = run_case(LQR, RunCase(SMALL, n_steps=20))
+    assert "case='dx0=(0.2, 0.02, 0.3)'" in repr(unlabelled)
+
+
 def test_sweep_summary_counts_and_rates():
     from dataclasses import replace as dreplace
 

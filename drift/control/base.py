@@ -14,6 +14,8 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from ..reprs import short_repr
+
 __all__ = [
     "INPUT_UNIT",
     "CONSTRAINT_MODES",
@@ -125,6 +127,8 @@ class Target:
 @dataclass(frozen=True)
 class ControlResult:
     """Outcome of one controller call."""
+
+    __repr__ = short_repr
 
     du: np.ndarray
     """Input deviation (2,) (N) to apply: the optimal one, or the fallback when ``success`` is False."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..reprs import short_repr
 from ..vehicle.constraints import Box
 from .validation import require_spd
 
@@ -95,6 +96,8 @@ def controllability(A: np.ndarray, B: np.ndarray) -> Controllability:
 @dataclass(frozen=True)
 class TerminalIngredients:
     """Terminal controller, penalty and checks of Section 3.1."""
+
+    __repr__ = short_repr
 
     K: np.ndarray
     """Terminal LQR gain (2, 3) in the paper's sign, dU = K dx, eq. (40) (N s/m, N s/rad, N s/m)."""

@@ -17,6 +17,7 @@ import numpy as np
 from ..control.base import ConstraintMode, LinearFeedback, SoftPenalty
 from ..control.terminal import TerminalIngredients, lqr_terminal
 from ..control.validation import require_horizon
+from ..reprs import short_repr
 from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
 from .daqp_mpc import DaqpKoopmanMPC
@@ -30,6 +31,8 @@ __all__ = ["KoopmanDesign", "design_koopman_mpc", "shrunk_box", "tightened_termi
 @dataclass(frozen=True)
 class KoopmanDesign:
     """Everything the Koopman-MPC of Section 4.2 is built from."""
+
+    __repr__ = short_repr
 
     system: TransformedSystem
     """Reference system (15) at (43); also the nominal plant (11)."""

@@ -15,6 +15,7 @@ from typing import Literal
 
 import numpy as np
 
+from ..reprs import short_repr
 from ..vehicle.transformed import TransformedSystem
 
 __all__ = [
@@ -43,6 +44,8 @@ INPUT_MODES: tuple[str, ...] = ("per_step", "per_trajectory")
 class SnapshotData:
     """Snapshot matrices (27), trajectory by trajectory (time within a trajectory), and their recipe."""
 
+    __repr__ = short_repr
+
     X: np.ndarray
     """States X_D (3, M), (27a); M = n_trajectories * n_snapshots."""
     Xp: np.ndarray
@@ -62,6 +65,8 @@ class SnapshotData:
 @dataclass(frozen=True)
 class DMDcModel:
     """Linear model (26) fitted by :func:`fit_dmdc`."""
+
+    __repr__ = short_repr
 
     A_D: np.ndarray
     """State matrix (n, n), (31)."""
@@ -116,6 +121,8 @@ class DMDcModel:
 @dataclass(frozen=True)
 class ValidationResult:
     """Open-loop comparison of (26) with (15), Fig. 11."""
+
+    __repr__ = short_repr
 
     x_true: np.ndarray
     """States (N+1, 3) of (15)."""

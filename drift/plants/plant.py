@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..reprs import short_repr
 from ..simulation import PlantStep, PlantStopped
 from ..vehicle.model import SAMPLE_TIME, VehicleModel
 from ..vehicle.transformed import TransformedSystem
@@ -140,6 +141,8 @@ def _flags(cmds: list[ActuatorCommand], name: str) -> np.ndarray:
 @dataclass(frozen=True)
 class STDTrace:
     """What a closed loop on the STD plant keeps beyond the controller's coordinates; n is the number of steps."""
+
+    __repr__ = short_repr
 
     x_std: np.ndarray
     """The STD states (n + 1, 9), from x0."""

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..simulation import ClosedLoopResult
 from ..vehicle.constraints import Box
-from .style import COLORS
+from .style import COLORS, REFERENCE_LINE
 
 __all__ = [
     "DEFAULT_STYLES",
@@ -46,8 +46,6 @@ STATE_LABELS = (r"$v_y$ (m/s)", r"$\gamma$ (rad/s)", r"$v_x$ (m/s)")
 
 INPUT_LABELS = (r"$F_{yf}$ (N)", r"$F_{xr}$ (N)")
 """Axis labels of the inputs [F_yf, F_xr]."""
-
-_REF_STYLE = {"color": COLORS["reference"], "linestyle": "--", "linewidth": 1.2}
 
 
 def run_styles(labels: Sequence[str], styles: Mapping[str, dict] | None = None) -> dict[str, dict]:
@@ -154,7 +152,7 @@ def plot_state(
         if run.terminated:
             ax.plot(run.t[-1], run.x[-1, index], marker="x", color=st[label].get("color", "k"), linestyle="none")
         t_end = max(t_end, float(run.t[-1]))
-    ax.plot([0.0, t_end], [x_ref[index]] * 2, label="reference", **_REF_STYLE)
+    ax.plot([0.0, t_end], [x_ref[index]] * 2, label="reference", **REFERENCE_LINE)
     if shade is not None:
         ax.axvspan(shade[0], shade[1], color="0.85", zorder=0)
     ax.set_xlabel("time (s)")
@@ -261,6 +259,7 @@ def plot_inputs(
     input_limits: Box | None = None,
     styles: Mapping[str, dict] | None = None,
     axes: Sequence[plt.Axes] | None = None,
+    limit_label: str | None = None,
 ) -> Sequence[plt.Axes]:
     """The inputs F_yf and F_xr over time, with the reference input and the limits of U (12a).
 
@@ -271,6 +270,8 @@ def plot_inputs(
     u_ref : 2 floats (N)
     input_limits : Box, optional
         Absolute input set U (N), e.g. :func:`drift.vehicle.constraints.input_box`.
+    limit_label : str, optional
+        Legend entry of the limit lines. Default: None, no entry.
     """
     _check_runs(runs)
     u_ref = np.asarray(u_ref, dtype=float).reshape(2)
@@ -284,10 +285,10 @@ def plot_inputs(
         for label, run in runs.items():
             if len(run.du):
                 ax.step(run.t[:-1], run.u[:, j], where="post", label=label, **st[label])
-        ax.plot([0.0, t_end], [u_ref[j]] * 2, label="reference", **_REF_STYLE)
+        ax.plot([0.0, t_end], [u_ref[j]] * 2, label="reference", **REFERENCE_LINE)
         if input_limits is not None:
-            for b in (input_limits.lower[j], input_limits.upper[j]):
-                ax.axhline(b, color="0.5", linewidth=0.8, linestyle="-")
+            for i, b in enumerate((input_limits.lower[j], input_limits.upper[j])):
+                ax.axhline(b, color="0.5", linewidth=0.8, linestyle="-", label=limit_label if i == 0 else None)
         ax.set_ylabel(INPUT_LABELS[j])
         ax.set_xlim(0.0, t_end)
     axes[-1].set_xlabel("time (s)")
@@ -334,6 +335,7 @@ def figure_states_and_inputs(
     u_ref: Sequence[float],
     input_limits: Box | None = None,
     titles: tuple[str, str] = ("A: states", "B: inputs"),
+    limit_label: str | None = None,
 ) -> plt.Figure:
     """States (left column) and inputs (right column) of several runs, e.g. Fig. 18.
 
@@ -344,13 +346,14 @@ def figure_states_and_inputs(
     u_ref : 2 floats (N)
     input_limits : Box, optional, the absolute input set U (12a) (N)
     titles : (str, str), of the two columns
+    limit_label : str, optional, as for :func:`plot_inputs`
     """
     fig = plt.figure(figsize=(10.0, 6.5))
     gs = fig.add_gridspec(3, 2)
     ax_x = [fig.add_subplot(gs[i, 0]) for i in range(3)]
     ax_u = [fig.add_subplot(gs[0:1, 1]), fig.add_subplot(gs[1:2, 1])]
     plot_state_evolution(runs, x_ref, axes=ax_x)
-    plot_inputs(runs, u_ref, input_limits=input_limits, axes=ax_u)
+    plot_inputs(runs, u_ref, input_limits=input_limits, axes=ax_u, limit_label=limit_label)
     for ax in ax_x[:2] + ax_u[:1]:
         ax.set_xlabel("")
     ax_x[0].set_title(titles[0])

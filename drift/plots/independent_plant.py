@@ -1,7 +1,9 @@
 """Figures of the controllers on CommonRoad's STD plant: the tire fit, the states, the inputs, the path, the rear force.
 
 ``runs`` maps labels to ClosedLoopResult on the STD plant (``trace`` an :class:`~drift.plants.STDTrace`) in legend
-order, ``drift`` is the :class:`~drift.plants.fit.STDDrift` they hold, ``ax`` the target axes (new if omitted).
+order, drawn as :func:`drift.plots.closed_loop.run_styles` draws runs (a run beyond its styles in a colour of its own),
+``drift`` is the :class:`~drift.plants.fit.STDDrift` they hold, drawn as a reference line, ``ax`` the target axes (new
+if omitted).
 """
 
 from __future__ import annotations
@@ -13,8 +15,23 @@ import numpy as np
 
 from ..plants.fit import FittedCar, STDDrift
 from ..simulation import ClosedLoopResult
+from .closed_loop import DEFAULT_STYLES, run_styles
+from .style import COLORS, REFERENCE_LINE
 
 __all__ = ["plot_tire_fit", "figure_std_states", "figure_std_inputs", "plot_std_path", "figure_rear_force"]
+
+_MORE_COLORS = ("tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+
+
+def _styles(runs: Mapping[str, ClosedLoopResult]) -> dict[str, dict]:
+    """:func:`run_styles` of the runs, each beyond :data:`DEFAULT_STYLES` solid in a colour of :data:`_MORE_COLORS`."""
+    n = len(DEFAULT_STYLES)
+    more = {
+        label: {"color": _MORE_COLORS[(i - n) % len(_MORE_COLORS)], "linestyle": "-"}
+        for i, label in enumerate(runs)
+        if i >= n
+    }
+    return run_styles(list(runs), more)
 
 
 def plot_tire_fit(car: FittedCar, pacejka: Mapping[str, np.ndarray], *, ax: plt.Axes | None = None) -> plt.Axes:
@@ -30,7 +47,7 @@ def plot_tire_fit(car: FittedCar, pacejka: Mapping[str, np.ndarray], *, ax: plt.
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 3.4))
     alpha = np.asarray(pacejka["alpha"])
-    for fit, color in ((car.front, "C0"), (car.rear, "C1")):
+    for fit, color in ((car.front, COLORS["proposed"]), (car.rear, COLORS["comparison"])):
         ax.plot(np.rad2deg(alpha), pacejka[fit.axle], color=color, lw=3, alpha=0.35, label=f"Pacejka, {fit.axle}")
         model = fit.D * np.sin(fit.C * np.arctan(fit.B * alpha))
         ax.plot(np.rad2deg(alpha), model, color=color, ls="--", label=f"fit (2), {fit.axle}")
@@ -51,12 +68,13 @@ def figure_std_states(runs: Mapping[str, ClosedLoopResult], drift: STDDrift) -> 
     fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
     refs = (np.rad2deg(drift.beta), drift.x[5], drift.speed)
     labels = (r"$\beta$ (deg)", r"$\gamma$ (rad/s)", r"$v$ (m/s)")
+    st = _styles(runs)
     for label, run in runs.items():
         values = (np.rad2deg(run.trace.beta), run.trace.x_std[:, 5], run.trace.x_std[:, 3])
         for ax, y in zip(axes, values):
-            ax.plot(run.t, y, label=label)
+            ax.plot(run.t, y, label=label, **st[label])
     for ax, ref, lab in zip(axes, refs, labels):
-        ax.axhline(ref, color="r", ls="--", lw=1)
+        ax.axhline(ref, **REFERENCE_LINE)
         ax.set_ylabel(lab)
     axes[0].legend(fontsize="small", ncol=2)
     axes[-1].set_xlabel("time (s)")
@@ -72,11 +90,12 @@ def figure_std_inputs(runs: Mapping[str, ClosedLoopResult], drift: STDDrift) -> 
         Module docstring.
     """
     fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
+    st = _styles(runs)
     for label, run in runs.items():
-        axes[0].plot(run.t, np.rad2deg(run.trace.x_std[:, 2]), label=label)
-        axes[1].plot(run.t[:-1], run.trace.u_std[:, 1], label=label)
-    axes[0].axhline(np.rad2deg(drift.delta), color="r", ls="--", lw=1)
-    axes[1].axhline(drift.acceleration, color="r", ls="--", lw=1)
+        axes[0].plot(run.t, np.rad2deg(run.trace.x_std[:, 2]), label=label, **st[label])
+        axes[1].plot(run.t[:-1], run.trace.u_std[:, 1], label=label, **st[label])
+    axes[0].axhline(np.rad2deg(drift.delta), **REFERENCE_LINE)
+    axes[1].axhline(drift.acceleration, **REFERENCE_LINE)
     axes[0].set_ylabel(r"$\delta_f$ (deg)")
     axes[1].set_ylabel(r"acceleration input (m/s$^2$)")
     axes[1].set_xlabel("time (s)")
@@ -95,11 +114,12 @@ def plot_std_path(runs: Mapping[str, ClosedLoopResult], *, ax: plt.Axes | None =
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 5.0))
+    st = _styles(runs)
     for label, run in runs.items():
         X, Y, psi = run.trace.x_std[:, 0], run.trace.x_std[:, 1], run.trace.x_std[:, 4]
-        (line,) = ax.plot(X, Y, label=label)
+        ax.plot(X, Y, label=label, **st[label])
         k = np.arange(0, len(X), max(1, int(every)))
-        ax.quiver(X[k], Y[k], np.cos(psi[k]), np.sin(psi[k]), color=line.get_color(), scale=25, width=0.004)
+        ax.quiver(X[k], Y[k], np.cos(psi[k]), np.sin(psi[k]), color=st[label]["color"], scale=25, width=0.004)
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Y (m)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -116,10 +136,12 @@ def figure_rear_force(runs: Mapping[str, ClosedLoopResult]) -> plt.Figure:
         Module docstring (e.g. the two drive rules of the actuator layer).
     """
     fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
+    st = _styles(runs)
     for label, run in runs.items():
-        (line,) = axes[0].plot(run.t[:-1], run.u[:, 1], lw=1, ls="--", label=f"{label}: commanded")
-        axes[0].plot(run.t[:-1], run.trace.rear_force, color=line.get_color(), label=f"{label}: STD rear tire")
-        axes[1].plot(run.t, run.trace.x_std[:, 8], color=line.get_color(), label=label)
+        color = st[label]["color"]
+        axes[0].plot(run.t[:-1], run.u[:, 1], color=color, lw=1, ls="--", label=f"{label}: commanded")
+        axes[0].plot(run.t[:-1], run.trace.rear_force, color=color, label=f"{label}: STD rear tire")
+        axes[1].plot(run.t, run.trace.x_std[:, 8], color=color, label=label)
     axes[0].set_ylabel(r"$F_{xr}$ (N)")
     axes[1].set_ylabel(r"$\omega_r$ (rad/s)")
     axes[1].set_xlabel("time (s)")

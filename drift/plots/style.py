@@ -12,7 +12,16 @@ from matplotlib.backend_bases import FigureCanvasBase
 
 from ..results import figures_dir
 
-__all__ = ["use_style", "save_figure", "save_figure_to", "figure_formats", "figure_preview", "STYLE", "COLORS"]
+__all__ = [
+    "use_style",
+    "save_figure",
+    "save_figure_to",
+    "figure_formats",
+    "figure_preview",
+    "STYLE",
+    "COLORS",
+    "REFERENCE_LINE",
+]
 
 STYLE = {
     "figure.dpi": 100,
@@ -40,6 +49,9 @@ COLORS = {
     "region": "0.75",
 }
 """Line colours in the paper's convention (black proposed, blue dash-dot comparison, red reference)."""
+
+REFERENCE_LINE = {"color": COLORS["reference"], "linestyle": "--", "linewidth": 1.2}
+"""``Axes.plot`` keywords of a reference line: red dashed."""
 
 
 def use_style() -> None:

@@ -8,6 +8,8 @@ is proved by :func:`prove_decrease` in python-flint's ``arb`` on the whole level
 :mod:`drift.proof.decrease`), or refuted at a point, for the exact real function of the CasADi graph of f~ and the
 doubles of P, K, Q*. :func:`prove_alpha` bisects the level, :func:`proved_set_levels` proves the set conditions (38),
 :func:`certify_alpha` all three, for the map it is given and named by (:mod:`drift.proof.models`); all deterministic.
+A proof takes seconds to minutes; ``progress`` shows a tqdm bar on stderr of the levels tried and the boxes evaluated
+(default None: on when stderr is a terminal, as tqdm's ``disable=None``).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from ..control.terminal import half_widths
 from ..vehicle.constraints import Box
@@ -125,6 +128,13 @@ class DecreaseProof:
     rtol: float | None = None
     """:func:`prove_alpha` only: relative width of the bracket requested."""
 
+    def __repr__(self) -> str:
+        return (
+            f"DecreaseProof(alpha={self.alpha:.6g}, proved={self.proved}, reason={self.reason!r}, boxes={self.boxes}, "
+            f"evaluated={self.evaluated}, hessians={self.hessians}, attempts={len(self.attempts)}, "
+            f"alpha_unproved={self.alpha_unproved}, seconds={self.seconds:.3g})"
+        )
+
     def summary(self) -> str:
         """One line: level, verdict, boxes closed and evaluated, Hessians and wall time."""
         verdict = "proved" if self.proved else f"not proved ({self.reason})"
@@ -134,8 +144,13 @@ class DecreaseProof:
         )
 
 
-def _attempt(fn: DecreaseFunctions, alpha: float, settings: CertificateSettings) -> DecreaseProof:
-    """One proof attempt at level ``alpha``."""
+def _progress(progress: bool | None) -> tqdm:
+    """The bar of the module docstring (boxes evaluated), off for ``progress=False``."""
+    return tqdm(desc="proof", unit=" boxes", leave=False, disable=None if progress is None else not progress)
+
+
+def _attempt(fn: DecreaseFunctions, alpha: float, settings: CertificateSettings, bar: tqdm) -> DecreaseProof:
+    """One proof attempt at level ``alpha``, its boxes counted on ``bar``."""
     flint = import_flint()
     arb = flint.arb
     t0 = time.perf_counter()
@@ -216,6 +231,7 @@ def _attempt(fn: DecreaseFunctions, alpha: float, settings: CertificateSettings)
             if stats["evaluated"] + len(c) > settings.max_boxes:
                 return result(False, "budget", **origin)
             stats["evaluated"] += len(c)
+            bar.update(len(c))
             pt = fn.point.evaluate([c])
             ms, gs = pt.values[0][0], pt.values[1]
             bound: list[Any] = [None] * len(c)
@@ -291,6 +307,7 @@ def prove_decrease(
     alpha: float,
     settings: CertificateSettings = CertificateSettings(),
     functions: DecreaseFunctions | None = None,
+    progress: bool | None = None,
 ) -> DecreaseProof:
     """Prove m(dx) <= 0 on Omega_alpha = {dx'P dx <= alpha} (the decrease condition of (24)), or fail.
 
@@ -307,6 +324,8 @@ def prove_decrease(
     settings : CertificateSettings
     functions : DecreaseFunctions, optional
         m and its derivatives built for ``system``, ``terminal`` and ``settings.precision``, to share between levels.
+    progress : bool, optional
+        Module docstring.
     """
     alpha = _check_level("alpha", alpha)
     settings = _check_settings(settings)
@@ -315,7 +334,9 @@ def prove_decrease(
         raise ValueError(
             f"functions must be a DecreaseFunctions built with precision {settings.precision}, got {functions!r}"
         )
-    return _attempt(fn, alpha, settings)
+    with _progress(progress) as bar:
+        bar.set_description_str(f"proof at alpha = {alpha:.6g}")
+        return _attempt(fn, alpha, settings, bar)
 
 
 def prove_alpha(
@@ -325,6 +346,7 @@ def prove_alpha(
     rtol: float = 1e-3,
     alpha_min: float | None = None,
     settings: CertificateSettings = CertificateSettings(),
+    progress: bool | None = None,
 ) -> DecreaseProof:
     """Largest level alpha <= ``alpha_max`` at which :func:`prove_decrease` proves the decrease condition.
 
@@ -342,6 +364,8 @@ def prove_alpha(
     alpha_min : float, optional
         Smallest level tried, in (0, alpha_max]. Default: 1e-6 ``alpha_max``.
     settings : CertificateSettings
+    progress : bool, optional
+        Module docstring.
     """
     alpha_max = _check_level("alpha_max", alpha_max)
     alpha_min = 1e-6 * alpha_max if alpha_min is None else _check_level("alpha_min", alpha_min)
@@ -352,11 +376,29 @@ def prove_alpha(
     settings = _check_settings(settings)
     t0 = time.perf_counter()
     fn = DecreaseFunctions(system, terminal, settings.precision)
+    with _progress(progress) as bar:
+        return _bisect(fn, alpha_max, rtol, alpha_min, settings, bar, t0)
+
+
+def _bisect(
+    fn: DecreaseFunctions,
+    alpha_max: float,
+    rtol: float,
+    alpha_min: float,
+    settings: CertificateSettings,
+    bar: tqdm,
+    t0: float,
+) -> DecreaseProof:
+    """:func:`prove_alpha` on checked arguments from time ``t0``, each attempt shown on ``bar``."""
     attempts: list[tuple[float, bool, float]] = []
+    bracket = {}  # the largest level proved and the smallest not proved so far, shown on the bar
 
     def attempt(a: float) -> DecreaseProof:
-        p = _attempt(fn, a, settings)
+        known = "".join(f", {k} {bracket[k]:.6g}" for k in ("proved", "not proved") if k in bracket)
+        bar.set_description_str(f"proof {len(attempts) + 1}: alpha = {a:.6g}{known}")
+        p = _attempt(fn, a, settings, bar)
         attempts.append((float(a), p.proved, p.seconds))
+        bracket["proved" if p.proved else "not proved"] = a
         return p
 
     def upper_end(p: DecreaseProof, a: float) -> float:
@@ -460,6 +502,13 @@ class AlphaCertificate:
     method: str = CERTIFICATE_METHOD
     """:data:`CERTIFICATE_METHOD`."""
 
+    def __repr__(self) -> str:
+        return (
+            f"AlphaCertificate(alpha={self.alpha:.6g}, proved={self.proved}, model={self.model!r}, alpha_state="
+            f"{self.alpha_state:.6g}, alpha_input={self.alpha_input:.6g}, alpha_max={self.alpha_max:.6g}, "
+            f"decrease={self.decrease.summary()!r})"
+        )
+
     def record(self) -> dict[str, Any]:
         """The certificate as recorded in results.json (``terminal.certificate``), ``seconds`` of all attempts."""
         d = self.decrease
@@ -493,12 +542,13 @@ def certify_alpha(
     rtol: float = 1e-2,
     settings: CertificateSettings = CertificateSettings(),
     model: str | None = None,
+    progress: bool | None = None,
 ) -> AlphaCertificate:
     """Largest level alpha at which the three conditions of the terminal region (24) are proved for ``system``'s map.
 
     The set levels by :func:`proved_set_levels`, the decrease condition by :func:`prove_alpha` from min(alpha_X,
-    alpha_U, ``alpha_max``) down. Raises :class:`ValueError` as those two functions and
-    :func:`~drift.proof.models.model_name`.
+    alpha_U, ``alpha_max``) down: seconds to minutes, shown by ``progress``. Raises :class:`ValueError` as those two
+    functions and :func:`~drift.proof.models.model_name`.
 
     Parameters
     ----------
@@ -514,6 +564,8 @@ def certify_alpha(
     settings : CertificateSettings
     model : str, optional
         Name of the map in the record. Default: :func:`~drift.proof.models.model_name` of ``system``.
+    progress : bool, optional
+        A tqdm bar on stderr of the levels tried and the boxes evaluated. Default: on when stderr is a terminal.
     """
     settings = _check_settings(settings)
     name = model_name(system) if model is None else str(model)
@@ -521,6 +573,6 @@ def certify_alpha(
     U = system.input_set.symmetric() if input_set is None else input_set
     a_x, a_u = proved_set_levels(terminal.P, terminal.K, X, U, settings.precision)
     top = min(a_x, a_u) if alpha_max is None else min(a_x, a_u, _check_level("alpha_max", alpha_max))
-    proof = prove_alpha(system, terminal, top, rtol=rtol, settings=settings)
+    proof = prove_alpha(system, terminal, top, rtol=rtol, settings=settings, progress=progress)
     levels = {"alpha_state": a_x, "alpha_input": a_u, "alpha_max": top}
     return AlphaCertificate(alpha=proof.alpha, proved=proof.proved, decrease=proof, model=name, **levels)

@@ -14,12 +14,14 @@ by :func:`model_name`, in this vocabulary:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from ..control.nmpc import NMPC, prediction_map, smooths_prediction
+from ..errors import DomainError
 from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
 
@@ -42,6 +44,28 @@ class ModelMap:
     """Delta U (17a) of the system (N)."""
     name: str
     """Its name in the vocabulary of the module docstring."""
+    _maps: dict = field(default_factory=dict, init=False, repr=False, compare=False, hash=False)
+
+    def step(self, dx: np.ndarray, du: np.ndarray) -> np.ndarray:
+        """dx(k+1) = f~(dx(k), du(k)) by ``casadi_step``, vectorized over leading axes (each point evaluated as alone);
+        :class:`~drift.errors.DomainError` if a successor is not finite.
+
+        Parameters
+        ----------
+        dx : ndarray (..., 3) (m/s, rad/s, m/s)
+        du : ndarray (..., 2) (N)
+        """
+        dx, du = np.asarray(dx, float), np.asarray(du, float)
+        lead = np.broadcast_shapes(dx.shape[:-1], du.shape[:-1])
+        a = np.broadcast_to(dx, lead + (3,)).reshape(-1, 3).T
+        b = np.broadcast_to(du, lead + (2,)).reshape(-1, 2).T
+        n = a.shape[1]
+        if n not in self._maps:
+            self._maps[n] = self.casadi_step if n == 1 else self.casadi_step.map(n)
+        out = np.array(self._maps[n](a, b).full()).T.reshape(lead + (3,))
+        if not np.all(np.isfinite(out)):
+            raise DomainError(f"the step of {self.name!r} leaves the model's domain (not finite): {out}")
+        return out
 
 
 def model_name(system: Any) -> str:

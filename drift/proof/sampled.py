@@ -6,7 +6,9 @@ Delta X (38b) and K Omega in Delta U (38a) in closed form (:mod:`drift.control.t
 V(f~(dx, K dx)) - V(dx) <= -dx'Q* dx on Omega by seeded samples, local maximization and bisection: evidence, not a
 proof (:func:`drift.proof.certificate.certify_alpha` proves one). :func:`check_alpha` checks the three at any alpha.
 
-Throughout, ``system`` is the map f~ (15) around the terminal equilibrium, ``ti`` its terminal ingredients K, P and
+Throughout, ``system`` is the map f~ (15) around the terminal equilibrium (a
+:class:`~drift.vehicle.transformed.TransformedSystem`, or a :class:`~drift.proof.models.ModelMap` such as the NMPC's
+prediction, :func:`~drift.proof.models.prediction_system`), ``ti`` its terminal ingredients K, P and
 Q* = Q + K'RK (23), P positive definite (else :class:`numpy.linalg.LinAlgError`), and ``state_set``, ``input_set`` the
 origin-symmetric sets (38b), (38a), by default ``system.state_set.symmetric()`` and ``system.input_set.symmetric()``.
 """
@@ -22,6 +24,7 @@ from ..control.terminal import TerminalIngredients, alpha_input_set, alpha_state
 from ..errors import DomainError
 from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
+from .models import ModelMap
 
 __all__ = [
     "decrease_margin",
@@ -35,14 +38,14 @@ __all__ = [
 ]
 
 
-def decrease_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.ndarray) -> np.ndarray:
+def decrease_margin(system: TransformedSystem | ModelMap, ti: TerminalIngredients, dx: np.ndarray) -> np.ndarray:
     """m(dx) = V(f~(dx, K dx)) - V(dx) + dx'Q* dx of points dx (..., 3) (m/s, rad/s, m/s); the condition is m <= 0.
 
     Points whose successor leaves the model's domain (:class:`~drift.errors.DomainError`) get m = +inf.
 
     Parameters
     ----------
-    system, ti : TransformedSystem, TerminalIngredients
+    system, ti : TransformedSystem or ModelMap, TerminalIngredients
     dx : array_like (..., 3)
     """
     dx = np.asarray(dx, dtype=float)
@@ -61,7 +64,7 @@ def decrease_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.n
     return out.reshape(dx.shape[:-1])
 
 
-def _rowwise_margin(system: TransformedSystem, ti: TerminalIngredients, dx: np.ndarray) -> np.ndarray:
+def _rowwise_margin(system: TransformedSystem | ModelMap, ti: TerminalIngredients, dx: np.ndarray) -> np.ndarray:
     """:func:`decrease_margin` of a stack (k, 3), each row bitwise equal to its own evaluation."""
     q = np.einsum("...i,ij,...j->...", dx, ti.Q_star, dx)
     du = np.array([ti.feedback(row) for row in dx])
@@ -115,7 +118,7 @@ class DecreaseCheck:
 
 
 def worst_decrease(
-    system: TransformedSystem,
+    system: TransformedSystem | ModelMap,
     ti: TerminalIngredients,
     alpha: float,
     n_samples: int = 4000,
@@ -129,7 +132,7 @@ def worst_decrease(
 
     Parameters
     ----------
-    system, ti : TransformedSystem, TerminalIngredients
+    system, ti : TransformedSystem or ModelMap, TerminalIngredients
     alpha : float
     n_samples : int
         Points of :func:`sample_ellipsoid`.
@@ -217,7 +220,7 @@ class AlphaEstimate:
 
 
 def estimate_alpha(
-    system: TransformedSystem,
+    system: TransformedSystem | ModelMap,
     ti: TerminalIngredients,
     state_set: Box | None = None,
     input_set: Box | None = None,
@@ -234,7 +237,7 @@ def estimate_alpha(
 
     Parameters
     ----------
-    system, ti : TransformedSystem, TerminalIngredients
+    system, ti : TransformedSystem or ModelMap, TerminalIngredients
     state_set, input_set : Box, optional
     seed, n_samples : int
         Seed and number of the samples of every level.
@@ -301,7 +304,7 @@ class ConditionCheck:
 
 
 def check_alpha(
-    system: TransformedSystem,
+    system: TransformedSystem | ModelMap,
     ti: TerminalIngredients,
     alpha: float,
     state_set: Box | None = None,
@@ -317,7 +320,7 @@ def check_alpha(
 
     Parameters
     ----------
-    system, ti : TransformedSystem, TerminalIngredients
+    system, ti : TransformedSystem or ModelMap, TerminalIngredients
     alpha : float
     state_set, input_set : Box, optional
     seed, n_samples : int

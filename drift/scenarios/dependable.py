@@ -1,10 +1,11 @@
 """Beyond the paper: variants of its two controllers that a control engineer would deploy (notebook 11). ``"paper"``: as
-published, the NMPC at :data:`~drift.scenarios.paper.PAPER_ALPHA` (not proved: notebook 04). ``"soft"``: the state
-(18e)/(33e) and terminal (18f)/(33f) constraints relaxed by slacks with an exact l1 penalty calibrated from the hard
-problem's multipliers, the NMPC at :data:`PROVED_ALPHA`, proved for the map it predicts with, so a step without slack
-is a plan of the hard problem with a proved terminal region. ``"offset_free"``: ``"soft"`` plus a constant-disturbance
-observer and target on the drift's sideslip and yaw rate, the terminal ingredients following the target (certified for
-targets within :func:`target_margin`; the decrease condition at a moved target is not re-proved).
+published, the NMPC at :data:`~drift.scenarios.paper.PAPER_ALPHA` (not proved: notebook 04; for another system, the
+sampled level of :func:`~drift.scenarios.paper.default_alpha`). ``"soft"``: the state (18e)/(33e) and terminal
+(18f)/(33f) constraints relaxed by slacks with an exact l1 penalty calibrated from the hard problem's multipliers, the
+NMPC at :func:`proved_alpha` (:data:`PROVED_ALPHA` for the reference (36)), proved for the map it predicts with, so a
+step without slack is a plan of the hard problem with a proved terminal region. ``"offset_free"``: ``"soft"`` plus a
+constant-disturbance observer and target on the drift's sideslip and yaw rate, the terminal ingredients following the
+target (certified for targets within :func:`target_margin`; the decrease condition at a moved target is not re-proved).
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from ..koopman.daqp_mpc import DaqpKoopmanMPC
 from ..koopman.design import KoopmanDesign
 from ..koopman.mpc import KoopmanMPC, KoopmanSolver
 from ..koopman.offset_free import koopman_offset_free
-from ..proof.models import PREDICTION_MODEL
+from ..proof.certificate import AlphaCertificate, certify_alpha
+from ..proof.models import PREDICTION_MODEL, prediction_system
 from ..realtime.problem1 import Problem1Solver
 from ..realtime.rti import RTINMPC, RTIPreparation
 from ..realtime.sqp import SQPNMPC, SQPSettings
@@ -29,16 +31,18 @@ from ..vehicle.constraints import Box
 from ..vehicle.transformed import TransformedSystem
 from .paper import (
     NMPC_REFERENCE,
-    PAPER_ALPHA,
     PAPER_HORIZON,
     PAPER_KAPPA,
     PAPER_Q,
     PAPER_R,
+    default_alpha,
+    is_paper_reference,
     paper_kmpc,
     paper_koopman_design,
     paper_nmpc,
     problem1_nmpc,
     same_problem,
+    system_key,
 )
 from .paper import reference_system as _reference_system
 
@@ -56,6 +60,7 @@ __all__ = [
     "border_states",
     "nmpc_penalty",
     "kmpc_penalty",
+    "proved_alpha",
     "variant_alpha",
     "dependable_nmpc",
     "dependable_kmpc",
@@ -120,7 +125,8 @@ def border_states(
 ) -> np.ndarray:
     """States (M, 3) at 0.5, 0.9 and 0.99 of the largest feasible scale along ``n_directions`` seeded directions to
     the edge of the box ``box``: the scale is doubled while ``feasible`` holds (at most ``max_doublings`` times), then
-    bisected. ValueError for an argument out of range.
+    bisected, at most ``n_directions (max_doublings + 1 + bisections)`` calls of ``feasible``. ValueError for an
+    argument out of range.
 
     Parameters
     ----------
@@ -164,24 +170,50 @@ is zero exactly where the hard problem is feasible."""
 
 
 _PENALTIES: dict[tuple, SoftPenalty] = {}  # this process's calibrations, by the problem's content
+_CERTIFICATES: dict[tuple, AlphaCertificate] = {}  # this process's proved levels, by the system's content
 
 
-def _system_key(system: TransformedSystem) -> tuple:
-    return (repr(system.model), system.x_ref.tobytes(), system.u_ref.tobytes(), system.Ts, system.discretization)
-
-
-def nmpc_penalty(system: TransformedSystem, alpha: float = PROVED_ALPHA, horizon: int = PAPER_HORIZON) -> SoftPenalty:
-    """Exact-penalty weights of the soft NMPC: :meth:`~drift.control.nmpc.NMPC.exact_penalty` of the hard IPOPT NMPC at
-    its :func:`border_states`, once per process and problem.
+def proved_alpha(system: TransformedSystem, progress: bool | None = None) -> float:
+    """Level alpha of the NMPC's Omega (24) proved in ball arithmetic for the map it predicts with:
+    :data:`PROVED_ALPHA` for the reference (36) (:func:`~drift.scenarios.paper.is_paper_reference`), else
+    :func:`drift.proof.certificate.certify_alpha` of :func:`drift.proof.models.prediction_system` with the terminal
+    ingredients (21)-(23) of Q, R (39) and kappa, from min(alpha_X, alpha_U) down: minutes, once per process and
+    system. RuntimeError if no level is proved.
 
     Parameters
     ----------
     system : TransformedSystem
-    alpha : float
-        Terminal level of the hard problem.
+    progress : bool, optional
+        The proof's progress bar on stderr. Default: on when stderr is a terminal.
+    """
+    if is_paper_reference(system):
+        return float(PROVED_ALPHA)
+    key = system_key(system)
+    if key not in _CERTIFICATES:
+        ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
+        _CERTIFICATES[key] = certify_alpha(prediction_system(system), ti, progress=progress)
+    cert = _CERTIFICATES[key]
+    if not cert.proved:
+        raise RuntimeError(
+            f"no terminal level is proved for this system's prediction map ({cert.decrease.reason} at alpha = "
+            f"{cert.alpha:.6g}); give a level with alpha="
+        )
+    return float(cert.alpha)
+
+
+def nmpc_penalty(system: TransformedSystem, alpha: float | None = None, horizon: int = PAPER_HORIZON) -> SoftPenalty:
+    """Exact-penalty weights of the soft NMPC: :meth:`~drift.control.nmpc.NMPC.exact_penalty` of the hard IPOPT NMPC at
+    its :func:`border_states`, once per process and problem (seconds: IPOPT solves at the border states).
+
+    Parameters
+    ----------
+    system : TransformedSystem
+    alpha : float, optional
+        Terminal level of the hard problem. Default: :func:`proved_alpha`.
     horizon : int
     """
-    key = ("nmpc", _system_key(system), float(alpha), int(horizon))
+    alpha = proved_alpha(system) if alpha is None else alpha
+    key = ("nmpc", system_key(system), float(alpha), int(horizon))
     if key in _PENALTIES:
         return _PENALTIES[key]
     hard = paper_nmpc(system, alpha=float(alpha), horizon=int(horizon), solver="ipopt")
@@ -207,7 +239,7 @@ def nmpc_penalty(system: TransformedSystem, alpha: float = PROVED_ALPHA, horizon
 
 def kmpc_penalty(design: KoopmanDesign, target_margin_on: bool = False) -> SoftPenalty:
     """Exact-penalty weights of the soft Koopman-MPC: :meth:`~drift.koopman.mpc.KoopmanMPC.exact_penalty` of the hard
-    Problem 3 at its :func:`border_states`, once per process and design.
+    Problem 3 at its :func:`border_states`, once per process and design (QP solves at the border states).
 
     Parameters
     ----------
@@ -217,7 +249,7 @@ def kmpc_penalty(design: KoopmanDesign, target_margin_on: bool = False) -> SoftP
     """
     key = (
         "kmpc",
-        _system_key(design.system),
+        system_key(design.system),
         design.dmdc.A_D.tobytes(),
         design.dmdc.B_D.tobytes(),
         design.horizon,
@@ -248,25 +280,29 @@ def _kmpc_margin(design: KoopmanDesign) -> tuple[tuple[float, ...], tuple[float,
     return m.x, m.u
 
 
-def variant_alpha(variant: Variant, system: TransformedSystem) -> float:
-    """Level alpha of the NMPC's Omega (24): :data:`~drift.scenarios.paper.PAPER_ALPHA`, :data:`PROVED_ALPHA`
-    (``"soft"``), or that tightened for targets within :func:`target_margin` (``"offset_free"``,
-    :func:`drift.control.offset_free.tightened_alpha`); ValueError for an unknown variant.
+def variant_alpha(variant: Variant, system: TransformedSystem, progress: bool | None = None) -> float:
+    """Level alpha of the NMPC's Omega (24): :func:`~drift.scenarios.paper.default_alpha` (``"paper"``: the paper's
+    for the reference (36), else sampled, with a warning), :func:`proved_alpha` (``"soft"``), or that tightened for
+    targets within :func:`target_margin` (``"offset_free"``, :func:`drift.control.offset_free.tightened_alpha`);
+    ValueError for an unknown variant. For a system other than (36), the proof of a soft level takes minutes.
 
     Parameters
     ----------
     variant : {"paper", "soft", "offset_free"}
     system : TransformedSystem
+    progress : bool, optional
+        As for :func:`proved_alpha`.
     """
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     if variant == "paper":
-        return float(PAPER_ALPHA)
+        return default_alpha(system)
+    level = proved_alpha(system, progress)
     if variant == "soft":
-        return float(PROVED_ALPHA)
+        return level
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
     margin = target_margin(system.state_set, system.input_set)
-    return float(tightened_alpha(ti.P, ti.K, system.state_set, system.input_set, margin, PROVED_ALPHA).alpha)
+    return float(tightened_alpha(ti.P, ti.K, system.state_set, system.input_set, margin, level).alpha)
 
 
 def dependable_nmpc(
@@ -277,8 +313,11 @@ def dependable_nmpc(
     penalty: SoftPenalty | None = None,
     alpha: float | None = None,
     preparation: RTIPreparation = "advanced_step",
+    progress: bool | None = None,
 ) -> NMPC | SQPNMPC | RTINMPC | OffsetFreeMPC:
-    """The NMPC of Section 4.1 in a variant; ValueError for an unknown variant or solver.
+    """The NMPC of Section 4.1 in a variant; ValueError for an unknown variant or solver. For a system other than the
+    reference (36), a soft variant first proves its level (:func:`proved_alpha`, minutes) and calibrates its penalty
+    (:func:`nmpc_penalty`, seconds), once per process and system.
 
     Parameters
     ----------
@@ -293,20 +332,21 @@ def dependable_nmpc(
         Default: :func:`nmpc_penalty` of the problem.
     alpha : float, optional
         Replaces :func:`variant_alpha` (tightened for ``"offset_free"``), with no proof.
+    progress : bool, optional
+        As for :func:`proved_alpha`.
     """
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     system = _reference_system(NMPC_REFERENCE) if system is None else system
     if variant == "paper":
-        level = PAPER_ALPHA if alpha is None else float(alpha)
         sqp = SQPSettings() if sqp is None else sqp
-        return paper_nmpc(system, alpha=level, solver=solver, sqp=sqp, preparation=preparation)
+        return paper_nmpc(system, alpha=alpha, solver=solver, sqp=sqp, preparation=preparation)
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
     settings = None
     if variant == "offset_free":
         settings = TargetSettings(margin=target_margin(system.state_set, system.input_set))
     if alpha is None:
-        alpha = variant_alpha(variant, system)
+        alpha = variant_alpha(variant, system, progress)
     elif variant == "offset_free":
         alpha = float(tightened_alpha(ti.P, ti.K, system.state_set, system.input_set, settings.margin, alpha).alpha)
     controller = problem1_nmpc(

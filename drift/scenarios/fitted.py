@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from functools import lru_cache
 from typing import Literal, get_args
 
 import numpy as np
+from tqdm import tqdm
 
 from ..control.base import Controller, SoftPenalty
 from ..control.ipopt_settings import IpoptSettings
@@ -23,6 +23,7 @@ from ..plants.fit import FittedCar, STDDrift, fit_vehicle, std_steady_drift
 from ..proof.certificate import AlphaCertificate, certify_alpha
 from ..proof.models import model_name, prediction_system
 from ..proof.sampled import AlphaEstimate, estimate_alpha
+from ..reprs import short_repr
 from ..vehicle.equilibria import Equilibrium, find_equilibrium
 from ..vehicle.model import VehicleModel
 from ..vehicle.transformed import TransformedSystem
@@ -88,6 +89,8 @@ INDEPENDENT_CONTROLLERS: tuple[str, ...] = (
 class IndependentSetup:
     """The fitted car, its reference, the matching STD drift and the designs (:func:`independent_setup`)."""
 
+    __repr__ = short_repr
+
     car: FittedCar
     """The fitted 3-DOF model and its tire fits."""
     equilibrium: Equilibrium
@@ -123,11 +126,30 @@ class IndependentSetup:
         return self.certificate.model if self.certificate.proved else model_name(self.system)
 
 
-@lru_cache(maxsize=1)
-def independent_setup() -> IndependentSetup:
-    """The setting of the module docstring, computed once per process."""
+_SETUP: dict[str, IndependentSetup] = {}  # this process's setup
+
+
+def independent_setup(progress: bool | None = None) -> IndependentSetup:
+    """The setting of the module docstring, computed once per process: seconds (the tire fits, the sampled level, its
+    proof and the DMDc design).
+
+    Parameters
+    ----------
+    progress : bool, optional
+        A tqdm bar on stderr of these stages and of the proof. Default: on when stderr is a terminal.
+    """
+    if "setup" not in _SETUP:
+        with tqdm(total=4, desc="fitted car", leave=False, disable=None if progress is None else not progress) as bar:
+            _SETUP["setup"] = _setup(bar, progress)
+    return _SETUP["setup"]
+
+
+def _setup(bar: tqdm, progress: bool | None) -> IndependentSetup:
+    """:func:`independent_setup`, its stages counted on ``bar``."""
     p = std_parameters(INDEPENDENT_VEHICLE)
+    bar.set_postfix_str("tire fits")
     car = fit_vehicle(p)
+    bar.update()
     model = VehicleModel(car.params)
     eq = find_equilibrium(model, *INDEPENDENT_REFERENCE)
     system = TransformedSystem.from_equilibrium(model, eq)
@@ -141,10 +163,18 @@ def independent_setup() -> IndependentSetup:
         float(eq.u[1]) / p.m,
     )
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, PAPER_KAPPA)
+    bar.set_postfix_str("sampled level")
     alpha = estimate_alpha(system, ti, seed=INDEPENDENT_ALPHA_SEED)
+    bar.update()
+    bar.set_postfix_str("proof of the level")
     prediction = prediction_system(system)  # the map of every NMPC of independent_controller
-    certificate = certify_alpha(prediction, ti, alpha_max=INDEPENDENT_ALPHA_HEADROOM * alpha.alpha)
-    return IndependentSetup(car, eq, system, drift, ti, alpha, certificate, paper_koopman_design(system))
+    top = INDEPENDENT_ALPHA_HEADROOM * alpha.alpha
+    certificate = certify_alpha(prediction, ti, alpha_max=top, progress=progress)
+    bar.update()
+    bar.set_postfix_str("DMDc design")
+    design = paper_koopman_design(system)
+    bar.update()
+    return IndependentSetup(car, eq, system, drift, ti, alpha, certificate, design)
 
 
 def independent_initial_state(setup: IndependentSetup, dx0: Sequence[float] = INDEPENDENT_DX0) -> np.ndarray:

@@ -1,11 +1,13 @@
 """The paper's simulation settings (Section 4), from which equilibria, gains and sets are computed, and the
 controllers built from them. ``system`` is a transformed system (15). Problem 1's ``solver`` is one of ("ipopt",
 "sqp", "rti"), default "sqp" (IPOPT its reference and fallback); that of Problems 2-3 one of ("cvxpy", "clarabel",
-"daqp"), default "daqp" (Clarabel its reference and fallback).
+"daqp"), default "daqp" (Clarabel its reference and fallback). The paper's alpha is used only for its reference (36)
+(:func:`is_paper_reference`); an NMPC for another system gets its own level (:func:`default_alpha`).
 """
 
 from __future__ import annotations
 
+import warnings
 from functools import lru_cache
 from typing import Any
 
@@ -17,6 +19,8 @@ from ..koopman.daqp_mpc import DaqpKoopmanMPC
 from ..koopman.design import KoopmanDesign, design_koopman_mpc
 from ..koopman.dmdc import InputMode, SnapshotData, generate_snapshots
 from ..koopman.mpc import KoopmanMPC, KoopmanSolver
+from ..proof.models import prediction_system
+from ..proof.sampled import estimate_alpha
 from ..realtime.problem1 import Problem1Solver, problem1_controller
 from ..realtime.rti import RTINMPC, RTIPreparation
 from ..realtime.sqp import SQPNMPC, SQPSettings
@@ -46,6 +50,10 @@ __all__ = [
     "DMDC_VALIDATION_DX0",
     "DMDC_VALIDATION_STEPS",
     "reference_system",
+    "is_paper_reference",
+    "system_key",
+    "sampled_alpha",
+    "default_alpha",
     "problem1_nmpc",
     "same_problem",
     "paper_nmpc",
@@ -136,6 +144,81 @@ def reference_system(
     return TransformedSystem.from_equilibrium(model, find_equilibrium(model, delta, vx))
 
 
+def is_paper_reference(system: TransformedSystem) -> bool:
+    """Whether ``system`` is the paper's NMPC reference (36), ``reference_system(NMPC_REFERENCE)``: the same model,
+    reference, sampling time and discretization (by content, not identity).
+
+    Parameters
+    ----------
+    system : TransformedSystem
+    """
+    ref = reference_system(NMPC_REFERENCE)
+    return bool(
+        system.model == ref.model
+        and system.Ts == ref.Ts
+        and system.discretization == ref.discretization
+        and np.array_equal(system.x_ref, ref.x_ref)
+        and np.array_equal(system.u_ref, ref.u_ref)
+    )
+
+
+def system_key(system: TransformedSystem) -> tuple:
+    """Hashable content of ``system`` (model, reference, T_s, discretization): the key of this process's caches.
+
+    Parameters
+    ----------
+    system : TransformedSystem
+    """
+    return (repr(system.model), system.x_ref.tobytes(), system.u_ref.tobytes(), system.Ts, system.discretization)
+
+
+_SAMPLED: dict[tuple, float] = {}  # this process's sampled levels, by the system's content
+
+
+def sampled_alpha(system: TransformedSystem, kappa: float = PAPER_KAPPA, smooth_rear_clip: bool = True) -> float:
+    """Sampled estimate of alpha of (24) on the map an NMPC on ``system`` predicts with: evidence, not a proof.
+
+    :func:`~drift.proof.sampled.estimate_alpha` (seed 0) of :func:`~drift.proof.models.prediction_system`, the
+    terminal ingredients (21)-(23) with :data:`PAPER_Q`, :data:`PAPER_R` and ``kappa``; once per process and system
+    (seconds). :func:`drift.scenarios.dependable.proved_alpha` proves a level instead (minutes).
+
+    Parameters
+    ----------
+    system : TransformedSystem
+    kappa : float
+        kappa of (23).
+    smooth_rear_clip : bool
+        As for :class:`~drift.control.nmpc.NMPC`.
+    """
+    key = (system_key(system), float(kappa), bool(smooth_rear_clip))
+    if key not in _SAMPLED:
+        ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, kappa)
+        _SAMPLED[key] = float(estimate_alpha(prediction_system(system, smooth_rear_clip), ti).alpha)
+    return _SAMPLED[key]
+
+
+def default_alpha(system: TransformedSystem, kappa: float = PAPER_KAPPA, smooth_rear_clip: bool = True) -> float:
+    """The level alpha of (24) of :func:`paper_nmpc` given none: :data:`PAPER_ALPHA` for the reference (36)
+    (:func:`is_paper_reference`), else :func:`sampled_alpha` with a :class:`UserWarning` that it is no proof.
+
+    Parameters
+    ----------
+    system, kappa, smooth_rear_clip
+        As for :func:`sampled_alpha`.
+    """
+    if is_paper_reference(system):
+        return float(PAPER_ALPHA)
+    alpha = sampled_alpha(system, kappa, smooth_rear_clip)
+    warnings.warn(
+        f"alpha = {alpha:.6g} for this system is a sampled estimate (drift.proof.estimate_alpha on the map the NMPC "
+        "predicts with), not a proof; for a proved level pass alpha=drift.scenarios.dependable.proved_alpha(system) "
+        "(minutes: drift.proof.certify_alpha on drift.proof.models.prediction_system(system))",
+        UserWarning,
+        stacklevel=3,
+    )
+    return alpha
+
+
 def problem1_nmpc(
     system: TransformedSystem,
     Q: np.ndarray,
@@ -198,7 +281,7 @@ def same_problem(
 def paper_nmpc(
     system: TransformedSystem | None = None,
     terminal: bool = True,
-    alpha: float = PAPER_ALPHA,
+    alpha: float | None = None,
     horizon: int = PAPER_HORIZON,
     kappa: float = PAPER_KAPPA,
     solver: Problem1Solver = "sqp",
@@ -215,14 +298,20 @@ def paper_nmpc(
         Default: the reference (36).
     terminal : bool
         With the LQR terminal ingredients (21)-(23) and Omega of level ``alpha``; False: no (18f), no (19c).
-    alpha, horizon, kappa
-        alpha of (24), N and kappa of (23).
+    alpha : float, optional
+        alpha of (24). Default: :func:`default_alpha`, the paper's for its reference, else a sampled estimate for
+        ``system`` (seconds, once per process) with a warning.
+    horizon, kappa
+        N and kappa of (23).
     solver, ipopt, sqp, preparation, **options
         As for :func:`problem1_nmpc`; ``"ipopt"`` is the paper's solver.
     """
     system = reference_system(NMPC_REFERENCE) if system is None else system
     ti = lqr_terminal(*system.linearize(), PAPER_Q, PAPER_R, kappa) if terminal else None
-    level = float(alpha) if terminal else None
+    level = None
+    if terminal:
+        smooth = options.get("smooth_rear_clip", True)
+        level = default_alpha(system, kappa, smooth) if alpha is None else float(alpha)
     return problem1_nmpc(system, PAPER_Q, PAPER_R, horizon, ti, level, solver, ipopt, sqp, preparation, **options)
 
 

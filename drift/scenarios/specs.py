@@ -20,7 +20,6 @@ from .dependable import Variant, dependable_kmpc, dependable_nmpc
 from .paper import (
     KOOPMAN_REFERENCE,
     NMPC_REFERENCE,
-    PAPER_ALPHA,
     PAPER_HORIZON,
     PAPER_KAPPA,
     PAPER_Q,
@@ -117,7 +116,7 @@ def nmpc_controller(
     system: TransformedSystem,
     horizon: int = PAPER_HORIZON,
     kappa: float = PAPER_KAPPA,
-    alpha: float = PAPER_ALPHA,
+    alpha: float | None = None,
     terminal: bool = True,
     solver: Problem1Solver = "sqp",
     sqp: SQPSettings = SQPSettings(),
@@ -136,14 +135,14 @@ def nmpc_controller(
         Default: calibrated in the worker.
     """
     if variant != "paper":
-        defaults = (PAPER_HORIZON, PAPER_KAPPA, PAPER_ALPHA, True, SQPSettings())
+        defaults = (PAPER_HORIZON, PAPER_KAPPA, None, True, SQPSettings())
         if (horizon, kappa, alpha, bool(terminal), sqp) != defaults:
             raise ValueError(f"variant {variant!r} fixes its own horizon, kappa, alpha, terminal set and SQP settings")
         return dependable_nmpc(variant, system, solver=solver, penalty=penalty)
     return paper_nmpc(
         system,
         terminal=bool(terminal),
-        alpha=float(alpha),
+        alpha=None if alpha is None else float(alpha),
         horizon=int(horizon),
         kappa=float(kappa),
         solver=solver,

@@ -1,7 +1,8 @@
 """The dependable variants of the paper's controllers on one scenario (``python -m drift simulate``), and their
 comparison on the paper's cases. A settled error is the largest |x_i - x_ref,i| / |x_ref,i| over the last
-:data:`SETTLE_WINDOW` samples, of the states or of the tracked outputs. ValueError for unknown names and values out
-of range.
+:data:`SETTLE_WINDOW` samples, of the states or of the tracked outputs; a run has *settled* if it is complete and the
+settled error of its judged outputs (:attr:`ScenarioVerdict.judged`) is at most :data:`SETTLE_TOLERANCE`.
+ValueError for unknown names and values out of range.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ __all__ = [
     "CONTROLLERS",
     "DEPENDABLE_CASES",
     "SETTLE_WINDOW",
+    "SETTLE_TOLERANCE",
+    "STATE_OUTPUTS",
+    "ScenarioVerdict",
     "ScenarioRun",
     "settled_errors",
     "scenario_system",
@@ -70,6 +74,14 @@ DEPENDABLE_CASES: tuple[str, ...] = ("nominal", "mu-0.05", "mu+0.05", "C-0.1", "
 
 SETTLE_WINDOW = 50
 """Samples over which the settled errors are judged (0.5 s)."""
+
+SETTLE_TOLERANCE = 0.05
+"""Largest settled error of a settled run (-): 5 %, the relative tolerance of the sweeps' success criterion
+(:class:`~drift.studies.sweep.SuccessCriterion`) and of the hold verdict of the independent plant."""
+
+STATE_OUTPUTS: tuple[str, ...] = ("vy", "gamma", "vx")
+"""The three states as outputs (:data:`~drift.control.offset_free.outputs.TRACKABLE_OUTPUTS`), judged by the verdict of
+the ``"paper"`` and ``"soft"`` variants."""
 
 
 def settled_errors(
@@ -96,6 +108,47 @@ def settled_errors(
 
 
 @dataclass(frozen=True)
+class ScenarioVerdict:
+    """Whether a run of :func:`run_scenario` settled, and what it counted (:meth:`ScenarioRun.verdict`)."""
+
+    settled: bool
+    """Complete, and the settled error of the ``judged`` outputs at most ``tolerance``."""
+    judged: tuple[str, ...]
+    """The outputs judged: the tracked ones for ``"offset_free"`` (which holds them without offset and lets v_x settle
+    off its reference), else :data:`STATE_OUTPUTS`."""
+    error: float
+    """Settled error of the judged outputs (-); inf for a run that ended early or is shorter than ``window``."""
+    tolerance: float
+    """Largest settled error of a settled run (-)."""
+    window: int
+    """Last samples judged."""
+    steps: int
+    """Steps that ran."""
+    solver_failures: int
+    """Steps whose solve failed; the controller's fallback input was applied."""
+    reference_fallbacks: int
+    """Steps the reference solver answered where the real-time one failed (solved steps)."""
+    capped_steps: int
+    """Steps answered by a solver's best iterate after its work cap (solved steps)."""
+    slack_steps: int
+    """Steps whose plan used the slack of a softened constraint."""
+    clipped_steps: int
+    """Steps whose commanded force the plant saturated at its tires' friction limits (4a), (4b)."""
+    flagged_targets: int
+    """Steps whose new steady-state target the offset-free controller rejected, keeping the previous one."""
+    terminated: str
+    """``""`` if all steps ran, else why the plant stopped."""
+    reason: str
+    """Why the run did not settle (``""`` if it did)."""
+
+    def as_dict(self) -> dict:
+        """The fields, JSON-ready (inf becomes None, tuples lists)."""
+        out = {k: list(v) if isinstance(v, tuple) else v for k, v in self.__dict__.items()}
+        out["error"] = float(self.error) if np.isfinite(self.error) else None
+        return out
+
+
+@dataclass(frozen=True)
 class ScenarioRun:
     """One closed loop of :func:`run_scenario`."""
 
@@ -118,14 +171,71 @@ class ScenarioRun:
     history: OffsetFreeHistory | None = field(default=None, repr=False)
     """The offset-free controller's per-step estimates and targets (None for the other variants)."""
 
+    def __repr__(self) -> str:
+        p, r = self.plant, self.run
+        return (
+            f"ScenarioRun(controller={self.controller!r}, variant={self.variant!r}, mu={p['mu']:.4g}, "
+            f"dC={p['dC']:.4g}, disturbance={p['disturbance']}, steps={len(r.du)}, settled={self.verdict().settled}, "
+            f"solver_failures={r.solver_failures}, reference_fallbacks={r.reference_fallbacks}, "
+            f"capped_steps={r.capped_steps}, slack_steps={r.slack_steps}, clipped_steps={r.clipped_steps}, "
+            f"flagged_targets={self.flagged_targets}, terminated={r.terminated!r})"
+        )
+
+    def verdict(self, tolerance: float = SETTLE_TOLERANCE) -> ScenarioVerdict:
+        """Whether the run settled within ``tolerance``, judged on the tracked outputs for ``"offset_free"`` and on the
+        states otherwise, over the last :data:`SETTLE_WINDOW` samples, with the run's counts.
+
+        Parameters
+        ----------
+        tolerance : float
+            Largest settled error (-), > 0. Default: :data:`SETTLE_TOLERANCE`.
+        """
+        if not (np.isfinite(tolerance) and tolerance > 0):
+            raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
+        r, offset_free = self.run, self.variant == "offset_free"
+        judged = self.tracked if offset_free else STATE_OUTPUTS
+        error = self.settled_error_tracked if offset_free else self.settled_error
+        steps = len(r.du)
+        if r.terminated:
+            reason = r.terminated
+        elif not np.isfinite(error):
+            reason = f"the run has {steps} steps, too few for a window of {SETTLE_WINDOW} samples"
+        elif error > tolerance:
+            reason = f"{', '.join(judged)} {100 * error:.3g} % from the reference, above {100 * tolerance:.3g} %"
+        else:
+            reason = ""
+        return ScenarioVerdict(
+            settled=not reason,
+            judged=tuple(judged),
+            error=float(error),
+            tolerance=float(tolerance),
+            window=SETTLE_WINDOW,
+            steps=steps,
+            solver_failures=r.solver_failures,
+            reference_fallbacks=r.reference_fallbacks,
+            capped_steps=r.capped_steps,
+            slack_steps=r.slack_steps,
+            clipped_steps=r.clipped_steps,
+            flagged_targets=self.flagged_targets,
+            terminated=r.terminated,
+            reason=reason,
+        )
+
     @property
     def max_input_violation(self) -> float:
         """Largest violation of Delta U (17a) or Delta U_D (44a) by the commanded inputs (N)."""
         du = self.run.du
         return float(np.max(self.run.system.input_set.violation(du))) if len(du) else 0.0
 
-    def as_json(self) -> dict:
-        """The JSON of ``python -m drift simulate --json``: the fields, the trajectory and the counts."""
+    def as_json(self, tolerance: float = SETTLE_TOLERANCE) -> dict:
+        """The JSON of ``python -m drift simulate --json``: the fields, the trajectory, the counts and ``verdict``
+        (:meth:`ScenarioVerdict.as_dict`).
+
+        Parameters
+        ----------
+        tolerance : float
+            As for :meth:`verdict`.
+        """
         r = self.run
 
         def finite(v: float) -> float | None:
@@ -150,6 +260,7 @@ class ScenarioRun:
             "settled_error": finite(self.settled_error),
             "settled_error_tracked": finite(self.settled_error_tracked),
             "terminated": r.terminated,
+            "verdict": self.verdict(tolerance).as_dict(),
         }
 
 

@@ -3,11 +3,13 @@ moved by :data:`~drift.scenarios.fitted.INDEPENDENT_DX0`; baselines on their own
 and with the STD's effects off one at a time (:func:`effect_cases`). A run has *held* the drift if it is complete, no
 solve failed, and over the last :data:`HOLD_WINDOW` samples |beta| > :data:`HOLD_BETA` and the tracked outputs stay
 within :data:`HOLD_TOLERANCE` of the drift's; steps answered by a capped solver's best iterate are solved steps,
-counted beside the verdict.
+counted beside the verdict. The window judges the end of a run: a complete run is judged only if a start-up at least
+as long as the window precedes it.
 
 Common parameters: ``name`` one of :data:`~drift.scenarios.fitted.INDEPENDENT_CONTROLLERS` (else ValueError), ``setup``
-an :class:`~drift.scenarios.fitted.IndependentSetup` (default :func:`~drift.scenarios.independent_setup`), ``steps``,
-``penalty`` (:func:`~drift.scenarios.fitted.independent_nmpc_penalty`), ``drive`` (:mod:`drift.plants.actuator`).
+an :class:`~drift.scenarios.fitted.IndependentSetup` (default :func:`~drift.scenarios.independent_setup`), ``steps``
+(>= 2), ``penalty`` (:func:`~drift.scenarios.fitted.independent_nmpc_penalty`), ``drive``
+(:mod:`drift.plants.actuator`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
 from ..control.offset_free import DRIFT_TRACKED, OffsetFreeMPC
 from ..control.offset_free.controller import OffsetFreeHistory
@@ -84,7 +87,7 @@ class PlantCase:
     drive: Drive = INDEPENDENT_DRIVE
     """Drive rule of the actuator layer."""
     steps: int = INDEPENDENT_STEPS
-    """Closed-loop steps, >= 1."""
+    """Closed-loop steps, >= 2 (a verdict needs a start-up before its window)."""
     penalty: PenaltyRule = "terminal_alpha"
     """Penalty rule of the soft NMPCs; ignored by the others."""
 
@@ -111,6 +114,16 @@ class HoldVerdict:
     """Steps a solver's best iterate answered after a work cap (solved steps)."""
     capped_last_window: int = 0
     """Of ``capped_steps``, those in the window."""
+    window: int = HOLD_WINDOW
+    """Samples judged."""
+
+    def __repr__(self) -> str:
+        return (
+            f"HoldVerdict(held={self.held}, window={self.window}, settled_error_tracked="
+            f"{self.settled_error_tracked:.4g}, held_for={self.held_for:.4g}, solver_failures={self.solver_failures}, "
+            f"failures_last_window={self.failures_last_window}, capped_steps={self.capped_steps}, "
+            f"capped_last_window={self.capped_last_window}, reason={self.reason!r})"
+        )
 
 
 def hold_verdict(run: ClosedLoopResult, drift: STDDrift | np.ndarray, window: int = HOLD_WINDOW) -> HoldVerdict:
@@ -123,10 +136,23 @@ def hold_verdict(run: ClosedLoopResult, drift: STDDrift | np.ndarray, window: in
     drift : STDDrift or ndarray (3,)
         The drift compared with: the STD drift, or a state [v_y, gamma, v_x].
     window : int
-        Samples judged, >= 1.
+        Samples judged, >= 1. Default: :data:`HOLD_WINDOW`.
+
+    Raises
+    ------
+    ValueError
+        For ``window`` < 1, or a complete run of fewer than 2 ``window`` steps, whose window would judge the start-up
+        from dx(0) (a run that stopped early is judged: not held).
     """
     if window < 1:
         raise ValueError(f"window must be >= 1, got {window!r}")
+    steps = len(run.du)
+    if not run.terminated and steps < 2 * window:
+        raise ValueError(
+            f"the run has {steps} steps ({steps * run.Ts:g} s), too few for a window of {window} samples "
+            f"({window * run.Ts:g} s): the window would judge the start-up from dx(0); run at least {2 * window} steps "
+            f"(the window after as long a start-up) or give a window of at most {steps // 2} samples"
+        )
     x = np.asarray(run.x, dtype=float)
     beta = run.trace.beta if isinstance(run.trace, STDTrace) else np.arctan2(x[:, 0], x[:, 2])
     t = run.Ts * np.arange(len(beta))
@@ -135,9 +161,9 @@ def hold_verdict(run: ClosedLoopResult, drift: STDDrift | np.ndarray, window: in
     failures = run.solver_failures
     late = int(np.sum(~np.asarray(run.step_success, dtype=bool)[-window:]))
     capped = (run.capped_steps, int(np.sum(run.capped[-window:])))
-    if run.terminated or len(beta) < window + 1:
-        reason = run.terminated or "run shorter than the window"
-        return HoldVerdict(False, held_for, float("inf"), beta[-window:], failures, reason, late, *capped)
+    if run.terminated:
+        why = run.terminated
+        return HoldVerdict(False, held_for, float("inf"), beta[-window:], failures, why, late, *capped, window)
     y = tracked_outputs(x[-window:], DRIFT_TRACKED)
     reference = drift.state3 if isinstance(drift, STDDrift) else np.asarray(drift, dtype=float).reshape(3)
     y_ref = tracked_outputs(reference, DRIFT_TRACKED)
@@ -151,7 +177,7 @@ def hold_verdict(run: ClosedLoopResult, drift: STDDrift | np.ndarray, window: in
         )
     if failures:
         reasons.append(f"{failures} solver failures")
-    return HoldVerdict(not reasons, held_for, err, beta[-window:], failures, "; ".join(reasons), late, *capped)
+    return HoldVerdict(not reasons, held_for, err, beta[-window:], failures, "; ".join(reasons), late, *capped, window)
 
 
 @dataclass(frozen=True)
@@ -167,6 +193,22 @@ class IndependentRun:
     offset_free: OffsetFreeHistory | None = None
     """The offset-free variants' observer and target record (None for the others)."""
 
+    def __repr__(self) -> str:
+        r, v = self.run, self.verdict
+        plant = r.trace.plant if isinstance(r.trace, STDTrace) else None
+        off = "" if plant is None else ", ".join(plant.effects_off) or "-"
+        on = "fitted 3-dof model" if plant is None else f"std, {plant.drive}, off: {off}"
+        return (
+            f"IndependentRun(name={self.name!r}, plant={on!r}, steps={len(r.du)}, held={v.held}, window={v.window}, "
+            f"solver_failures={v.solver_failures}, reference_fallbacks={r.reference_fallbacks}, "
+            f"capped_steps={v.capped_steps}, reason={v.reason!r})"
+        )
+
+
+def _judged_window(steps: int) -> int:
+    """The window of a run of the study: :data:`HOLD_WINDOW`, or the second half of a shorter run."""
+    return max(1, min(HOLD_WINDOW, int(steps) // 2))
+
 
 def run_controller(
     name: str,
@@ -176,7 +218,9 @@ def run_controller(
     dx0: Sequence[float] = INDEPENDENT_DX0,
     penalty: PenaltyRule = "terminal_alpha",
 ) -> IndependentRun:
-    """One controller in closed loop on the STD plant, and its verdict against the STD drift.
+    """One controller in closed loop on the STD plant, and its verdict against the STD drift over the last
+    :data:`HOLD_WINDOW` samples, or the second half of a run of fewer than 2 :data:`HOLD_WINDOW` steps
+    (``verdict.window``).
 
     Parameters
     ----------
@@ -192,7 +236,7 @@ def run_controller(
     ctrl = independent_controller(name, setup, penalty)
     run = simulate(setup.system, ctrl, independent_initial_state(setup, dx0), steps, plant=plant)
     history = ctrl.history if isinstance(ctrl, OffsetFreeMPC) else None
-    return IndependentRun(name, run, hold_verdict(run, setup.drift), history)
+    return IndependentRun(name, run, hold_verdict(run, setup.drift, _judged_window(steps)), history)
 
 
 def run_on_model(
@@ -203,7 +247,7 @@ def run_on_model(
     penalty: PenaltyRule = "terminal_alpha",
 ) -> IndependentRun:
     """One controller on the fitted 3-DOF model it was designed on (no mismatch), from the measured state of
-    :func:`run_controller`, judged against the model's reference.
+    :func:`run_controller`, judged as there against the model's reference.
 
     Parameters
     ----------
@@ -217,7 +261,7 @@ def run_on_model(
     start = setup.drift.state3 + np.asarray(dx0, dtype=float).reshape(3) - setup.system.x_ref
     run = simulate(setup.system, ctrl, start, steps)
     history = ctrl.history if isinstance(ctrl, OffsetFreeMPC) else None
-    return IndependentRun(name, run, hold_verdict(run, setup.system.x_ref), history)
+    return IndependentRun(name, run, hold_verdict(run, setup.system.x_ref, _judged_window(steps)), history)
 
 
 def _run_case(case: PlantCase, setup: IndependentSetup) -> IndependentRun:
@@ -233,10 +277,13 @@ def _cost(case: PlantCase) -> float:
 
 
 def run_cases(
-    cases: Sequence[PlantCase], setup: IndependentSetup | None = None, n_jobs: int = INDEPENDENT_JOBS
+    cases: Sequence[PlantCase],
+    setup: IndependentSetup | None = None,
+    n_jobs: int = INDEPENDENT_JOBS,
+    progress: bool | None = None,
 ) -> list[IndependentRun]:
     """Closed loops on the STD plant in ``n_jobs`` processes, in the order of ``cases``; each run is deterministic, so
-    the results do not depend on ``n_jobs``.
+    the results do not depend on ``n_jobs``. A run takes seconds.
 
     Parameters
     ----------
@@ -245,15 +292,25 @@ def run_cases(
         Sent to the workers, which do not recompute it.
     n_jobs : int
         Processes, >= 1 (1: in this process).
+    progress : bool, optional
+        A tqdm bar on stderr of the runs done. Default: on when stderr is a terminal.
     """
-    setup = independent_setup() if setup is None else setup
+    setup = independent_setup(progress) if setup is None else setup
+    order = list(range(len(cases)))
     if n_jobs == 1 or len(cases) < 2:
-        return [_run_case(c, setup) for c in cases]
-    from joblib import Parallel, delayed
+        runs = (_run_case(c, setup) for c in cases)
+    else:
+        from joblib import Parallel, delayed
 
-    order = sorted(range(len(cases)), key=lambda i: -_cost(cases[i]))
-    done = Parallel(n_jobs=int(n_jobs), batch_size=1)(delayed(_run_case)(cases[i], setup) for i in order)
-    out = dict(zip(order, done))
+        order.sort(key=lambda i: -_cost(cases[i]))
+        jobs = (delayed(_run_case)(cases[i], setup) for i in order)
+        runs = Parallel(n_jobs=int(n_jobs), batch_size=1, return_as="generator")(jobs)
+    out = {}
+    disable = None if progress is None else not progress
+    with tqdm(total=len(cases), desc="STD runs", unit=" runs", leave=False, disable=disable) as bar:
+        for i, run in zip(order, runs):
+            out[i] = run
+            bar.update()
     return [out[i] for i in range(len(cases))]
 
 

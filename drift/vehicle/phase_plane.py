@@ -15,6 +15,7 @@ from typing import Literal
 
 import numpy as np
 
+from ..reprs import short_repr
 from ._plane_integration import (
     LONGITUDINAL,
     VX_MIN,
@@ -74,6 +75,8 @@ def _default_fxr(equilibria: Sequence[Equilibrium], delta: float, vx: float) -> 
 @dataclass(frozen=True)
 class PhaseTrajectories:
     """Trajectories of the car with delta_f and F_xr held (Fig. 3)."""
+
+    __repr__ = short_repr
 
     t: np.ndarray
     """Time (s), shape (n_t,)."""
@@ -178,6 +181,8 @@ def phase_trajectories(
 @dataclass(frozen=True)
 class StabilityRegion:
     """Estimated stability region: the initial states that reach the stable equilibrium (Fig. 3)."""
+
+    __repr__ = short_repr
 
     vy: np.ndarray
     """Grid of initial lateral velocities (m/s), shape (n_vy,)."""

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..reprs import short_repr
 from .params import PAPER_PARAMS, VehicleParams
 
 __all__ = ["Pose", "integrate_pose", "car_outline", "CAR_LENGTH", "CAR_WIDTH"]
@@ -20,6 +21,8 @@ CAR_WIDTH = 1.85
 @dataclass(frozen=True)
 class Pose:
     """Path of the car in the inertial frame."""
+
+    __repr__ = short_repr
 
     t: np.ndarray
     """Time (s), shape (n,)."""

@@ -16,6 +16,7 @@ from typing import Protocol
 import casadi as ca
 import numpy as np
 
+from ...reprs import short_repr
 from ...vehicle.constraints import Box
 from ..base import ControlResult, Target
 from ..validation import deviation_vector
@@ -46,6 +47,8 @@ class TargetController(Protocol):
 @dataclass(frozen=True)
 class OffsetFreeHistory:
     """Per-step record of an :class:`OffsetFreeMPC` run, one row per ``solve`` since the last ``reset``."""
+
+    __repr__ = short_repr
 
     dx_hat: np.ndarray
     """Estimated state deviations (n, 3)."""

@@ -31,6 +31,12 @@ class SweepResult:
     n_computed: int
     """Runs simulated (and stored, if the cache is on)."""
 
+    def __repr__(self) -> str:
+        return (
+            f"SweepResult(controller={self.controller!r}, runs={len(self.runs)}, successes={int(self.success.sum())}, "
+            f"success_rate={self.success_rate:.4g}, n_cached={self.n_cached}, n_computed={self.n_computed})"
+        )
+
     @property
     def success(self) -> np.ndarray:
         """Success of each run, ndarray of bool."""

@@ -152,6 +152,15 @@ class RunResult:
     from_cache: bool = field(default=False, compare=False)
     """The result was read from the cache."""
 
+    def __repr__(self) -> str:
+        case = self.case.label or f"dx0={self.case.dx0}"
+        return (
+            f"RunResult(controller={self.controller!r}, case={case!r}, steps={len(self.du)}, success={self.success}, "
+            f"strict={self.strict}, solver_failures={self.solver_failures}, reference_fallbacks="
+            f"{self.reference_fallbacks}, capped_steps={self.capped_steps}, clipped_steps={self.clipped_steps}, "
+            f"slack_steps={self.slack_steps}, reason={self.reason!r})"
+        )
+
     def closed_loop(self, system: TransformedSystem, Ts: float = SAMPLE_TIME) -> ClosedLoopResult:
         """The run as a :class:`~drift.simulation.ClosedLoopResult` for the plots, with blank per-step ``status``,
         ``fallback`` and ``iterations``.
